@@ -1,0 +1,53 @@
+"""Make the ``lammps`` wheel importable without ``LD_LIBRARY_PATH``.
+
+The PyPI ``lammps`` wheel links ``libmpi.so.12``, which the ``mpich`` wheel installs into
+``<prefix>/lib``, outside the dynamic loader's search path. Loading that library once with
+``RTLD_GLOBAL`` before ``liblammps.so`` is opened satisfies the dependency for the whole process.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import importlib.metadata as _md
+import os
+import sys
+from pathlib import Path
+
+_SONAME = "libmpi.so.12"
+_loaded: str | None = None
+
+
+def _candidates() -> list[Path]:
+    out: list[Path] = []
+    try:
+        dist = _md.distribution("mpich")
+        for f in dist.files or []:
+            if f.name == _SONAME:
+                out.append(Path(dist.locate_file(f)).resolve())
+    except _md.PackageNotFoundError:
+        pass
+    for prefix in {sys.prefix, sys.base_prefix, os.environ.get("VIRTUAL_ENV", sys.prefix)}:
+        out.append(Path(prefix) / "lib" / _SONAME)
+    return out
+
+
+def ensure_libmpi() -> str | None:
+    """Preload ``libmpi.so.12`` globally; return its path (None if the system loader finds it)."""
+    global _loaded
+    if _loaded is not None:
+        return _loaded
+    for path in _candidates():
+        if path.is_file():
+            ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)
+            _loaded = str(path)
+            return _loaded
+    return None
+
+
+def mpich_bin() -> Path | None:
+    """Folder holding the mpich wheel's ``mpiexec`` (for ``--ranks``)."""
+    lib = ensure_libmpi()
+    if lib is None:
+        return None
+    b = Path(lib).parent.parent / "bin"
+    return b if (b / "mpiexec").exists() else None

@@ -1,0 +1,154 @@
+"""Command line: thin ``_main_<command>`` functions over the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .model import ParameterError, Params
+
+_FIELDS = [
+    # (option, Params field, type, help)
+    ("--N", "N", int, "number of disks (even, >= 16)"),
+    ("--phi", "phi", float, "packing fraction, Eq. (7)"),
+    ("--rate", "rate", float, "shear strain rate (1/tau_e)"),
+    ("--strain", "strain", float, "total strain of this run"),
+    ("--dt", "dt", float, "time step (tau_e)"),
+    ("--Q", "Q", float, "elasticity parameter Q = sqrt(m_s k_e)/(k_d d_s), Eq. (6)"),
+    ("--seed", "seed", int, "random seed of the start configuration"),
+    ("--sample-strain", "sample_strain", float, "strain between stress samples"),
+    ("--discard", "discard", float, "fraction of the run discarded before averaging"),
+    ("--skin", "skin", float, "neighbour-list skin (d_s)"),
+]
+
+
+def _add_params(ap: argparse.ArgumentParser) -> None:
+    d = Params()
+    for opt, name, typ, hlp in _FIELDS:
+        ap.add_argument(
+            opt,
+            dest=name,
+            type=typ,
+            default=getattr(d, name),
+            help=f"{hlp} [default {getattr(d, name)}]",
+        )
+    ap.add_argument(
+        "--from",
+        dest="start",
+        metavar="FILE.h5",
+        help="start from the end state of an earlier run (the rate chain)",
+    )
+
+
+def _params(a: argparse.Namespace) -> Params:
+    return Params(**{name: getattr(a, name) for _o, name, _t, _h in _FIELDS})
+
+
+def _start(a):
+    if a.start is None:
+        return None
+    from .store import read_final
+
+    return read_final(a.start)
+
+
+def _main_run(a) -> int:
+    from . import runner
+
+    p = _params(a)
+    start = _start(a)
+    if not a.json:
+        print(
+            f"bagnoldwf run {p.name}: {p.nsteps} steps of dt={p.dt}, L={p.L:.6g}", file=sys.stderr
+        )
+    res = runner.run(p, start, out=a.out, progress=not a.no_progress and not a.json)
+    s = res.summary
+    if a.json:
+        print(json.dumps(s))
+        return 0
+    print(f"run file: {res.path}" if res.path else "run file: (none, no --out)")
+    print(
+        f"steady state over strain {s['strain_start'] + p.discard * (s['strain_end'] - s['strain_start']):.4g}"
+        f"..{s['strain_end']:.4g} ({s['n_samples']} samples, elastic parts only):"
+    )
+    for k, lab in (
+        ("p", "p"),
+        ("sigma", "sigma"),
+        ("mu", "mu"),
+        ("B_p", "B_p = p/rate^2"),
+        ("B_sigma", "B_sigma"),
+        ("z", "contacts/disk"),
+    ):
+        print(f"  {lab:16s} {s[k]:.6g} +- {s[k + '_err']:.2g}")
+    if not s["errors_converged"]:
+        print(
+            "  note: the blocking analysis found no plateau: the errors are lower bounds; "
+            "run longer for honest error bars"
+        )
+    print(
+        f"  {res.meta['atom_steps_per_second'] / 1e6:.3g} M atom-steps/s, "
+        f"{res.meta['wall_seconds']:.3g} s wall"
+    )
+    return 0
+
+
+def _main_deck(a) -> int:
+    from . import deck
+
+    p = _params(a)
+    if a.start is None:
+        start = deck.RandomStart()
+    else:
+        from .config import write_data
+
+        cfg = _start(a)
+        data = Path(a.data)
+        data.write_text(write_data(cfg))
+        start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
+    sys.stdout.write(deck.render(p, start, samples_file=a.samples, final_data=a.final).text)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="bagnoldwf", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="simulate one (phi, rate) state point")
+    _add_params(r)
+    r.add_argument("--out", metavar="DIR", help="write DIR/<name>.h5")
+    r.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    r.add_argument("--no-progress", action="store_true")
+    r.set_defaults(func=_main_run)
+    d = sub.add_parser("deck", help="print the complete LAMMPS deck (runs under a plain lmp)")
+    _add_params(d)
+    d.add_argument("--samples", default="samples.txt", help="sample file the deck writes")
+    d.add_argument("--final", default="final.data", help="end-state data file the deck writes")
+    d.add_argument(
+        "--data", default="start.data", help="with --from: where to write the start data"
+    )
+    d.set_defaults(func=_main_deck)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = build_parser()
+    a = ap.parse_args(argv)
+    try:
+        return a.func(a)
+    except ParameterError as e:
+        print(f"bagnoldwf: error: {e}", file=sys.stderr)
+        return 2
+    except (ValueError, OSError) as e:
+        print(f"bagnoldwf: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("bagnoldwf: interrupted; nothing was written for the unfinished run", file=sys.stderr)
+        return 130
+    except RuntimeError as e:  # RunFailed
+        print(f"bagnoldwf: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,215 @@
+"""Parameters + start -> the complete LAMMPS input deck (pure: no files written, no engine).
+
+The layout lives in ``lammps_inputs/*.lmp`` (LAMMPS syntax, ``${name}`` variables); this module
+computes every number in Python and prepends it as a LAMMPS ``index`` variable, so the rendered
+deck runs unchanged under a plain ``lmp -in deck.lmp``. Only numbers and checked file paths reach
+the deck: no free text from a user, a plan or a store is ever pasted into it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from .model import D_SMALL, M_SMALL, Params
+
+TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "lammps_inputs"
+_SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
+
+#: Watchdog bounds. A kinetic energy per disk far above the affine flow's, or an elastic energy per
+#: disk that corresponds to an overlap of ~half a diameter on every contact, is a blow-up.
+KE_FACTOR, KE_FLOOR = 100.0, 1.0
+UEL_MAX = 0.5
+
+
+class DeckError(ValueError):
+    """A deck cannot be rendered from these inputs (bad path, missing template, bad start)."""
+
+
+@dataclass(frozen=True)
+class RandomStart:
+    """Random placement in LAMMPS (seeded), overlaps removed by FIRE, affine velocity profile."""
+
+    relax_ftol: float = 1e-6
+    relax_iter: int = 5000
+
+
+@dataclass(frozen=True)
+class DataStart:
+    """Start from a LAMMPS data file (an earlier run's end state) with its box, tilt and velocities.
+
+    ``xy`` is the tilt and ``Lx``/``Ly`` the box sides stored with it; ``strain0`` the
+    accumulated strain, so the strain axis continues across a rate chain.
+    """
+
+    path: str
+    Lx: float
+    Ly: float
+    xy: float
+    strain0: float = 0.0
+
+
+@dataclass(frozen=True)
+class Deck:
+    """A rendered deck: ``setup`` (everything before the first run), ``runs`` and ``final``."""
+
+    setup: str
+    runs: str
+    final: str
+    segments: tuple[int, ...]
+
+    @property
+    def text(self) -> str:
+        return self.setup + self.runs + self.final
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.text.encode()).hexdigest()
+
+
+def _num(x: float) -> str:
+    """Exact decimal form of a float (17 significant digits round-trip)."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise DeckError(f"non-numeric or non-finite value {x!r} cannot enter a deck")
+    return str(int(x)) if isinstance(x, int) else repr(float(x))
+
+
+def _path(p: str | Path, what: str) -> str:
+    s = str(p)
+    if not _SAFE_PATH.match(s):
+        raise DeckError(
+            f"{what} path {s!r} has characters a deck cannot take safely: "
+            "allowed letters, digits and _ . / + -"
+        )
+    return s
+
+
+def template(name: str) -> str:
+    path = TEMPLATE_DIR / f"{name}.lmp"
+    if not path.is_file():
+        raise DeckError(f"deck template {name!r} missing: expected {path}")
+    return path.read_text()
+
+
+def segments(
+    xy0: float, Lx: float, Ly: float, rate: float, dt: float, nsteps: int
+) -> tuple[bool, list[int]]:
+    """Split nsteps into runs so that the tilt never exceeds +Lx/2 (units: d_s, tau_e).
+
+    The tilt grows by rate*Ly*dt per step (fix deform erate on xy). Each segment ends at the first
+    step whose tilt exceeds +Lx/2; the deck then shifts the tilt by -Lx, an exact lattice symmetry
+    of the Lees-Edwards box, which brings it into (-Lx/2, -Lx/2 + rate*Ly*dt]. Returns
+    (flip_first, step counts): flip_first when the start tilt is already above +Lx/2. The step
+    counts add up to nsteps.
+    """
+    dxy = rate * Ly * dt
+    if not (abs(xy0) <= Lx):  # a run's end state may sit one step past +Lx/2
+        raise DeckError(f"start tilt xy={xy0!r} outside [-Lx, Lx] with Lx={Lx!r}")
+    out: list[int] = []
+    xy, left = xy0, nsteps
+    # tolerance 1e-9 of a step: LAMMPS' tilt and this prediction may differ in the last bit
+    flip_first = (0.5 * Lx - xy) / dxy < -1e-9
+    if flip_first:
+        xy -= Lx
+    while left > 0:
+        n = min(left, math.floor((0.5 * Lx - xy) / dxy + 1e-9) + 1)
+        out.append(n)
+        left -= n
+        xy += n * dxy - Lx
+    return flip_first, out
+
+
+def values(p: Params, start: RandomStart | DataStart, files: dict[str, str]) -> dict[str, str]:
+    """Every LAMMPS variable the templates use, as exact strings."""
+    L = p.L
+    Lx, Ly = (L, L) if isinstance(start, RandomStart) else (start.Lx, start.Ly)
+    table = p.pair_table()
+    affine_ke = 0.5 * p.m_big * (0.5 * p.rate * Ly) ** 2
+    v = {
+        "skin": _num(p.skin),
+        "dt": _num(p.dt),
+        "d_small": _num(D_SMALL),
+        "d_big": _num(p.d_big),
+        "m_small": _num(M_SMALL),
+        "m_big": _num(p.m_big),
+        "k_d": _num(p.k_d),
+        "rate": _num(p.rate),
+        "Lx": _num(Lx),
+        "dxy_dt": _num(p.rate * Ly),
+        "strain0": _num(0.0 if isinstance(start, RandomStart) else start.strain0),
+        "sample_every": _num(p.sample_every),
+        "thermo_every": _num(
+            p.sample_every * max(1, min(100, p.nsteps // (20 * p.sample_every) or 1))
+        ),
+        "ke_max": _num(max(KE_FLOOR, KE_FACTOR * affine_ke)),
+        "uel_max": _num(UEL_MAX),
+    }
+    for (i, j), t in table.items():
+        v[f"d{i}{j}"] = _num(t["d"])
+        v[f"k{i}{j}"] = _num(0.5 * t["k"])  # harmonic/cut: E = k (rc - r)^2
+    if isinstance(start, RandomStart):
+        v.update(
+            L=_num(L),
+            n_small=_num(p.N // 2),
+            n_big=_num(p.N - p.N // 2),
+            seed_small=_num(p.seed),
+            seed_big=_num((p.seed * 7919 + 104729) % (2**31 - 1) or 1),
+            relax_ftol=_num(start.relax_ftol),
+            relax_iter=_num(start.relax_iter),
+            relax_eval=_num(10 * start.relax_iter),
+            vx_lo=_num(-0.5 * p.rate * L),
+            vx_hi=_num(0.5 * p.rate * L),
+        )
+    else:
+        v["start_data"] = _path(start.path, "start data")
+    for key, path in files.items():
+        v[key] = _path(path, key)
+    return v
+
+
+def render(
+    p: Params,
+    start: RandomStart | DataStart | None = None,
+    *,
+    samples_file: str = "samples.txt",
+    final_data: str = "final.data",
+) -> Deck:
+    """The complete deck for one state point. Pure: reads templates, writes nothing."""
+    start = start or RandomStart()
+    if p.alpha != 2:
+        raise DeckError("alpha=2.5 (Hertzian) has no deck yet; only alpha=2 is implemented")
+    files = {"samples_file": samples_file, "final_data": final_data}
+    v = values(p, start, files)
+    xy0 = 0.0 if isinstance(start, RandomStart) else start.xy
+    Ly = p.L if isinstance(start, RandomStart) else start.Ly
+    flip_first, segs = segments(xy0, float(v["Lx"]), Ly, p.rate, p.dt, p.nsteps)
+    head = [
+        "# bagnoldwf deck: sheared bidisperse soft disks, Vagberg, Olsson, Teitel, PRE 93, 052902 (2016)",
+        f"# state point {p.name}: {p.nsteps} steps in {len(segs)} segment(s)",
+        *(f"# param {k} = {val!r}" for k, val in p.as_dict().items()),
+        *(f"variable        {k} index {val}" for k, val in v.items()),
+        "",
+    ]
+    blocks = [
+        "header",
+        "start_random" if isinstance(start, RandomStart) else "start_data",
+        "pair_harmonic",
+    ]
+    if isinstance(start, RandomStart):
+        blocks.append("relax")
+    blocks += ["shear", "sample", "watch"]
+    body = [template(b) for b in blocks]
+    flip = [
+        "velocity        all set v_vxle NULL NULL units box",
+        "change_box      all xy delta -${Lx} units box",
+    ]
+    run = ["# --- run: segments between tilt flips (tilt -> tilt - Lx after the velocity shift)"]
+    run += flip if flip_first else []
+    for k, n in enumerate(segs):
+        run.append(f"run             {n}")
+        run += flip if k < len(segs) - 1 else []
+    setup = "\n".join(head) + "\n" + "\n".join(body)
+    return Deck(setup, "\n".join(run) + "\n", template("final"), tuple(segs))

@@ -1,0 +1,253 @@
+"""The model of Vågberg, Olsson and Teitel, PRE 93, 052902 (2016), Sec. II, as frozen parameters.
+
+Units throughout: lengths in d_s (small-disk diameter), energies in k_e, masses in m_s, times in
+tau_e = sqrt(m_s d_s^2 / k_e); strain rates in 1/tau_e. This module knows nothing of LAMMPS.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+D_SMALL = 1.0  #: small-disk diameter d_s (the length unit)
+K_E = 1.0  #: elastic stiffness k_e (the energy unit)
+M_SMALL = 1.0  #: small-disk mass m_s (the mass unit)
+N_MIN = 16  #: below this the periodic box is smaller than a few particle diameters
+SEED_MAX = 2**31 - 1  #: LAMMPS seeds are positive 32-bit integers
+
+
+class ParameterError(ValueError):
+    """A parameter outside its allowed range; the message names the parameter and the range."""
+
+    def __init__(self, name: str, value, allowed: str):
+        self.name, self.value, self.allowed = name, value, allowed
+        super().__init__(f"parameter {name}={value!r} is out of range: allowed {allowed}")
+
+
+def box_side(N: int, phi: float, size_ratio: float = 1.4) -> float:
+    """Side L of the square box at packing fraction phi, Eq. (7), in units of d_s.
+
+    phi = (pi N / 2 L^2) [(d_s/2)^2 + (d_b/2)^2] for N/2 small and N/2 big disks.
+    """
+    area = math.pi * N / 2.0 * ((D_SMALL / 2) ** 2 + (size_ratio * D_SMALL / 2) ** 2)
+    return math.sqrt(area / phi)
+
+
+def packing_fraction(N: int, L: float, size_ratio: float = 1.4) -> float:
+    """Inverse of :func:`box_side`, Eq. (7)."""
+    return math.pi * N / (2.0 * L * L) * ((D_SMALL / 2) ** 2 + (size_ratio * D_SMALL / 2) ** 2)
+
+
+def damping_kd(Q: float) -> float:
+    """Normal damping constant k_d = sqrt(m_s k_e) / (Q d_s), Eq. (6), in m_s/tau_e."""
+    return math.sqrt(M_SMALL * K_E) / (Q * D_SMALL)
+
+
+def pair_oscillator_dt_limit(
+    Q: float, k: float = K_E / D_SMALL**2, mu: float = M_SMALL / 2
+) -> float:
+    """Largest dt for which one damped contact is stable under LAMMPS velocity Verlet.
+
+    The contact is x'' = -(k/mu) x - (k_d/mu) x', integrated with half-step velocities in the
+    damping force (LAMMPS convention). The linear map (x, v, f) -> (x', v', f') has spectral radius
+    <= 1 iff dt <= this value (bisection). For the stiffest pair (two small disks, k = k_e/d_s^2,
+    reduced mass m_s/2) and Q = 1 this is sqrt(3) - 1 = 0.732 tau_e. It is a necessary condition:
+    a dense packing, whose fastest modes involve several contacts per disk, goes unstable earlier.
+    """
+    w2, g = k / mu, damping_kd(Q) / mu
+
+    def radius(dt: float) -> float:
+        import numpy as np
+
+        vh = np.array([0.0, 1.0, dt / 2])
+        xp = np.array([1.0, 0.0, 0.0]) + dt * vh
+        fp = -w2 * xp - g * vh
+        vp = vh + dt / 2 * fp
+        return float(max(abs(np.linalg.eigvals(np.array([xp, vp, fp])))))
+
+    lo, hi = 1e-6, 2.0 / math.sqrt(w2) + 1.0
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) <= 1.0 + 1e-12 else (lo, mid)
+    return lo
+
+
+def _check(cond: bool, name: str, value, allowed: str) -> None:
+    if not cond:
+        raise ParameterError(name, value, allowed)
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, int) and not isinstance(x, bool)
+
+
+def _is_num(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+@dataclass(frozen=True)
+class Params:
+    """All physical and run parameters of one (phi, rate) state point, validated when built.
+
+    Physical: N disks (half d_s = 1, half d_b = size_ratio), packing fraction phi (Eq. 7), strain
+    rate `rate` (1/tau_e), elastic exponent alpha (Eq. 1: 2 harmonic, 2.5 Hertzian), Q (Eq. 6).
+    Run: total strain, time step dt (tau_e), seed, sampling interval in strain, discarded
+    fraction, neighbour skin (d_s). ``as_dict()`` is flat and goes verbatim into HDF5 attributes.
+    """
+
+    N: int = 1024
+    phi: float = 0.84
+    rate: float = 1e-4
+    strain: float = 1.0
+    dt: float = 0.1
+    Q: float = 1.0
+    alpha: float = 2.0
+    size_ratio: float = 1.4
+    seed: int = 1
+    sample_strain: float = 1e-3
+    discard: float = 0.2
+    skin: float = 0.3
+
+    def __post_init__(self):
+        _check(
+            _is_int(self.N) and self.N >= N_MIN and self.N % 2 == 0,
+            "N",
+            self.N,
+            f"an even integer >= {N_MIN}",
+        )
+        _check(_is_num(self.phi) and 0.0 < self.phi < 1.0, "phi", self.phi, "0 < phi < 1")
+        _check(
+            _is_num(self.rate) and 0.0 < self.rate <= 1.0,
+            "rate",
+            self.rate,
+            "0 < rate <= 1 (1/tau_e)",
+        )
+        _check(
+            _is_num(self.strain) and 0.0 < self.strain <= 1e4,
+            "strain",
+            self.strain,
+            "0 < strain <= 1e4",
+        )
+        _check(_is_num(self.Q) and 0.0 < self.Q <= 1e6, "Q", self.Q, "0 < Q <= 1e6")
+        _check(self.alpha in (2, 2.0, 2.5), "alpha", self.alpha, "2 (harmonic) or 2.5 (Hertzian)")
+        _check(
+            _is_num(self.size_ratio) and 1.0 <= self.size_ratio <= 3.0,
+            "size_ratio",
+            self.size_ratio,
+            "1 <= size_ratio <= 3",
+        )
+        lim = pair_oscillator_dt_limit(self.Q)
+        _check(
+            _is_num(self.dt) and 0.0 < self.dt <= lim,
+            "dt",
+            self.dt,
+            f"0 < dt <= {lim:.4g} (stability limit of one damped contact at Q={self.Q:g})",
+        )
+        _check(
+            _is_int(self.seed) and 1 <= self.seed <= SEED_MAX,
+            "seed",
+            self.seed,
+            f"an integer 1..{SEED_MAX}",
+        )
+        _check(
+            _is_num(self.discard) and 0.0 <= self.discard < 1.0,
+            "discard",
+            self.discard,
+            "0 <= discard < 1",
+        )
+        _check(
+            _is_num(self.skin) and 0.05 <= self.skin <= 2.0,
+            "skin",
+            self.skin,
+            "0.05 <= skin <= 2 (d_s)",
+        )
+        _check(
+            _is_num(self.sample_strain) and 0.0 < self.sample_strain <= self.strain / 10,
+            "sample_strain",
+            self.sample_strain,
+            f"0 < sample_strain <= strain/10 = {self.strain / 10:g}",
+        )
+        _check(
+            self.nsteps <= 10**13,
+            "strain",
+            self.strain,
+            f"strain/(rate*dt) <= 1e13 steps (got {self.nsteps:.3g})",
+        )
+        _check(
+            self.L > 2.0 * (self.size_ratio * D_SMALL + self.skin),
+            "N",
+            self.N,
+            "large enough that the box side exceeds twice the interaction range",
+        )
+
+    # derived quantities -------------------------------------------------------------------------
+    @property
+    def L(self) -> float:
+        """Box side, Eq. (7), d_s."""
+        return box_side(self.N, self.phi, self.size_ratio)
+
+    @property
+    def d_big(self) -> float:
+        return self.size_ratio * D_SMALL
+
+    @property
+    def m_big(self) -> float:
+        """Big-disk mass: masses proportional to area, m_b/m_s = (d_b/d_s)^2."""
+        return M_SMALL * self.size_ratio**2
+
+    @property
+    def k_d(self) -> float:
+        return damping_kd(self.Q)
+
+    @property
+    def nsteps(self) -> int:
+        """Integration steps for the requested strain: strain / (rate dt), rounded."""
+        return max(1, round(self.strain / (self.rate * self.dt)))
+
+    @property
+    def sample_every(self) -> int:
+        """Steps between stress samples: sample_strain / (rate dt), at least 1."""
+        return max(1, round(self.sample_strain / (self.rate * self.dt)))
+
+    def pair_table(self) -> dict[tuple[int, int], dict[str, float]]:
+        """Per type pair (1 small, 2 big): contact distance d_ij (Eq. 2) and stiffness k_e/d_ij^alpha.
+
+        Every pair is listed explicitly: LAMMPS mixing rules would give a wrong cross term.
+        """
+        d = {1: D_SMALL, 2: self.d_big}
+        out = {}
+        for i, j in ((1, 1), (1, 2), (2, 2)):
+            dij = 0.5 * (d[i] + d[j])
+            out[(i, j)] = {"d": dij, "k": K_E / dij**2}
+        return out
+
+    @property
+    def name(self) -> str:
+        return (
+            f"N{self.N}_phi{self.phi:.6f}_rate{self.rate:.4e}_Q{self.Q:g}_a{self.alpha:g}"
+            f"_seed{self.seed}"
+        )
+
+    def as_dict(self) -> dict:
+        """Flat dict of the defining fields (no derived values), JSON/HDF5-attribute safe."""
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Params:
+        """Build from a flat dict, refusing unknown keys (names the key)."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ParameterError(
+                sorted(unknown)[0], d[sorted(unknown)[0]], f"one of {sorted(names)}"
+            )
+        kw = {}
+        for k, v in d.items():
+            if hasattr(v, "item"):  # numpy scalar from HDF5
+                v = v.item()
+            kw[k] = v
+        return cls(**kw)
+
+    def replace(self, **kw) -> Params:
+        return dataclasses.replace(self, **kw)

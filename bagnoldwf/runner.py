@@ -1,0 +1,359 @@
+"""Run one state point through the ``lammps`` Python module: the only module that imports lammps.
+
+``run(params)`` renders the deck (deck.py), runs it in an embedded LAMMPS, watches it (the deck's
+fix halt watchdogs plus a check of every sample here), computes the steady-state summary from the
+samples after the discarded fraction, and writes the run file (store.py) when asked to.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import __version__, deck, stats, store
+from ._mpiload import ensure_libmpi
+from .config import Config, read_data, write_data
+from .model import M_SMALL, Params
+
+_HALT = re.compile(r"Fix halt condition for fix-id (\w+) met on step (\d+)")
+_LOST = re.compile(r"Lost atoms: original (\d+) current (\d+)")
+
+
+class RunFailed(RuntimeError):
+    """A run that stopped without a valid result: the check that tripped, the step, the log tail."""
+
+    def __init__(self, check: str, step: int | None, message: str, log_tail: str = ""):
+        self.check, self.step, self.log_tail = check, step, log_tail
+        where = f" at step {step}" if step is not None else ""
+        super().__init__(f"run failed ({check}){where}: {message}")
+
+
+@dataclass
+class Result:
+    params: Params
+    series: pd.DataFrame
+    summary: dict
+    final: Config
+    deck: str
+    path: Path | None = None
+    meta: dict = field(default_factory=dict)
+
+
+def lammps_version() -> str:
+    ensure_libmpi()
+    import lammps
+
+    return str(getattr(lammps, "__version__", "")) or "unknown"
+
+
+def parse_samples(text: str) -> dict[str, np.ndarray]:
+    """The deck's sample file -> columns (store.SERIES_COLUMNS); refuses short or ragged rows.
+
+    One row per sample_every running steps: step (since the start of this run), strain, the
+    elastic pressure tensor pxx_el, pyy_el, pxy_el (Eq. 8), elastic energy U_el (Eq. 1, total),
+    contacts, kinetic energy KE (lab frame, total) and the tilt xy after the step.
+    """
+    rows = [ln.split() for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
+    ncol = len(store.SERIES_COLUMNS)
+    bad = [i for i, r in enumerate(rows) if len(r) != ncol]
+    if bad and bad != [len(rows) - 1]:
+        raise RunFailed("samples", None, f"sample file has malformed rows {bad[:5]}")
+    if bad:  # a last line cut by a kill
+        rows = rows[:-1]
+    a = np.array(rows, dtype=float).reshape(-1, ncol)
+    # The setup sample (step 0) is dropped: its forces use the current tilt, while those of every
+    # running step use the tilt of the step before (fix deform moves it at the end of the step).
+    a = a[a[:, 0] > 0]
+    return {c: a[:, k] for k, c in enumerate(store.SERIES_COLUMNS)}
+
+
+def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
+    """Steady-state p, sigma, mu and Bagnold coefficients (Eq. 9) after the discarded fraction.
+
+    p = (pxx + pyy)/2, sigma = -pxy (elastic parts only), mu = sigma/p, B_p = p/rate^2,
+    B_sigma = sigma/rate^2; errors from blocking (stats.py), mu by a blocked jackknife.
+    """
+    strain = series["strain"]
+    s0 = strain[0] + p.discard * (strain[-1] - strain[0])
+    keep = strain >= s0
+    pr = 0.5 * (series["pxx_el"][keep] + series["pyy_el"][keep])
+    sg = -series["pxy_el"][keep]
+    if len(pr) < 2 * stats.MIN_BLOCKS:
+        raise RunFailed(
+            "samples",
+            None,
+            f"only {len(pr)} samples after the discarded {p.discard:.0%}; "
+            f"need >= {2 * stats.MIN_BLOCKS}: lower sample_strain or raise strain",
+        )
+    ep, es = stats.blocking(pr), stats.blocking(sg)
+    em = stats.ratio(sg, pr)
+    ez = stats.blocking(2.0 * series["ncontact"][keep] / p.N)
+    r2 = p.rate**2
+    return {
+        "N": p.N,
+        "phi": p.phi,
+        "rate": p.rate,
+        "strain": p.strain,
+        "Q": p.Q,
+        "seed": p.seed,
+        "p": ep.mean,
+        "p_err": ep.err,
+        "sigma": es.mean,
+        "sigma_err": es.err,
+        "mu": em.mean,
+        "mu_err": em.err,
+        "B_p": ep.mean / r2,
+        "B_p_err": ep.err / r2,
+        "B_sigma": es.mean / r2,
+        "B_sigma_err": es.err / r2,
+        "z": ez.mean,
+        "z_err": ez.err,
+        "tau_p": ep.tau * p.sample_strain,
+        "tau_sigma": es.tau * p.sample_strain,
+        "n_samples": ep.n,
+        "errors_converged": bool(ep.plateau and es.plateau),
+        "strain_start": float(strain[0]),
+        "strain_end": float(strain[-1]),
+    }
+
+
+def _check_samples(series: dict[str, np.ndarray]) -> None:
+    for c in ("pxx_el", "pyy_el", "pxy_el", "U_el", "KE"):
+        bad = ~np.isfinite(series[c])
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise RunFailed(
+                "non-finite",
+                int(series["step"][k]),
+                f"{c} is {series[c][k]} at strain {series['strain'][k]:.6g}",
+            )
+
+
+class _Progress(threading.Thread):
+    """Reads the growing sample file and prints strain done, speed and time left to stderr."""
+
+    def __init__(self, path: Path, p: Params, strain0: float, stream=sys.stderr):
+        super().__init__(daemon=True)
+        self.path, self.p, self.strain0, self.stream = path, p, strain0, stream
+        self.stop = threading.Event()
+        self.t0 = time.monotonic()
+
+    def _last_strain(self) -> float | None:
+        try:
+            with open(self.path, "rb") as f:
+                f.seek(max(0, f.seek(0, 2) - 4096))
+                lines = f.read().decode(errors="replace").splitlines()
+            for ln in reversed(lines[:-1] if len(lines) > 1 else lines):
+                parts = ln.split()
+                if len(parts) == len(store.SERIES_COLUMNS) and not ln.startswith("#"):
+                    return float(parts[1]) - self.strain0
+        except (OSError, ValueError):
+            return None
+        return None
+
+    def run(self):
+        tty = getattr(self.stream, "isatty", lambda: False)()
+        last = 0.0
+        while not self.stop.wait(1.0):
+            done = self._last_strain()
+            if done is None:
+                continue
+            el = time.monotonic() - self.t0
+            frac = min(1.0, done / self.p.strain)
+            speed = done / el if el > 0 else 0.0
+            left = (self.p.strain - done) / speed if speed > 0 else float("inf")
+            eta = (
+                time.strftime("%H:%M:%S", time.gmtime(left)) if math.isfinite(left) else "--:--:--"
+            )
+            if not tty and time.monotonic() - last < 30.0:
+                continue  # a log file gets a line every 30 s, a terminal one updating line
+            last = time.monotonic()
+            line = f"  strain {done:9.4f}/{self.p.strain:g} ({frac:6.1%})  {speed:.3g} strain/s  left {eta} "
+            self.stream.write("\r" + line if tty else line + "\n")
+            self.stream.flush()
+        if tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _workdir(out: Path | None) -> Path:
+    base = out if out is not None else None
+    d = Path(tempfile.mkdtemp(prefix="bagnoldwf-", dir=base))
+    if not deck._SAFE_PATH.match(str(d)):  # e.g. an out folder with spaces: use the system temp dir
+        shutil.rmtree(d, ignore_errors=True)
+        d = Path(tempfile.mkdtemp(prefix="bagnoldwf-"))
+    return d
+
+
+def start_from(path: str | Path) -> Config:
+    """The end state stored in an earlier run file (for --from)."""
+    return store.read_final(path)
+
+
+def run(
+    p: Params,
+    start: Config | str | Path | None = None,
+    *,
+    out: str | Path | None = None,
+    progress: bool = False,
+    keep_workdir: bool = False,
+    cmdargs: tuple[str, ...] = (),
+) -> Result:
+    """Simulate one state point; write ``out/<name>.h5`` if ``out`` is given.
+
+    start: None (random start) or the end state of an earlier run (a Config or its run file).
+    """
+    if isinstance(start, (str, Path)):
+        start = start_from(start)
+    outdir = Path(out) if out is not None else None
+    if outdir is not None:
+        outdir.mkdir(parents=True, exist_ok=True)
+        if not _writable(outdir):
+            raise OSError(f"output folder {outdir} is not writable")
+    wd = _workdir(outdir)
+    try:
+        samples, final_data = wd / "samples.txt", wd / "final.data"
+        if start is None:
+            dstart: deck.RandomStart | deck.DataStart = deck.RandomStart()
+            strain0 = 0.0
+        else:
+            if start.N != p.N:
+                raise ValueError(f"start state has N={start.N}, parameters say N={p.N}")
+            (wd / "start.data").write_text(write_data(start))
+            dstart = deck.DataStart(
+                str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain
+            )
+            strain0 = start.strain
+        d = deck.render(p, dstart, samples_file=str(samples), final_data=str(final_data))
+        (wd / "deck.lmp").write_text(d.text)
+        t0, c0 = time.time(), time.process_time()
+        _execute(d.text, wd, p, strain0, progress, cmdargs)
+        wall, cpu = time.time() - t0, time.process_time() - c0
+        series = parse_samples(samples.read_text())
+        _check_samples(series)
+        final = read_data(final_data.read_text(), {1: M_SMALL, 2: p.m_big})
+        final = (
+            Config(**{**final.__dict__, "strain": float(series["strain"][-1])})
+            if len(series["strain"])
+            else final
+        )
+        summary = summarize(series, p)
+        meta = {
+            "package_version": __version__,
+            "lammps_version": lammps_version(),
+            "deck_sha256": d.sha256,
+            "wall_seconds": wall,
+            "cpu_seconds": cpu,
+            "atom_steps_per_second": p.N * p.nsteps / wall if wall > 0 else float("nan"),
+            "start": "random" if start is None else "config",
+            "status": "done",
+        }
+        res = Result(p, pd.DataFrame(series), summary, final, d.text, None, meta)
+        if outdir is not None:
+            res.path = store.write_run(
+                outdir / f"{p.name}.h5", p, series, final, d.text, summary, meta
+            )
+        return res
+    finally:
+        if not keep_workdir:
+            shutil.rmtree(wd, ignore_errors=True)
+
+
+def _writable(d: Path) -> bool:
+    try:
+        with tempfile.NamedTemporaryFile(dir=d):
+            return True
+    except OSError:
+        return False
+
+
+def _execute(text: str, wd: Path, p: Params, strain0: float, progress: bool, cmdargs) -> None:
+    ensure_libmpi()
+    from lammps import lammps
+
+    log = wd / "log.lammps"
+    lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
+    bar = _Progress(wd / "samples.txt", p, strain0) if progress else None
+    if bar:
+        bar.start()
+    try:
+        lmp.file(str(wd / "deck.lmp"))
+    except Exception as e:  # LAMMPS errors arrive as plain Exceptions with the message
+        tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
+        raise _classify(str(e), tail) from e
+    finally:
+        if bar:
+            bar.stop.set()
+            bar.join()
+        lmp.close()
+
+
+@contextmanager
+def engine(p: Params, start: Config | None, wd: str | Path, cmdargs: tuple[str, ...] = ()):
+    """An embedded LAMMPS with the deck's setup done (model, box, start, sampling, watchdogs) and
+    no step run yet; for tests and cross-checks that drive steps themselves. Closed on exit."""
+    ensure_libmpi()
+    from lammps import lammps
+
+    wd = Path(wd)
+    if start is None:
+        dstart: deck.RandomStart | deck.DataStart = deck.RandomStart()
+    else:
+        (wd / "start.data").write_text(write_data(start))
+        dstart = deck.DataStart(str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain)
+    d = deck.render(
+        p, dstart, samples_file=str(wd / "samples.txt"), final_data=str(wd / "final.data")
+    )
+    lmp = lammps(cmdargs=["-log", str(wd / "log.lammps"), "-screen", "none", "-nocite", *cmdargs])
+    try:
+        lmp.commands_string(d.setup)
+        yield lmp
+    finally:
+        lmp.close()
+
+
+def snapshot(lmp) -> dict[str, np.ndarray]:
+    """Per-atom arrays of a running engine, sorted by atom id: id, type, radius, mass, x, v, f (2D)."""
+    n = int(lmp.extract_global("nlocal"))
+    ids = np.array(lmp.numpy.extract_atom("id", nelem=n), dtype=np.int64).copy()
+    order = np.argsort(ids)
+    out = {"id": ids[order]}
+    for name in ("type", "radius", "rmass"):
+        out[name] = np.array(lmp.numpy.extract_atom(name, nelem=n)).copy()[order]
+    for name in ("x", "v", "f"):
+        out[name] = np.array(lmp.numpy.extract_atom(name, nelem=n, dim=3))[:, :2].copy()[order]
+    lo, hi, xy, _yz, _xz, _per, _chg = lmp.extract_box()
+    out["box"] = np.array([hi[0] - lo[0], hi[1] - lo[1], xy, lo[0], lo[1]])
+    return out
+
+
+def _classify(msg: str, tail: str) -> RunFailed:
+    text = msg + "\n" + tail
+    m = _HALT.search(text)
+    if m:
+        check = {
+            "watch_nan": "non-finite",
+            "watch_ke": "kinetic-energy",
+            "watch_overlap": "overlap",
+        }
+        return RunFailed(check.get(m.group(1), m.group(1)), int(m.group(2)), msg.strip(), tail)
+    m = _LOST.search(text)
+    if m:
+        return RunFailed("lost-atoms", None, msg.strip(), tail)
+    return RunFailed("lammps-error", None, msg.strip(), tail)
+
+
+def summary_json(res: Result) -> str:
+    return json.dumps(res.summary)

@@ -1,0 +1,53 @@
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from bagnoldwf.config import Config, wrap  # noqa: E402
+
+
+@pytest.fixture
+def boundary_config():
+    """16 hand-placed disks in a box of side 8 tilted near a flip (xy = 0.45 L): a small-small pair
+    in the bulk, a small-big pair across the sheared y boundary, a big-big pair across x, a pair
+    across the corner, and isolated disks; random velocities."""
+    L, xy = 8.0, 0.45 * 8.0
+    pos = np.array(
+        [
+            [2.0, 2.0],
+            [2.0 + 0.9 * np.cos(0.5), 2.0 + 0.9 * np.sin(0.5)],
+            [1.0, 0.3],
+            [1.0 + xy + 0.35, L - 0.45],
+            [0.25, 5.0],
+            [L - 0.6, 5.2],
+            [L - 0.2, L - 0.3],
+            [0.3 + xy, 0.25],
+            [4.5, 4.0],
+            [5.5, 6.8],
+            [6.5, 2.0],
+            [4.0, 6.5],
+            [5.0, 1.2],
+            [6.8, 4.2],
+            [3.0, 3.8],
+            [2.8, 6.5],
+        ]
+    )
+    pos[:, 0] %= L
+    types = np.array([1, 1, 2, 1, 2, 2, 1, 2] + [1, 2] * 4)
+    rng = np.random.default_rng(1)
+    vel = rng.normal(scale=0.05, size=(16, 2))
+    pos, vel = wrap(pos, vel, L, L, xy, 0.0)
+    return Config(
+        ids=np.arange(1, 17),
+        types=types,
+        diameters=np.where(types == 1, 1.0, 1.4),
+        masses=np.where(types == 1, 1.0, 1.96),
+        pos=pos,
+        vel=vel,
+        Lx=L,
+        Ly=L,
+        xy=xy,
+    )
