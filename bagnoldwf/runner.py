@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
 from . import __version__, deck, stats, store
 from ._mpiload import ensure_libmpi
@@ -42,13 +41,22 @@ class RunFailed(RuntimeError):
 
 @dataclass
 class Result:
+    """One finished run: parameters, samples (``columns``; ``series`` as a DataFrame), the
+    steady-state ``summary``, the end state ``final``, the deck, the run file and metadata."""
+
     params: Params
-    series: pd.DataFrame
+    columns: dict
     summary: dict
     final: Config
     deck: str
     path: Path | None = None
     meta: dict = field(default_factory=dict)
+
+    @property
+    def series(self):
+        import pandas as pd  # imported on use: it costs a quarter second at start-up
+
+        return pd.DataFrame(self.columns)
 
 
 def lammps_version() -> str:
@@ -260,7 +268,7 @@ def run(
             "start": "random" if start is None else "config",
             "status": "done",
         }
-        res = Result(p, pd.DataFrame(series), summary, final, d.text, None, meta)
+        res = Result(p, series, summary, final, d.text, None, meta)
         if outdir is not None:
             res.path = store.write_run(
                 outdir / f"{p.name}.h5", p, series, final, d.text, summary, meta
