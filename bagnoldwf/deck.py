@@ -25,6 +25,9 @@ KE_FACTOR, KE_FLOOR = 100.0, 1.0
 UEL_MAX = 0.5
 
 
+PAIR_BLOCKS = {"harmonic"}  #: contact-force blocks known to reproduce Eqs. (2), (3) exactly
+
+
 class DeckError(ValueError):
     """A deck cannot be rendered from these inputs (bad path, missing template, bad start)."""
 
@@ -176,13 +179,26 @@ def render(
     *,
     samples_file: str = "samples.txt",
     final_data: str = "final.data",
+    pair: str = "harmonic",
+    extra_vars: dict[str, str] | None = None,
 ) -> Deck:
-    """The complete deck for one state point. Pure: reads templates, writes nothing."""
+    """The complete deck for one state point. Pure: reads templates, writes nothing.
+
+    pair: the contact-force block ``lammps_inputs/pair_<pair>.lmp``; it must define the pair
+    style, ``compute pel`` (the elastic pressure tensor, Eq. 8) and ``compute uel`` (the elastic
+    energy). extra_vars: further numeric LAMMPS variables such a block needs (checked numbers).
+    """
+    if pair not in PAIR_BLOCKS:
+        raise DeckError(f"pair={pair!r} unknown: allowed {sorted(PAIR_BLOCKS)}")
     start = start or RandomStart()
     if p.alpha != 2:
         raise DeckError("alpha=2.5 (Hertzian) has no deck yet; only alpha=2 is implemented")
     files = {"samples_file": samples_file, "final_data": final_data}
     v = values(p, start, files)
+    for k, val in (extra_vars or {}).items():
+        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", k):
+            raise DeckError(f"deck variable name {k!r} is not an identifier")
+        v[k] = _path(val, k) if isinstance(val, (str, Path)) else _num(val)
     xy0 = 0.0 if isinstance(start, RandomStart) else start.xy
     Ly = p.L if isinstance(start, RandomStart) else start.Ly
     flip_first, segs = segments(xy0, float(v["Lx"]), Ly, p.rate, p.dt, p.nsteps)

@@ -31,7 +31,9 @@ def pair_blocks(p: Params) -> dict[str, tuple[str, bool]]:
     d = {ij: t[ij]["d"] for ij in t}
     kd = p.k_d
     pairs = [(1, 1), (1, 2), (2, 2)]
-    hyb = "\n".join(f"pair_coeff {i} {j} harmonic/cut {0.5 * k[(i, j)]!r} {d[(i, j)]!r}" for i, j in pairs)
+    hyb = "\n".join(
+        f"pair_coeff {i} {j} harmonic/cut {0.5 * k[(i, j)]!r} {d[(i, j)]!r}" for i, j in pairs
+    )
     out = {
         "harmonic/cut + granular damping (default)": (
             f"pair_style hybrid/overlay harmonic/cut granular\n{hyb}\n"
@@ -47,14 +49,19 @@ def pair_blocks(p: Params) -> dict[str, tuple[str, bool]]:
         ),
         "granular elastic + granular damping": (
             "pair_style hybrid/overlay granular granular\n"
-            + "\n".join(f"pair_coeff {i} {j} granular 1 hooke {k[(i, j)]!r} 0.0 {GRAN}" for i, j in pairs)
+            + "\n".join(
+                f"pair_coeff {i} {j} granular 1 hooke {k[(i, j)]!r} 0.0 {GRAN}" for i, j in pairs
+            )
             + f"\npair_coeff * * granular 2 hooke 0.0 {kd!r} {GRAN}\n"
             "compute pel all pressure NULL pair/hybrid granular 1\ncompute uel all pair granular 1\n",
             True,
         ),
         "harmonic/cut + dpd/ext/tstat (T=0, s=0)": (
             f"pair_style hybrid/overlay harmonic/cut dpd/ext/tstat 0.0 0.0 1.4 12345\n{hyb}\n"
-            + "\n".join(f"pair_coeff {i} {j} dpd/ext/tstat {kd!r} 0.0 0.0 0.0 {d[(i, j)]!r}" for i, j in pairs)
+            + "\n".join(
+                f"pair_coeff {i} {j} dpd/ext/tstat {kd!r} 0.0 0.0 0.0 {d[(i, j)]!r}"
+                for i, j in pairs
+            )
             + "\ncompute pel all pressure NULL pair/hybrid harmonic/cut\ncompute uel all pair harmonic/cut\n",
             True,
         ),
@@ -66,7 +73,9 @@ def variant_setup(p: Params, wd: str, block: str) -> str:
     d = deck.render(p, samples_file=f"{wd}/samples.txt", final_data=f"{wd}/final.data")
     s = d.setup
     a = s.index("pair_style      hybrid/overlay")
-    b = s.index("compute         uel all pair harmonic/cut") + len("compute         uel all pair harmonic/cut\n")
+    b = s.index("compute         uel all pair harmonic/cut") + len(
+        "compute         uel all pair harmonic/cut\n"
+    )
     return s[:a] + block + s[b:]
 
 
@@ -102,8 +111,20 @@ def main() -> None:
     times = {name: [] for name in blocks}
     for _ in range(a.repeats):  # interleaved, so drifts of the machine hit all variants alike
         for k, name in enumerate(blocks):
-            cmd = [sys.executable, __file__, "--one", str(k), "--N", str(a.N), "--phi", str(a.phi),
-                   "--rate", str(a.rate), "--steps", str(a.steps)]
+            cmd = [
+                sys.executable,
+                __file__,
+                "--one",
+                str(k),
+                "--N",
+                str(a.N),
+                "--phi",
+                str(a.phi),
+                "--rate",
+                str(a.rate),
+                "--steps",
+                str(a.steps),
+            ]
             r = subprocess.run(cmd, capture_output=True, text=True)
             try:
                 times[name].append(float(r.stdout.split()[0]))
@@ -111,11 +132,15 @@ def main() -> None:
                 print(f"{name}: failed: {(r.stderr or r.stdout).strip().splitlines()[-1:]}")
                 times[name].append(float("nan"))
     base = statistics.median(times[next(iter(blocks))])
-    print(f"N={a.N} phi={a.phi} rate={a.rate}: {a.steps} steps x {a.repeats}, sampling every {p.sample_every} steps")
+    print(
+        f"N={a.N} phi={a.phi} rate={a.rate}: {a.steps} steps x {a.repeats}, sampling every {p.sample_every} steps"
+    )
     print(f"{'formulation':46s} {'M atom-steps/s':>15s} {'speed vs default':>17s}  Eq. (8) exact")
     for name, (_block, exact) in blocks.items():
         t = statistics.median(times[name])
-        print(f"{name:46s} {a.N * a.steps / t / 1e6:15.2f} {base / t:17.3f}  {'yes' if exact else 'no'}")
+        print(
+            f"{name:46s} {a.N * a.steps / t / 1e6:15.2f} {base / t:17.3f}  {'yes' if exact else 'no'}"
+        )
 
 
 if __name__ == "__main__":

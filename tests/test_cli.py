@@ -10,7 +10,20 @@ import pytest
 from bagnoldwf import store
 
 BIN = Path(sys.executable).parent / "bagnoldwf"
-OPTS = ["--N", "64", "--phi", "0.85", "--rate", "1e-2", "--strain", "1.0", "--sample-strain", "0.002", "--seed", "5"]
+OPTS = [
+    "--N",
+    "64",
+    "--phi",
+    "0.85",
+    "--rate",
+    "1e-2",
+    "--strain",
+    "1.0",
+    "--sample-strain",
+    "0.002",
+    "--seed",
+    "5",
+]
 
 
 def cli(*args, check=True):
@@ -20,7 +33,20 @@ def cli(*args, check=True):
 def test_run_json_and_from_chain(tmp_path):
     r = cli("run", *OPTS, "--out", str(tmp_path), "--json")
     s = json.loads(r.stdout)
-    for k in ("p", "p_err", "sigma", "sigma_err", "mu", "mu_err", "B_p", "B_p_err", "N", "phi", "rate", "strain"):
+    for k in (
+        "p",
+        "p_err",
+        "sigma",
+        "sigma_err",
+        "mu",
+        "mu_err",
+        "B_p",
+        "B_p_err",
+        "N",
+        "phi",
+        "rate",
+        "strain",
+    ):
         assert k in s
     assert s["N"] == 64 and s["rate"] == 1e-2
     (h5,) = tmp_path.glob("*.h5")

@@ -1,0 +1,31 @@
+"""Critical-scaling analysis of Bagnold rheology (Vagberg, Olsson & Teitel, PRE 93, 052902 (2016)).
+
+Reads the state-point table of ``shared/MODEL.md``; never imports lammps, h5py or bagnoldwf.
+
+Modules: ``table`` (reading, validation), ``models`` (Eqs. 11/35, 18/36, 47), ``fit`` (weighted
+Levenberg-Marquardt with the iterated selection of note [39]), ``exponents`` (derived exponents),
+``scan`` (window scans and the drift verdict), ``hardcore`` (Sec. V D laws), ``figures``,
+``synthetic`` (seeded validation tables) and ``cli`` (``bagnold-analysis``).
+"""
+
+from .errors import AnalysisError
+from .exponents import derived_exponents, exponents_from_beta_y
+from .fit import FitResult, fit_scaling
+from .hardcore import fit_dilatancy, fit_friction_phi, fit_friction_rate, hardcore_analysis
+from .scan import ScanResult, scan
+from .table import load_table
+
+__all__ = [
+    "AnalysisError",
+    "FitResult",
+    "ScanResult",
+    "derived_exponents",
+    "exponents_from_beta_y",
+    "fit_dilatancy",
+    "fit_friction_phi",
+    "fit_friction_rate",
+    "fit_scaling",
+    "hardcore_analysis",
+    "load_table",
+    "scan",
+]

@@ -1,0 +1,222 @@
+"""``bagnold-analysis``: fit, scan, hardcore and figures over a state-point table.
+
+Exit status: 0 success; 1 the (single) fit did not converge (its JSON still says why);
+2 bad input (the message goes to stderr). With ``--json`` stdout holds exactly one JSON document.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import AnalysisError
+from .exponents import exponents_from_beta_y
+from .fit import fit_scaling
+from .hardcore import hardcore_analysis
+from .scan import DEFAULT_X_MAX, scan
+from .table import load_table
+
+DEFAULT_FIT_X_MAX = 0.4  # the paper's working window (Sec. V A)
+
+
+def _float_or_none(s: str):
+    return None if s.lower() in ("none", "inf", "all") else float(s)
+
+
+def _floats(s: str):
+    return [_float_or_none(v) for v in s.split(",") if v.strip()]
+
+
+def _pairs(s: str | None) -> dict:
+    """'q=0.4,inv_znu=0.4' or 'beta=5.7,y=1' -> {name: value}; beta and y become q, inv_znu."""
+    if not s:
+        return {}
+    out = {}
+    for item in s.split(","):
+        if "=" not in item:
+            raise AnalysisError(f"expected name=value in {s!r}")
+        k, v = item.split("=", 1)
+        out[k.strip()] = float(v)
+    if "beta" in out or "y" in out:
+        if not ("beta" in out and "y" in out):
+            raise AnalysisError("fix beta and y together (they determine q and 1/z nu)")
+        out["q"], out["inv_znu"] = exponents_from_beta_y(out.pop("beta"), out.pop("y"))
+    return out
+
+
+def _emit(obj, as_json: bool, text: str):
+    if as_json:
+        json.dump(obj, sys.stdout, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        print(text)
+
+
+def _fit_text(d: dict) -> str:
+    keys = ["phi_J", "q", "inv_znu", "omega_z", "c1", "c2", "beta", "y", "omega_nu", "a", "b"]
+    lines = [f"{d['observable']} / {d['model']}  rate_max={d['rate_max']}  x_max={d['x_max']}"]
+    for k in keys:
+        if k in d and d[k] is not None:
+            lines.append(
+                f"  {k:9s} = {d[k]:.6g} +- {d[k + '_err'] if d[k + '_err'] is not None else 'n/a'}"
+            )
+    lines.append(
+        f"  chi2_dof = {d['chi2_dof']}  n_points = {d['n_points']}  converged = {d['converged']}"
+    )
+    lines.append(f"  {d['message']}")
+    lines += [f"  warning: {w}" for w in d["warnings"]]
+    return "\n".join(lines)
+
+
+def _main_fit(a) -> int:
+    r = fit_scaling(
+        a.table, a.observable, a.model, rate_max=a.rate_max, x_max=a.x_max, phi_min=a.phi_min,
+        phi_max=a.phi_max, order=a.order, order2=a.order2, start=_pairs(a.start),
+        fixed=_pairs(a.fix), drop_invalid=a.drop_invalid,
+    )  # fmt: skip
+    d = r.to_dict()
+    _emit(d, a.json, _fit_text(d))
+    return 0 if r.converged else 1
+
+
+def _main_scan(a) -> int:
+    res = scan(
+        a.table, observables=a.observable.split(","), models=a.model.split(","),
+        rate_max=a.rate_max, x_max=a.x_max, phi_min=a.phi_min, phi_max=a.phi_max,
+        order=a.order, order2=a.order2, drop_invalid=a.drop_invalid, threshold=a.threshold,
+        fixed=_pairs(a.fix),
+    )  # fmt: skip
+    if a.out:
+        out = Path(a.out)
+        out.mkdir(parents=True, exist_ok=True)
+        res.to_frame().to_csv(out / "scan.csv", index=False)
+        (out / "verdict.json").write_text(json.dumps(res.verdict, indent=1, allow_nan=False))
+        from .figures import fig_scan
+
+        for m in {f.model for f in res.fits}:
+            for which in ("params", "exponents") + (("omega",) if m == "corrections" else ()):
+                fig_scan(res, m, out / f"scan_{m}_{which}.png", which)
+    verdict = "\n".join(res.verdict["summary"])
+    if a.json:
+        _emit(res.to_json_list(), True, "")
+        print(verdict, file=sys.stderr)
+    else:
+        df = res.to_frame()
+        cols = [c for c in ("observable", "model", "rate_max", "x_max", "converged", "chi2_dof",
+                            "n_points", "phi_J", "phi_J_err", "q", "q_err", "inv_znu",
+                            "inv_znu_err", "beta", "beta_err", "omega_z", "omega_z_err")
+                if c in df]  # fmt: skip
+        print(df[cols].to_string(index=False))
+        print("\nverdict:\n" + verdict)
+    return 0
+
+
+def _main_hardcore(a) -> int:
+    res = hardcore_analysis(a.table, phi_mu=a.phi_mu, phi_J=a.phi_J, tol_sigma=a.tol_sigma,
+                            I_max=a.I_max)  # fmt: skip
+    d = {k: v.to_dict() for k, v in res.items()}
+    text = "\n".join(
+        f"{k}: " + ", ".join(f"{n}={v:.5g}" for n, v in dd.items()
+                             if isinstance(v, float) and not n.endswith("_err"))
+        + f" (converged={dd['converged']}, n={dd['n_points']})"
+        for k, dd in d.items()
+    )  # fmt: skip
+    _emit(d, a.json, text + "\nrule: " + d["dilatancy"]["rule"])
+    return 0
+
+
+def _main_figures(a) -> int:
+    from .figures import make_all
+
+    table = load_table(a.table)
+    leading, corr = {}, {}
+    for obs in ("p", "sigma"):
+        kw = dict(rate_max=a.rate_max, x_max=a.x_max, drop_invalid=a.drop_invalid)
+        leading[obs] = fit_scaling(table, obs, "leading", **kw)
+        corr[obs] = fit_scaling(table, obs, "corrections", leading=leading[obs], **kw)
+    sc = None
+    if not a.no_scan:
+        sc = scan(table, rate_max=a.scan_rate_max, x_max=a.scan_x_max, drop_invalid=a.drop_invalid)
+    try:
+        hc = hardcore_analysis(table)
+    except AnalysisError as exc:
+        print(f"hard-core figures skipped: {exc}", file=sys.stderr)
+        hc = None
+    paths = make_all(table, a.out, leading=leading, corrections=corr, scan=sc, hardcore=hc)
+    _emit({"figures": [str(p) for p in paths]}, a.json, "\n".join(str(p) for p in paths))
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="bagnold-analysis", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    def common(sp, multi=False):
+        sp.add_argument("table", help="CSV with columns phi, rate, p, p_err, sigma, sigma_err")
+        sp.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+        sp.add_argument("--drop-invalid", action="store_true",
+                        help="drop rows with NaN/non-positive values or errors instead of failing")  # fmt: skip
+        sp.add_argument("--phi-min", type=float)
+        sp.add_argument("--phi-max", type=float)
+        sp.add_argument("--order", type=int, help="order of f1 (default 5; 4 with corrections)")
+        sp.add_argument("--order2", type=int, help="order of f2 in Eq. (36) (default 3)")
+        sp.add_argument("--fix", help="hold parameters, e.g. q=0.4,inv_znu=0.4 or beta=5.7,y=1")
+
+    f = sub.add_parser("fit", help="one fit in one window")
+    common(f)
+    f.add_argument("--observable", choices=("p", "sigma"), default="p")
+    f.add_argument("--model", choices=("leading", "corrections", "log"), default="leading")
+    f.add_argument("--rate-max", type=_float_or_none, default=None, help="default: all rates")
+    f.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
+                   help=f"|x| cut (default {DEFAULT_FIT_X_MAX}; 'none' for no cut)")  # fmt: skip
+    f.add_argument("--start", help="starting values, e.g. phi_J=0.843,inv_znu=0.3")
+    f.set_defaults(func=_main_fit)
+
+    s = sub.add_parser("scan", help="fits over a rate_max x x_max grid, with the drift verdict")
+    common(s)
+    s.add_argument("--observable", default="p,sigma", help="comma list (default p,sigma)")
+    s.add_argument("--model", default="leading,corrections", help="comma list")
+    s.add_argument(
+        "--rate-max", type=_floats, default=None, help="comma list (default: from table)"
+    )
+    s.add_argument("--x-max", type=_floats, default=list(DEFAULT_X_MAX), help="comma list")
+    s.add_argument("--threshold", type=float, default=3.0, help="drift/agreement threshold, sigma")
+    s.add_argument("--out", help="directory for scan.csv, verdict.json and the scan plots")
+    s.set_defaults(func=_main_scan)
+
+    h = sub.add_parser("hardcore", help="dilatancy and friction laws, Sec. V D")
+    h.add_argument("table")
+    h.add_argument("--json", action="store_true")
+    h.add_argument("--phi-mu", type=float, help="phi for mu(rate), Eq. (38)")
+    h.add_argument("--phi-J", type=float, help="fix phi_J in Eq. (32) and use it to choose phi-mu")
+    h.add_argument("--tol-sigma", type=float, default=2.0)
+    h.add_argument("--I-max", type=float, default=1e-2)
+    h.set_defaults(func=_main_hardcore)
+
+    g = sub.add_parser("figures", help="write all figures")
+    g.add_argument("table")
+    g.add_argument("--out", required=True)
+    g.add_argument("--json", action="store_true")
+    g.add_argument("--drop-invalid", action="store_true")
+    g.add_argument("--rate-max", type=_float_or_none, default=None)
+    g.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX)
+    g.add_argument("--scan-rate-max", type=_floats, default=None)
+    g.add_argument("--scan-x-max", type=_floats, default=list(DEFAULT_X_MAX))
+    g.add_argument("--no-scan", action="store_true", help="skip the scan (faster)")
+    g.set_defaults(func=_main_figures)
+    return p
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except AnalysisError as exc:
+        print(f"bagnold-analysis: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

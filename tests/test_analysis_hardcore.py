@@ -1,0 +1,82 @@
+"""Hard-core limit (Sec. V D): point selection rule and the three constituent-law fits."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from analysis.hardcore import (
+    fit_dilatancy,
+    fit_friction_phi,
+    fit_friction_rate,
+    hardcore_analysis,
+    hardcore_points,
+)
+from analysis.synthetic import synthetic_table
+
+
+def _table(phi, rate, p, sigma, rel=0.01, seed=0):
+    rng = np.random.default_rng(seed)
+    p = p * (1 + rel * rng.standard_normal(p.size))
+    sigma = sigma * (1 + rel * rng.standard_normal(p.size))
+    return pd.DataFrame({"phi": phi, "rate": rate, "p": p, "p_err": rel * np.abs(p),
+                         "sigma": sigma, "sigma_err": rel * np.abs(sigma)})  # fmt: skip
+
+
+def test_hardcore_rule_keeps_rate_independent_bagnold_coefficients():
+    rates = np.array([1e-7, 1e-6, 1e-5, 1e-4])
+    phi = np.repeat([0.80, 0.84], 4)
+    rate = np.tile(rates, 2)
+    B = np.where(phi == 0.80, 1e6, 1e6 * (rate / 1e-7) ** -0.5)  # 0.84: B depends on rate
+    B = np.where((phi == 0.80) & (rate == 1e-4), 0.5e6, B)  # 0.80: leaves the plateau at 1e-4
+    t = pd.DataFrame({"phi": phi, "rate": rate, "p": B * rate**2, "p_err": 1e-3 * B * rate**2,
+                      "sigma": 0.1 * B * rate**2, "sigma_err": 1e-4 * B * rate**2})  # fmt: skip
+    pts = hardcore_points(t)
+    assert set(pts["phi"]) == {0.80}
+    assert sorted(pts["rate"]) == [1e-7, 1e-6, 1e-5]
+    np.testing.assert_allclose(pts["I"], pts["rate"] / np.sqrt(pts["p"]))
+
+
+def test_dilatancy_fit_recovers_power_law():
+    phi = np.linspace(0.80, 0.838, 15)
+    I = 2.0 * (0.8420 - phi) ** (1 / 0.40)
+    rate = np.full(phi.size, 1e-7)
+    p = (rate / I) ** 2
+    pts = _table(phi, rate, p, 0.1 * p, rel=0.004, seed=3)
+    pts["I"] = pts["rate"] / np.sqrt(pts["p"])
+    pts["I_err"] = 0.5 * pts["I"] * pts["p_err"] / pts["p"]
+    r = fit_dilatancy(pts)
+    assert r.converged
+    for name, true in (("phi_J", 0.8420), ("a", 0.40), ("C", 2.0)):
+        assert abs(r.value(name) - true) < 3 * r.stderr[r.names.index(name)], name
+    assert r.derived["beta"][0] == pytest.approx(2 / r.value("a"))
+
+
+def test_friction_laws_recover_parameters():
+    rng = np.random.default_rng(5)
+    phi = np.linspace(0.825, 0.8415, 18)
+    mu = 0.095 + 1.5 * (0.8420 - phi) ** 1.0
+    e = np.full(phi.size, 2e-4)
+    pts = pd.DataFrame({"phi": phi, "mu": mu + e * rng.standard_normal(phi.size), "mu_err": e})
+    r = fit_friction_phi(pts, phi_J=0.8420)
+    assert r.converged
+    assert abs(r.value("omega_nu") - 1.0) < 3 * r.stderr[1]
+    assert abs(r.value("mu_J") - 0.095) < 3 * r.stderr[2]
+
+    rate = np.geomspace(2e-8, 1e-4, 12)
+    mu_r = 0.1 + 0.8 * rate**0.4
+    t = _table(np.full(12, 0.8420), rate, np.ones(12), mu_r, rel=1e-9)
+    t["mu"] = mu_r + 2e-4 * rng.standard_normal(12)
+    t["mu_err"] = 2e-4
+    fr = fit_friction_rate(t, 0.8420)
+    assert fr.converged
+    assert abs(fr.value("omega_z") - 0.4) < 3 * fr.stderr[2]
+
+
+def test_hardcore_analysis_on_crossover_table():
+    t = synthetic_table(kind="crossover", x_sample_max=None, seed=3)
+    res = hardcore_analysis(t)
+    dil = res["dilatancy"]
+    assert dil.converged and dil.n_points >= 10
+    assert dil.value("phi_J") > dil.points["phi"].max()
+    assert 0.2 < dil.value("a") < 0.7
+    assert "B_p" in dil.rule and res["friction_rate"].n_points >= 4

@@ -1,0 +1,59 @@
+"""Scaling forms (Eqs. 11/35, 18/36, 47): analytic Jacobians against finite differences."""
+
+import numpy as np
+import pytest
+
+from analysis.models import CorrectionsModel, LeadingModel, LogModel, corrections_form, leading_form
+
+RNG = np.random.default_rng(0)
+PHI = RNG.uniform(0.838, 0.846, 40)
+RATE = 10 ** RNG.uniform(-7.5, -4, 40)
+
+THETAS = {
+    "leading": (LeadingModel(), [0.842, 0.4, 0.3, -1.0, 3.0, -1.0, -0.5, 0.4, 0.1]),
+    "corrections": (
+        CorrectionsModel(),
+        [0.842, 0.4, 0.3, 0.45, -1.0, 3.0, -1.0, -0.5, 0.4, 5.0, 1.0, -0.3, 0.2],
+    ),
+    "log": (LogModel(), [0.842, 0.4, 0.3, 0.2, -0.3, -1.0, 3.0, -1.0, -0.5, 0.4, 0.1]),
+}
+
+
+@pytest.mark.parametrize("kind", list(THETAS))
+def test_jacobian_matches_central_differences(kind):
+    model, theta = THETAS[kind]
+    theta = np.array(theta)
+    ln_r = np.log(RATE)
+    J = model.jacobian(theta, PHI, ln_r)
+    assert J.shape == (PHI.size, len(model.names))
+    for k in range(theta.size):
+        h = 1e-6 * max(1.0, abs(theta[k])) if k else 1e-8  # phi_J enters divided by rate^(1/z nu)
+        tp, tm = theta.copy(), theta.copy()
+        tp[k] += h
+        tm[k] -= h
+        fd = (model.value(tp, PHI, ln_r) - model.value(tm, PHI, ln_r)) / (2 * h)
+        # truncation error ~h^2 (rtol); round-off ~1e-16 |O| / h per point (atol, with margin)
+        roundoff = 1e-14 * np.abs(model.value(theta, PHI, ln_r)) / h
+        assert np.all(np.abs(J[:, k] - fd) <= 1e-5 * np.abs(fd) + roundoff), model.names[k]
+
+
+def test_model_values_match_the_plain_functions():
+    model, theta = THETAS["corrections"]
+    th = np.array(theta)
+    v = model.value(th, PHI, np.log(RATE))
+    ref = corrections_form(PHI, RATE, *th[:4], th[4:9], th[9:])
+    np.testing.assert_allclose(v, ref, rtol=1e-12)
+
+
+def test_corrections_reduce_to_leading_when_b0_is_zero():
+    a = [-1.0, 3.0, -1.0, -0.5, 0.4]
+    lead = leading_form(PHI, RATE, 0.842, 0.4, 0.3, a)
+    corr = corrections_form(PHI, RATE, 0.842, 0.4, 0.3, 0.5, a, [0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(corr, lead, rtol=1e-14)
+
+
+def test_rate_exponent_at_phi_J_is_q():
+    """Eq. (12): at phi = phi_J the leading form is rate^q f1(0)."""
+    r = np.array([1e-6, 1e-5])
+    v = leading_form(np.full(2, 0.842), r, 0.842, 0.37, 0.3, [0.2, 1.0])
+    assert np.log(v[1] / v[0]) / np.log(10) == pytest.approx(0.37, rel=1e-12)
