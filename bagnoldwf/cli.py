@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import sys
 from pathlib import Path
 
 from .model import ParameterError, Params
+
+#: modules under bagnoldwf/ that add sub-commands through register(subparsers)
+EXTRA_COMMANDS: list[str] = []
 
 _FIELDS = [
     # (option, Params field, type, help)
@@ -24,7 +28,8 @@ _FIELDS = [
 ]
 
 
-def _add_params(ap: argparse.ArgumentParser) -> None:
+def add_params(ap: argparse.ArgumentParser) -> None:
+    """The Params options (--N, --phi, --rate, ...) and --from, shared by run-like commands."""
     d = Params()
     for opt, name, typ, hlp in _FIELDS:
         ap.add_argument(
@@ -42,7 +47,7 @@ def _add_params(ap: argparse.ArgumentParser) -> None:
     )
 
 
-def _params(a: argparse.Namespace) -> Params:
+def params_from_args(a: argparse.Namespace) -> Params:
     return Params(**{name: getattr(a, name) for _o, name, _t, _h in _FIELDS})
 
 
@@ -57,7 +62,7 @@ def _start(a):
 def _main_run(a) -> int:
     from . import runner
 
-    p = _params(a)
+    p = params_from_args(a)
     start = _start(a)
     if not a.json:
         print(
@@ -97,7 +102,7 @@ def _main_run(a) -> int:
 def _main_deck(a) -> int:
     from . import deck
 
-    p = _params(a)
+    p = params_from_args(a)
     if a.start is None:
         start = deck.RandomStart()
     else:
@@ -115,19 +120,21 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="bagnoldwf", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="simulate one (phi, rate) state point")
-    _add_params(r)
+    add_params(r)
     r.add_argument("--out", metavar="DIR", help="write DIR/<name>.h5")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=_main_run)
     d = sub.add_parser("deck", help="print the complete LAMMPS deck (runs under a plain lmp)")
-    _add_params(d)
+    add_params(d)
     d.add_argument("--samples", default="samples.txt", help="sample file the deck writes")
     d.add_argument("--final", default="final.data", help="end-state data file the deck writes")
     d.add_argument(
         "--data", default="start.data", help="with --from: where to write the start data"
     )
     d.set_defaults(func=_main_deck)
+    for name in EXTRA_COMMANDS:  # each module has register(subparsers) adding its command(s)
+        importlib.import_module(f"bagnoldwf.{name}").register(sub)
     return ap
 
 

@@ -218,11 +218,15 @@ def run(
     progress: bool = False,
     keep_workdir: bool = False,
     cmdargs: tuple[str, ...] = (),
+    pair: str = "auto",
 ) -> Result:
     """Simulate one state point; write ``out/<name>.h5`` if ``out`` is given.
 
     start: None (random start) or the end state of an earlier run (a Config or its run file).
+    pair: the contact-force formulation (deck.PAIR_BLOCKS); "auto" takes the compiled plugin
+    pair style where it is available and the stock exact formulation otherwise.
     """
+    pair, extra = choose_pair(pair)
     if isinstance(start, (str, Path)):
         start = start_from(start)
     outdir = Path(out) if out is not None else None
@@ -244,7 +248,14 @@ def run(
                 str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain
             )
             strain0 = start.strain
-        d = deck.render(p, dstart, samples_file=str(samples), final_data=str(final_data))
+        d = deck.render(
+            p,
+            dstart,
+            samples_file=str(samples),
+            final_data=str(final_data),
+            pair=pair,
+            extra_vars=extra,
+        )
         (wd / "deck.lmp").write_text(d.text)
         t0, c0 = time.time(), time.process_time()
         _execute(d.text, wd, p, strain0, progress, cmdargs)
@@ -266,6 +277,7 @@ def run(
             "cpu_seconds": cpu,
             "atom_steps_per_second": p.N * p.nsteps / wall if wall > 0 else float("nan"),
             "start": "random" if start is None else "config",
+            "pair": pair,
             "status": "done",
         }
         res = Result(p, series, summary, final, d.text, None, meta)
@@ -308,8 +320,33 @@ def _execute(text: str, wd: Path, p: Params, strain0: float, progress: bool, cmd
         lmp.close()
 
 
+def choose_pair(pair: str = "auto") -> tuple[str, dict]:
+    """(deck pair block, extra deck variables) for a formulation name; see run()."""
+    if pair == "auto":
+        try:
+            from . import plugin
+        except ImportError:
+            return "harmonic", {}
+        return plugin.choose()
+    if pair not in deck.PAIR_BLOCKS:
+        raise ValueError(
+            f"pair={pair!r} unknown: allowed 'auto' or one of {sorted(deck.PAIR_BLOCKS)}"
+        )
+    if pair == "harmonic":
+        return "harmonic", {}
+    from . import plugin
+
+    return plugin.deck_options(pair)
+
+
 @contextmanager
-def engine(p: Params, start: Config | None, wd: str | Path, cmdargs: tuple[str, ...] = ()):
+def engine(
+    p: Params,
+    start: Config | None,
+    wd: str | Path,
+    cmdargs: tuple[str, ...] = (),
+    pair: str = "harmonic",
+):
     """An embedded LAMMPS with the deck's setup done (model, box, start, sampling, watchdogs) and
     no step run yet; for tests and cross-checks that drive steps themselves. Closed on exit."""
     ensure_libmpi()
