@@ -11,7 +11,7 @@ from pathlib import Path
 from .model import ParameterError, Params
 
 #: modules under bagnoldwf/ that add sub-commands through register(subparsers)
-EXTRA_COMMANDS: list[str] = []
+EXTRA_COMMANDS: list[str] = ["sweepcli"]
 
 _FIELDS = [
     # (option, Params field, type, help)
@@ -39,6 +39,12 @@ def add_params(ap: argparse.ArgumentParser) -> None:
             default=getattr(d, name),
             help=f"{hlp} [default {getattr(d, name)}]",
         )
+    ap.add_argument(
+        "--pair",
+        default="auto",
+        choices=["auto", "harmonic", "plugin"],
+        help="contact-force formulation: auto = the compiled plugin if available, else stock",
+    )
     ap.add_argument(
         "--from",
         dest="start",
@@ -68,7 +74,7 @@ def _main_run(a) -> int:
         print(
             f"bagnoldwf run {p.name}: {p.nsteps} steps of dt={p.dt}, L={p.L:.6g}", file=sys.stderr
         )
-    res = runner.run(p, start, out=a.out, progress=not a.no_progress and not a.json)
+    res = runner.run(p, start, out=a.out, progress=not a.no_progress and not a.json, pair=a.pair)
     s = res.summary
     if a.json:
         print(json.dumps(s))
@@ -112,7 +118,13 @@ def _main_deck(a) -> int:
         data = Path(a.data)
         data.write_text(write_data(cfg))
         start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    sys.stdout.write(deck.render(p, start, samples_file=a.samples, final_data=a.final).text)
+    from .runner import choose_pair
+
+    pair, extra = choose_pair(a.pair)
+    d = deck.render(
+        p, start, samples_file=a.samples, final_data=a.final, pair=pair, extra_vars=extra
+    )
+    sys.stdout.write(d.text)
     return 0
 
 

@@ -57,6 +57,17 @@ class Config:
     def N(self) -> int:
         return len(self.ids)
 
+    def sha256(self) -> str:
+        """Hash of the state (ids, types, diameters, positions, velocities, box): chains record
+        the start and end state of every run, so a chain can be checked link by link."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for a in (self.ids, self.types, self.diameters, self.pos, self.vel):
+            h.update(np.ascontiguousarray(a).tobytes())
+        h.update(np.array([self.Lx, self.Ly, self.xy]).tobytes())
+        return h.hexdigest()
+
 
 def wrap(pos: np.ndarray, vel: np.ndarray, Lx: float, Ly: float, xy: float, dxy_dt: float = 0.0):
     """Wrap positions into the tilted box; an image shift by -n Ly in y shifts x by -n xy and vx by

@@ -14,7 +14,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from .model import D_SMALL, M_SMALL, Params
+import numpy as np
+
+from .model import D_SMALL, K_E, M_SMALL, Params
 
 TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "lammps_inputs"
 _SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
@@ -25,7 +27,19 @@ KE_FACTOR, KE_FLOOR = 100.0, 1.0
 UEL_MAX = 0.5
 
 
-PAIR_BLOCKS = {"harmonic"}  #: contact-force blocks known to reproduce Eqs. (2), (3) exactly
+PAIR_BLOCKS = {
+    "harmonic",
+    "plugin",
+}  #: contact-force blocks known to reproduce Eqs. (2), (3) exactly
+
+
+def plugin_values(p: Params) -> dict[str, str]:
+    """Variables of the plugin block (pair_style bagnold): alpha and, per type pair, the stiffness
+    K_ij = k_e/d_ij^alpha of Eq. (2), f_el = K_ij (d_ij - r)^(alpha-1) (units k_e/d_s^alpha)."""
+    v = {"alpha": _num(float(p.alpha))}
+    for (i, j), t in p.pair_table().items():
+        v[f"kel{i}{j}"] = _num(K_E / t["d"] ** p.alpha)
+    return v
 
 
 class DeckError(ValueError):
@@ -56,6 +70,28 @@ class DataStart:
 
 
 @dataclass(frozen=True)
+class Segment:
+    """One ``run`` of a schedule: n steps, then a tilt flip and/or a checkpoint (or neither)."""
+
+    n: int
+    flip: bool = False
+    checkpoint: bool = False
+
+
+@dataclass(frozen=True)
+class RestartStart:
+    """Resume a run from its own checkpoint: a LAMMPS binary restart written at the end of
+    segment ``segment`` of ``schedule`` (the schedule of the original run)."""
+
+    path: str
+    schedule: tuple[Segment, ...]
+    segment: int
+    Lx: float
+    Ly: float
+    strain0: float = 0.0
+
+
+@dataclass(frozen=True)
 class Deck:
     """A rendered deck: ``setup`` (everything before the first run), ``runs`` and ``final``."""
 
@@ -63,6 +99,7 @@ class Deck:
     runs: str
     final: str
     segments: tuple[int, ...]
+    schedule: tuple[Segment, ...] = ()
 
     @property
     def text(self) -> str:
@@ -125,11 +162,43 @@ def segments(
     return flip_first, out
 
 
-def values(p: Params, start: RandomStart | DataStart, files: dict[str, str]) -> dict[str, str]:
+def schedule(
+    xy0: float,
+    Lx: float,
+    Ly: float,
+    rate: float,
+    dt: float,
+    nsteps: int,
+    checkpoint_every: int | None = None,
+) -> tuple[bool, list[Segment]]:
+    """The run segments: tilt flips (see :func:`segments`) plus a checkpoint every
+    ``checkpoint_every`` steps from the start of the run. A checkpoint is a run boundary, so the
+    interval is part of the protocol: two runs with the same interval are identical, whether or
+    not one of them was interrupted and resumed. Returns (flip_first, segments)."""
+    flip_first, segs = segments(xy0, Lx, Ly, rate, dt, nsteps)
+    flip_at = set(np.cumsum(segs)[:-1].tolist())
+    ckpt_at = set(range(checkpoint_every, nsteps, checkpoint_every)) if checkpoint_every else set()
+    cuts = sorted(flip_at | ckpt_at) + [nsteps]
+    out, prev = [], 0
+    for c in cuts:
+        out.append(Segment(c - prev, flip=c in flip_at, checkpoint=c in ckpt_at))
+        prev = c
+    return flip_first, out
+
+
+def _box(p: Params, start) -> tuple[float, float, float]:
+    """(Lx, Ly, start tilt) of a start."""
+    if isinstance(start, RandomStart):
+        return p.L, p.L, 0.0
+    if isinstance(start, DataStart):
+        return start.Lx, start.Ly, start.xy
+    return start.Lx, start.Ly, float("nan")
+
+
+def values(p: Params, start, files: dict[str, str]) -> dict[str, str]:
     """Every LAMMPS variable the templates use, as exact strings."""
     L = p.L
-    Lx, Ly = (L, L) if isinstance(start, RandomStart) else (start.Lx, start.Ly)
-    table = p.pair_table()
+    Lx, Ly, _ = _box(p, start)
     affine_ke = 0.5 * p.m_big * (0.5 * p.rate * Ly) ** 2
     v = {
         "skin": _num(p.skin),
@@ -150,7 +219,7 @@ def values(p: Params, start: RandomStart | DataStart, files: dict[str, str]) -> 
         "ke_max": _num(max(KE_FLOOR, KE_FACTOR * affine_ke)),
         "uel_max": _num(UEL_MAX),
     }
-    for (i, j), t in table.items():
+    for (i, j), t in p.pair_table().items():
         v[f"d{i}{j}"] = _num(t["d"])
         v[f"k{i}{j}"] = _num(0.5 * t["k"])  # harmonic/cut: E = k (rc - r)^2
     if isinstance(start, RandomStart):
@@ -166,66 +235,103 @@ def values(p: Params, start: RandomStart | DataStart, files: dict[str, str]) -> 
             vx_lo=_num(-0.5 * p.rate * L),
             vx_hi=_num(0.5 * p.rate * L),
         )
-    else:
+    elif isinstance(start, DataStart):
         v["start_data"] = _path(start.path, "start data")
+    else:
+        v["restart_file"] = _path(start.path, "restart file")
+    # fix print either starts the sample file or, when a run resumes, appends to it
+    v["samples_mode"] = "append" if isinstance(start, RestartStart) else "file"
     for key, path in files.items():
         v[key] = _path(path, key)
     return v
 
 
+_FLIP = [
+    "velocity        all set v_vxle NULL NULL units box",
+    "change_box      all xy delta -${Lx} units box",
+]
+# at a checkpoint: the same Lees-Edwards wrap (with a flip if one is due), so that the restart
+# holds every atom inside the box with its shifted velocity, then the restart and its marker
+_CKPT = [
+    "velocity        all set v_vxle NULL NULL units box",
+    "change_box      all xy delta {delta} units box",
+    "write_restart   ${{ckpt_prefix}}.{k}.restart",
+    'print           "checkpoint {k} $(step)" append ${{ckpt_log}} screen no',
+]
+
+
+def render_runs(
+    sched: list[Segment] | tuple[Segment, ...], flip_first: bool, first: int = 0
+) -> str:
+    """The run section: segments[first:] with their flips and checkpoints."""
+    out = [
+        "# --- run: segments between tilt flips (tilt -> tilt - Lx after the velocity shift) and checkpoints"
+    ]
+    out += _FLIP if flip_first and first == 0 else []
+    for k in range(first, len(sched)):
+        seg = sched[k]
+        out.append(f"run             {seg.n}")
+        if seg.checkpoint:
+            out += [ln.format(delta="-${Lx}" if seg.flip else "0.0", k=k) for ln in _CKPT]
+        elif seg.flip:
+            out += _FLIP
+    return "\n".join(out) + "\n"
+
+
 def render(
     p: Params,
-    start: RandomStart | DataStart | None = None,
+    start: RandomStart | DataStart | RestartStart | None = None,
     *,
     samples_file: str = "samples.txt",
     final_data: str = "final.data",
     pair: str = "harmonic",
     extra_vars: dict[str, str] | None = None,
+    checkpoint_every: int | None = None,
+    ckpt_prefix: str = "ckpt",
 ) -> Deck:
     """The complete deck for one state point. Pure: reads templates, writes nothing.
 
     pair: the contact-force block ``lammps_inputs/pair_<pair>.lmp``; it must define the pair
     style, ``compute pel`` (the elastic pressure tensor, Eq. 8) and ``compute uel`` (the elastic
     energy). extra_vars: further numeric LAMMPS variables such a block needs (checked numbers).
+    checkpoint_every: steps between checkpoints (binary restarts ``<ckpt_prefix>.<k>.restart``,
+    listed in ``<ckpt_prefix>.log`` once complete); a RestartStart resumes after one.
     """
     if pair not in PAIR_BLOCKS:
         raise DeckError(f"pair={pair!r} unknown: allowed {sorted(PAIR_BLOCKS)}")
     start = start or RandomStart()
-    if p.alpha != 2:
-        raise DeckError("alpha=2.5 (Hertzian) has no deck yet; only alpha=2 is implemented")
+    if p.alpha != 2 and pair == "harmonic":
+        raise DeckError("alpha=2.5 (Hertzian) needs pair='plugin'; the stock deck is harmonic only")
     files = {"samples_file": samples_file, "final_data": final_data}
+    if checkpoint_every or isinstance(start, RestartStart):
+        files.update(ckpt_prefix=ckpt_prefix, ckpt_log=f"{ckpt_prefix}.log")
     v = values(p, start, files)
+    if pair == "plugin":
+        v.update(plugin_values(p))
     for k, val in (extra_vars or {}).items():
         if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", k):
             raise DeckError(f"deck variable name {k!r} is not an identifier")
         v[k] = _path(val, k) if isinstance(val, (str, Path)) else _num(val)
-    xy0 = 0.0 if isinstance(start, RandomStart) else start.xy
-    Ly = p.L if isinstance(start, RandomStart) else start.Ly
-    flip_first, segs = segments(xy0, float(v["Lx"]), Ly, p.rate, p.dt, p.nsteps)
+    if isinstance(start, RestartStart):
+        flip_first, sched, first = False, list(start.schedule), start.segment + 1
+        if not 0 < first < len(sched):
+            raise DeckError(f"restart after segment {start.segment}: the schedule has {len(sched)}")
+    else:
+        Lx, Ly, xy0 = _box(p, start)
+        flip_first, sched = schedule(xy0, Lx, Ly, p.rate, p.dt, p.nsteps, checkpoint_every)
+        first = 0
     head = [
         "# bagnoldwf deck: sheared bidisperse soft disks, Vagberg, Olsson, Teitel, PRE 93, 052902 (2016)",
-        f"# state point {p.name}: {p.nsteps} steps in {len(segs)} segment(s)",
+        f"# state point {p.name}: {p.nsteps} steps in {len(sched)} segment(s)",
         *(f"# param {k} = {val!r}" for k, val in p.as_dict().items()),
         *(f"variable        {k} index {val}" for k, val in v.items()),
         "",
     ]
-    blocks = [
-        "header",
-        "start_random" if isinstance(start, RandomStart) else "start_data",
-        "pair_harmonic",
-    ]
+    kind = {RandomStart: "start_random", DataStart: "start_data", RestartStart: "start_restart"}
+    blocks = ["header", kind[type(start)], f"pair_{pair}"]
     if isinstance(start, RandomStart):
         blocks.append("relax")
     blocks += ["shear", "sample", "watch"]
-    body = [template(b) for b in blocks]
-    flip = [
-        "velocity        all set v_vxle NULL NULL units box",
-        "change_box      all xy delta -${Lx} units box",
-    ]
-    run = ["# --- run: segments between tilt flips (tilt -> tilt - Lx after the velocity shift)"]
-    run += flip if flip_first else []
-    for k, n in enumerate(segs):
-        run.append(f"run             {n}")
-        run += flip if k < len(segs) - 1 else []
-    setup = "\n".join(head) + "\n" + "\n".join(body)
-    return Deck(setup, "\n".join(run) + "\n", template("final"), tuple(segs))
+    setup = "\n".join(head) + "\n" + "\n".join(template(b) for b in blocks)
+    runs = render_runs(sched, flip_first, first)
+    return Deck(setup, runs, template("final"), tuple(s.n for s in sched), tuple(sched))

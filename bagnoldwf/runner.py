@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shutil
 import sys
@@ -22,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, deck, stats, store
-from ._mpiload import ensure_libmpi
+from ._mpiload import ensure_libmpi, mpich_bin
 from .config import Config, read_data, write_data
-from .model import M_SMALL, Params
+from .model import M_SMALL, Params, packing_fraction
 
 _HALT = re.compile(r"Fix halt condition for fix-id (\w+) met on step (\d+)")
 _LOST = re.compile(r"Lost atoms: original (\d+) current (\d+)")
@@ -84,6 +85,9 @@ def parse_samples(text: str) -> dict[str, np.ndarray]:
     # The setup sample (step 0) is dropped: its forces use the current tilt, while those of every
     # running step use the tilt of the step before (fix deform moves it at the end of the step).
     a = a[a[:, 0] > 0]
+    # a resumed run may print the checkpoint step again at its setup: keep the first occurrence
+    _, first = np.unique(a[:, 0], return_index=True)
+    a = a[np.sort(first)]
     return {c: a[:, k] for k, c in enumerate(store.SERIES_COLUMNS)}
 
 
@@ -219,76 +223,193 @@ def run(
     keep_workdir: bool = False,
     cmdargs: tuple[str, ...] = (),
     pair: str = "auto",
+    workdir: str | Path | None = None,
+    checkpoint_strain: float | None = None,
+    resume: bool = False,
+    ranks: int = 1,
 ) -> Result:
     """Simulate one state point; write ``out/<name>.h5`` if ``out`` is given.
 
     start: None (random start) or the end state of an earlier run (a Config or its run file).
     pair: the contact-force formulation (deck.PAIR_BLOCKS); "auto" takes the compiled plugin
     pair style where it is available and the stock exact formulation otherwise.
+    workdir: a persistent folder for the deck, samples, log and checkpoints (default: a temporary
+    one, removed afterwards); checkpoint_strain: strain between checkpoints (binary restarts);
+    resume: continue from the newest complete checkpoint in workdir, if there is one, else start.
+    ranks: MPI ranks (> 1 runs the same deck under the mpich wheel's mpiexec and lmp).
     """
     pair, extra = choose_pair(pair)
     if isinstance(start, (str, Path)):
         start = start_from(start)
+    if start is not None:
+        _check_start(p, start)
     outdir = Path(out) if out is not None else None
     if outdir is not None:
         outdir.mkdir(parents=True, exist_ok=True)
         if not _writable(outdir):
             raise OSError(f"output folder {outdir} is not writable")
-    wd = _workdir(outdir)
+    if not (isinstance(ranks, int) and 1 <= ranks <= 4096):
+        raise ValueError(f"ranks={ranks!r} out of range: allowed an integer 1..4096")
+    persistent = workdir is not None
+    wd = Path(workdir) if persistent else _workdir(outdir)
+    wd.mkdir(parents=True, exist_ok=True)
+    every = None
+    if checkpoint_strain is not None:
+        if not (checkpoint_strain > 0):
+            raise ValueError(f"checkpoint_strain={checkpoint_strain!r} out of range: allowed > 0")
+        # a multiple of the sampling interval, so that the samples of a resumed run line up
+        k = max(1, round(checkpoint_strain / (p.rate * p.dt) / p.sample_every))
+        every = k * p.sample_every
+    files = dict(
+        samples_file=str(wd / "samples.txt"),
+        final_data=str(wd / "final.data"),
+        pair=pair,
+        extra_vars=extra,
+        checkpoint_every=every,
+        ckpt_prefix=str(wd / "ckpt"),
+    )
+    ok = False
     try:
-        samples, final_data = wd / "samples.txt", wd / "final.data"
-        if start is None:
-            dstart: deck.RandomStart | deck.DataStart = deck.RandomStart()
-            strain0 = 0.0
-        else:
-            if start.N != p.N:
-                raise ValueError(f"start state has N={start.N}, parameters say N={p.N}")
-            (wd / "start.data").write_text(write_data(start))
-            dstart = deck.DataStart(
-                str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain
+        resumed = _resume_point(wd, p) if resume else None
+        if resumed is None:
+            for f in wd.glob("ckpt*"):
+                f.unlink()
+            if start is None:
+                dstart: deck.RandomStart | deck.DataStart = deck.RandomStart()
+            else:
+                (wd / "start.data").write_text(write_data(start))
+                dstart = deck.DataStart(
+                    str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain
+                )
+            d = deck.render(p, dstart, **files)
+            _atomic_text(
+                wd / "state.json",
+                json.dumps(
+                    {
+                        "params": p.as_dict(),
+                        "schedule": [[s.n, s.flip, s.checkpoint] for s in d.schedule],
+                        "Lx": dstart.Lx if start is not None else p.L,
+                        "Ly": dstart.Ly if start is not None else p.L,
+                        "strain0": 0.0 if start is None else start.strain,
+                        "deck_sha256": d.sha256,
+                        "start": "random" if start is None else "config",
+                        "start_sha256": "" if start is None else start.sha256(),
+                        "resumes": [],
+                    }
+                ),
             )
-            strain0 = start.strain
-        d = deck.render(
-            p,
-            dstart,
-            samples_file=str(samples),
-            final_data=str(final_data),
-            pair=pair,
-            extra_vars=extra,
-        )
+            strain0 = 0.0 if start is None else start.strain
+            state = json.loads((wd / "state.json").read_text())
+            (wd / "deck.orig.lmp").write_text(d.text)
+        else:
+            seg, step, state = resumed
+            _truncate_samples(wd / "samples.txt", step)
+            sched = tuple(deck.Segment(*x) for x in state["schedule"])
+            rs = deck.RestartStart(
+                str(wd / f"ckpt.{seg}.restart"),
+                sched,
+                seg,
+                state["Lx"],
+                state["Ly"],
+                state["strain0"],
+            )
+            d = deck.render(p, rs, **files)
+            state["resumes"].append(step)
+            _atomic_text(wd / "state.json", json.dumps(state))
+            strain0 = state["strain0"]
         (wd / "deck.lmp").write_text(d.text)
         t0, c0 = time.time(), time.process_time()
-        _execute(d.text, wd, p, strain0, progress, cmdargs)
+        _execute(wd, p, strain0, progress, cmdargs, ranks)
         wall, cpu = time.time() - t0, time.process_time() - c0
-        series = parse_samples(samples.read_text())
+        series = parse_samples((wd / "samples.txt").read_text())
         _check_samples(series)
-        final = read_data(final_data.read_text(), {1: M_SMALL, 2: p.m_big})
-        final = (
-            Config(**{**final.__dict__, "strain": float(series["strain"][-1])})
-            if len(series["strain"])
-            else final
-        )
+        final = read_data((wd / "final.data").read_text(), {1: M_SMALL, 2: p.m_big})
+        final = Config(**{**final.__dict__, "strain": float(series["strain"][-1])})
         summary = summarize(series, p)
+        record = (wd / "deck.orig.lmp").read_text()  # the deck of the run as planned
         meta = {
             "package_version": __version__,
             "lammps_version": lammps_version(),
-            "deck_sha256": d.sha256,
+            "deck_sha256": state["deck_sha256"],
             "wall_seconds": wall,
-            "cpu_seconds": cpu,
-            "atom_steps_per_second": p.N * p.nsteps / wall if wall > 0 else float("nan"),
-            "start": "random" if start is None else "config",
+            "cpu_seconds": cpu if ranks == 1 else float("nan"),
+            "atom_steps_per_second": p.N * p.nsteps / wall
+            if wall > 0 and not state["resumes"]
+            else float("nan"),
+            "start": state["start"],
             "pair": pair,
+            "ranks": ranks,
+            "resumed_at_steps": json.dumps(state["resumes"]),
+            "start_sha256": state.get("start_sha256", ""),
+            "final_sha256": final.sha256(),
             "status": "done",
         }
-        res = Result(p, series, summary, final, d.text, None, meta)
+        res = Result(p, series, summary, final, record, None, meta)
         if outdir is not None:
             res.path = store.write_run(
-                outdir / f"{p.name}.h5", p, series, final, d.text, summary, meta
+                outdir / f"{p.name}.h5", p, series, final, record, summary, meta
             )
+        ok = True
         return res
     finally:
-        if not keep_workdir:
+        if not keep_workdir and (ok or not persistent):
             shutil.rmtree(wd, ignore_errors=True)
+
+
+def _check_start(p: Params, start: Config) -> None:
+    if start.N != p.N:
+        raise ValueError(f"start state has N={start.N}, parameters say N={p.N}")
+    phi = packing_fraction(p.N, (start.Lx * start.Ly) ** 0.5, p.size_ratio)
+    if abs(phi / p.phi - 1) > 1e-9:
+        raise ValueError(
+            f"start state has phi={phi:.9g} (from its box), parameters say phi={p.phi!r}"
+        )
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _resume_point(wd: Path, p: Params):
+    """(segment, step, state) of the newest complete checkpoint of this run in wd, or None."""
+    try:
+        state = json.loads((wd / "state.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if state.get("params") != p.as_dict():
+        return None
+    try:
+        lines = (wd / "ckpt.log").read_text().splitlines()
+    except OSError:
+        return None
+    for ln in reversed(lines):
+        parts = ln.split()
+        if (
+            len(parts) == 3
+            and parts[0] == "checkpoint"
+            and (wd / f"ckpt.{parts[1]}.restart").is_file()
+        ):
+            return int(parts[1]), int(parts[2]), state
+    return None
+
+
+def _truncate_samples(path: Path, step: int) -> None:
+    """Keep the sample rows up to and including ``step`` (a resumed run appends the rest)."""
+    keep = []
+    for ln in path.read_text().splitlines(keepends=True):
+        if ln.startswith("#"):
+            keep.append(ln)
+            continue
+        parts = ln.split()
+        if (
+            len(parts) == len(store.SERIES_COLUMNS)
+            and ln.endswith("\n")
+            and float(parts[0]) <= step
+        ):
+            keep.append(ln)
+    _atomic_text(path, "".join(keep))
 
 
 def _writable(d: Path) -> bool:
@@ -299,25 +420,65 @@ def _writable(d: Path) -> bool:
         return False
 
 
-def _execute(text: str, wd: Path, p: Params, strain0: float, progress: bool, cmdargs) -> None:
-    ensure_libmpi()
-    from lammps import lammps
-
+def _execute(wd: Path, p: Params, strain0: float, progress: bool, cmdargs, ranks: int = 1) -> None:
+    """Run wd/deck.lmp: embedded (one rank) or under mpiexec with the wheel's lmp (ranks > 1)."""
     log = wd / "log.lammps"
-    lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
     bar = _Progress(wd / "samples.txt", p, strain0) if progress else None
     if bar:
         bar.start()
     try:
-        lmp.file(str(wd / "deck.lmp"))
-    except Exception as e:  # LAMMPS errors arrive as plain Exceptions with the message
-        tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
-        raise _classify(str(e), tail) from e
+        if ranks == 1:
+            ensure_libmpi()
+            from lammps import lammps
+
+            lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
+            try:
+                lmp.file(str(wd / "deck.lmp"))
+            except Exception as e:  # LAMMPS errors arrive as plain Exceptions with the message
+                tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
+                raise _classify(str(e), tail) from e
+            finally:
+                lmp.close()
+        else:
+            _execute_mpi(wd, ranks, cmdargs)
     finally:
         if bar:
             bar.stop.set()
             bar.join()
-        lmp.close()
+
+
+def _execute_mpi(wd: Path, ranks: int, cmdargs) -> None:
+    import subprocess
+
+    b = mpich_bin()
+    lmp = Path(sys.executable).parent / "lmp"
+    if b is None or not lmp.exists():
+        raise RunFailed(
+            "mpi", None, "ranks > 1 needs the mpich wheel's mpiexec and the lammps wheel's lmp"
+        )
+    log = wd / "log.lammps"
+    cmd = [
+        str(b / "mpiexec"),
+        "-n",
+        str(ranks),
+        str(lmp),
+        "-in",
+        "deck.lmp",
+        "-log",
+        str(log),
+        "-screen",
+        "none",
+        "-nocite",
+        *cmdargs,
+    ]
+    r = subprocess.run(cmd, cwd=wd, capture_output=True, text=True)
+    tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
+    if r.returncode != 0 or "ERROR" in tail:
+        msg = next(
+            (ln for ln in (tail + r.stdout + r.stderr).splitlines() if "ERROR" in ln),
+            r.stderr[-500:],
+        )
+        raise _classify(msg, tail)
 
 
 def choose_pair(pair: str = "auto") -> tuple[str, dict]:
@@ -327,7 +488,8 @@ def choose_pair(pair: str = "auto") -> tuple[str, dict]:
             from . import plugin
         except ImportError:
             return "harmonic", {}
-        return plugin.choose()
+        choose = getattr(plugin, "choose", None)
+        return choose() if choose is not None else ("harmonic", {})
     if pair not in deck.PAIR_BLOCKS:
         raise ValueError(
             f"pair={pair!r} unknown: allowed 'auto' or one of {sorted(deck.PAIR_BLOCKS)}"
