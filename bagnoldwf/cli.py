@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -74,7 +76,19 @@ def _main_run(a) -> int:
         print(
             f"bagnoldwf run {p.name}: {p.nsteps} steps of dt={p.dt}, L={p.L:.6g}", file=sys.stderr
         )
-    res = runner.run(p, start, out=a.out, progress=not a.no_progress and not a.json, pair=a.pair)
+    # with --out, the run works in DIR/.work/<name> and checkpoints there: after a kill, the same
+    # command resumes from the newest checkpoint
+    wd = Path(a.out) / ".work" / p.name if a.out else None
+    res = runner.run(
+        p,
+        start,
+        out=a.out,
+        progress=not a.no_progress and not a.json,
+        pair=a.pair,
+        workdir=wd,
+        checkpoint_strain=a.checkpoint_strain if a.out else None,
+        resume=True,
+    )
     s = res.summary
     if a.json:
         print(json.dumps(s))
@@ -128,6 +142,14 @@ def _main_deck(a) -> int:
     return 0
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into an exception in the main thread."""
+
+
+def _terminated(signum, frame):
+    raise Terminated()
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="bagnoldwf", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -135,6 +157,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_params(r)
     r.add_argument("--out", metavar="DIR", help="write DIR/<name>.h5")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    r.add_argument(
+        "--checkpoint-strain",
+        type=float,
+        default=1.0,
+        help="with --out: strain between checkpoints (a killed run resumes from the last)",
+    )
     r.add_argument("--no-progress", action="store_true")
     r.set_defaults(func=_main_run)
     d = sub.add_parser("deck", help="print the complete LAMMPS deck (runs under a plain lmp)")
@@ -153,6 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     ap = build_parser()
     a = ap.parse_args(argv)
+    # a file-size limit or a full disk is an error to report, not a signal that kills us
+    if hasattr(signal, "SIGXFSZ"):
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _terminated)
     try:
         return a.func(a)
     except ParameterError as e:
@@ -161,9 +193,17 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as e:
         print(f"bagnoldwf: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("bagnoldwf: interrupted; nothing was written for the unfinished run", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        how = "terminated (SIGTERM)" if isinstance(e, Terminated) else "interrupted (SIGINT)"
+        print(
+            f"bagnoldwf: {how}: finished runs are untouched; the unfinished run wrote no result "
+            "(with --out, its checkpoints stay and the same command resumes it)",
+            file=sys.stderr,
+        )
+        sys.stderr.flush()
+        os._exit(
+            143 if isinstance(e, Terminated) else 130
+        )  # LAMMPS may still be running in a thread
     except RuntimeError as e:  # RunFailed
         print(f"bagnoldwf: {e}", file=sys.stderr)
         return 1

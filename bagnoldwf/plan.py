@@ -163,7 +163,11 @@ def _num(v, key: str, text, kind=float) -> float:
         if kind is float
         else (isinstance(v, int) and not isinstance(v, bool))
     )
-    if not ok or (kind is float and not math.isfinite(v)):
+    try:
+        finite = math.isfinite(v) if ok else False
+    except OverflowError:  # an integer beyond float range
+        finite = False
+    if not ok or (kind is float and not finite) or (kind is int and abs(v) > 2**62):
         raise PlanError(
             f"plan key {key!r}{_line(text, key.split('.')[-1])}: expected "
             f"{'a number' if kind is float else 'an integer'}, got {v!r}"

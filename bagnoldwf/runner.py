@@ -153,6 +153,19 @@ def _check_samples(series: dict[str, np.ndarray]) -> None:
             )
 
 
+def _check_complete(series: dict[str, np.ndarray], p: Params, strain0: float) -> None:
+    """All samples there: a full disk or a file-size limit truncates the sample file silently."""
+    want = strain0 + p.nsteps * p.rate * p.dt
+    have = series["strain"][-1] if len(series["strain"]) else strain0
+    if want - have > 1.5 * p.sample_every * p.rate * p.dt:
+        raise RunFailed(
+            "samples-incomplete",
+            None,
+            f"samples end at strain {have:.6g}, the run at "
+            f"{want:.6g}: the sample file was cut short (disk full or a file-size limit?)",
+        )
+
+
 class _Progress(threading.Thread):
     """Reads the growing sample file and prints strain done, speed and time left to stderr."""
 
@@ -323,6 +336,7 @@ def run(
         wall, cpu = time.time() - t0, time.process_time() - c0
         series = parse_samples((wd / "samples.txt").read_text())
         _check_samples(series)
+        _check_complete(series, p, strain0)
         final = read_data((wd / "final.data").read_text(), {1: M_SMALL, 2: p.m_big})
         final = Config(**{**final.__dict__, "strain": float(series["strain"][-1])})
         summary = summarize(series, p)
@@ -432,13 +446,24 @@ def _execute(wd: Path, p: Params, strain0: float, progress: bool, cmdargs, ranks
             from lammps import lammps
 
             lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
-            try:
-                lmp.file(str(wd / "deck.lmp"))
-            except Exception as e:  # LAMMPS errors arrive as plain Exceptions with the message
+            err: list[BaseException] = []
+
+            def work():
+                try:
+                    lmp.file(str(wd / "deck.lmp"))
+                except Exception as e:  # LAMMPS errors arrive as plain Exceptions
+                    err.append(e)
+
+            # LAMMPS runs in a thread so that this (main) thread still takes SIGINT/SIGTERM: a
+            # signal interrupts the wait; the checkpoints already written stay for a resume
+            th = threading.Thread(target=work, daemon=True)
+            th.start()
+            while th.is_alive():
+                th.join(0.2)
+            lmp.close()
+            if err:
                 tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
-                raise _classify(str(e), tail) from e
-            finally:
-                lmp.close()
+                raise _classify(str(err[0]), tail) from err[0]
         else:
             _execute_mpi(wd, ranks, cmdargs)
     finally:

@@ -314,19 +314,12 @@ def sweep(
     mon = _Monitor(plan, stream) if progress else None
     records: list[dict] = []
     if scheduler is not None or dask_local is not None:
-        from distributed import Client, LocalCluster
+        from distributed import Client
         from distributed import as_completed as dask_completed
 
         cluster = None
         if dask_local is not None:
-            # loopback only: a LocalCluster started here is not reachable from other hosts
-            cluster = LocalCluster(
-                n_workers=dask_local,
-                threads_per_worker=1,
-                processes=True,
-                host="127.0.0.1",
-                dashboard_address=None,
-            )
+            cluster = local_cluster(dask_local)
             client = Client(cluster)
         else:
             client = Client(scheduler)
@@ -364,6 +357,23 @@ def sweep(
         mon.poll()
         stream.write("\n")
     return records
+
+
+def local_cluster(n_workers: int):
+    """A Dask LocalCluster on loopback only (scheduler and workers listen on 127.0.0.1, no
+    dashboard): nothing outside this machine can reach it. One process and one thread per worker,
+    so each worker runs one LAMMPS at a time."""
+    from distributed import LocalCluster
+
+    if not (isinstance(n_workers, int) and 1 <= n_workers <= 1024):
+        raise ValueError(f"dask_local={n_workers!r} out of range: allowed 1..1024 workers")
+    return LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    )
 
 
 def _poll_loop(mon, stop) -> None:
