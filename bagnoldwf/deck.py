@@ -27,6 +27,67 @@ KE_FACTOR, KE_FLOOR = 100.0, 1.0
 UEL_MAX = 0.5
 
 
+#: optional outputs a scene switches on by name: name -> (one line of help, sample columns)
+OUTPUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
+    "contacts": (
+        "number of contacts per sample (contact-number statistics)",
+        [("ncontact", "$(v_ncontact)")],
+    ),
+    "dissipative": (
+        "damping part of the pressure tensor, Eq. (3) forces (pxx_dis, pyy_dis, pxy_dis)",
+        [
+            ("pxx_dis", "$(c_pdis[1]:%.17g)"),
+            ("pyy_dis", "$(c_pdis[2]:%.17g)"),
+            ("pxy_dis", "$(c_pdis[4]:%.17g)"),
+        ],
+    ),
+    "kinetic": (
+        "kinetic pressure tensor relative to the affine flow (pxx_kin, pyy_kin, pxy_kin)",
+        [
+            ("pxx_kin", "$(c_pkin[1]:%.17g)"),
+            ("pyy_kin", "$(c_pkin[2]:%.17g)"),
+            ("pxy_kin", "$(c_pkin[4]:%.17g)"),
+        ],
+    ),
+    "movie": ("configuration dumps (id type x y) every movie_strain, for a movie", []),
+}
+DEFAULT_OUTPUTS = ("contacts",)
+#: the always-present sample columns: (name, LAMMPS immediate expression)
+BASE_COLUMNS = [
+    ("step", "$(step)"),
+    ("strain", "$(v_strain:%.17g)"),
+    ("pxx_el", "$(c_pel[1]:%.17g)"),
+    ("pyy_el", "$(c_pel[2]:%.17g)"),
+    ("pxy_el", "$(c_pel[4]:%.17g)"),
+    ("U_el", "$(c_uel:%.17g)"),
+    ("KE", "$(ke:%.17g)"),
+    ("xy", "$(xy:%.17g)"),
+]
+#: physical effects a scene can change, for `bagnoldwf scenes`
+EFFECTS = {
+    "alpha": "elastic exponent, Eq. (1): 2 harmonic (default), 2.5 Hertzian (plugin pair style)",
+    "Q": "elasticity parameter Q = sqrt(m_s k_e)/(k_d d_s), Eq. (6): damping k_d = 1/Q (default 1)",
+    "size_ratio": "big/small diameter ratio (default 1.4); masses stay proportional to area",
+}
+
+
+def sample_columns(outputs) -> list[tuple[str, str]]:
+    cols = list(BASE_COLUMNS)
+    for o in sorted(outputs):
+        cols += OUTPUTS[o][1]
+    return cols
+
+
+def _sample_fix(outputs) -> str:
+    cols = sample_columns(outputs)
+    body = " ".join(e for _, e in cols)
+    title = "# " + " ".join(n for n, _ in cols)
+    return (
+        f'fix             sample all print ${{sample_every}} "{body}" ${{samples_mode}} '
+        f'${{samples_file}} screen no title "{title}"\n'
+    )
+
+
 PAIR_BLOCKS = {
     "harmonic",
     "plugin",
@@ -288,6 +349,9 @@ def render(
     extra_vars: dict[str, str] | None = None,
     checkpoint_every: int | None = None,
     ckpt_prefix: str = "ckpt",
+    outputs=DEFAULT_OUTPUTS,
+    movie_file: str = "movie.dump",
+    movie_strain: float = 0.05,
 ) -> Deck:
     """The complete deck for one state point. Pure: reads templates, writes nothing.
 
@@ -299,13 +363,21 @@ def render(
     """
     if pair not in PAIR_BLOCKS:
         raise DeckError(f"pair={pair!r} unknown: allowed {sorted(PAIR_BLOCKS)}")
+    outputs = tuple(sorted(set(outputs)))
+    for o in outputs:
+        if o not in OUTPUTS:
+            raise DeckError(f"output {o!r} unknown: allowed {sorted(OUTPUTS)}")
     start = start or RandomStart()
     if p.alpha != 2 and pair == "harmonic":
         raise DeckError("alpha=2.5 (Hertzian) needs pair='plugin'; the stock deck is harmonic only")
     files = {"samples_file": samples_file, "final_data": final_data}
     if checkpoint_every or isinstance(start, RestartStart):
         files.update(ckpt_prefix=ckpt_prefix, ckpt_log=f"{ckpt_prefix}.log")
+    if "movie" in outputs:
+        files["movie_file"] = movie_file
     v = values(p, start, files)
+    if "movie" in outputs:
+        v["movie_every"] = _num(max(1, round(movie_strain / (p.rate * p.dt))))
     if pair == "plugin":
         v.update(plugin_values(p))
     for k, val in (extra_vars or {}).items():
@@ -331,7 +403,17 @@ def render(
     blocks = ["header", kind[type(start)], f"pair_{pair}"]
     if isinstance(start, RandomStart):
         blocks.append("relax")
-    blocks += ["shear", "sample", "watch"]
-    setup = "\n".join(head) + "\n" + "\n".join(template(b) for b in blocks)
+    blocks.append("shear")
+    for o in outputs:
+        name = f"out_{o}" if (TEMPLATE_DIR / f"out_{o}.lmp").is_file() else f"out_{o}_{pair}"
+        if not (TEMPLATE_DIR / f"{name}.lmp").is_file():
+            raise DeckError(
+                f"output {o!r} is not available with pair={pair!r} (no template {name}.lmp)"
+            )
+        blocks.append(name)
+    blocks += ["sample", "watch"]
+    texts = [template(b) for b in blocks]
+    texts.insert(blocks.index("sample") + 1, _sample_fix(outputs))
+    setup = "\n".join(head) + "\n" + "\n".join(texts)
     runs = render_runs(sched, flip_first, first)
     return Deck(setup, runs, template("final"), tuple(s.n for s in sched), tuple(sched))

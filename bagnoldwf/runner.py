@@ -68,14 +68,15 @@ def lammps_version() -> str:
 
 
 def parse_samples(text: str) -> dict[str, np.ndarray]:
-    """The deck's sample file -> columns (store.SERIES_COLUMNS); refuses short or ragged rows.
+    """The deck's sample file -> columns named by its title line; refuses malformed rows.
 
-    One row per sample_every running steps: step (since the start of this run), strain, the
-    elastic pressure tensor pxx_el, pyy_el, pxy_el (Eq. 8), elastic energy U_el (Eq. 1, total),
-    contacts, kinetic energy KE (lab frame, total) and the tilt xy after the step.
+    One row per sample_every running steps: step, strain, the elastic pressure tensor pxx_el,
+    pyy_el, pxy_el (Eq. 8), elastic energy U_el (Eq. 1, total), kinetic energy KE (lab frame,
+    total), the tilt xy after the step, then the columns of the scene's outputs (deck.OUTPUTS).
     """
+    names = sample_names(text)
     rows = [ln.split() for ln in text.splitlines() if ln.strip() and not ln.startswith("#")]
-    ncol = len(store.SERIES_COLUMNS)
+    ncol = len(names)
     bad = [i for i, r in enumerate(rows) if len(r) != ncol]
     if bad and bad != [len(rows) - 1]:
         raise RunFailed("samples", None, f"sample file has malformed rows {bad[:5]}")
@@ -88,7 +89,24 @@ def parse_samples(text: str) -> dict[str, np.ndarray]:
     # a resumed run may print the checkpoint step again at its setup: keep the first occurrence
     _, first = np.unique(a[:, 0], return_index=True)
     a = a[np.sort(first)]
-    return {c: a[:, k] for k, c in enumerate(store.SERIES_COLUMNS)}
+    return {c: a[:, k] for k, c in enumerate(names)}
+
+
+def sample_names(text: str) -> list[str]:
+    """Column names from the title line of a sample file (checked against the known columns)."""
+    for ln in text.splitlines():
+        if ln.startswith("# step "):
+            names = ln[2:].split()
+            unknown = [n for n in names if n not in store.KNOWN_COLUMNS]
+            missing = [n for n in store.REQUIRED_COLUMNS if n not in names]
+            if unknown or missing:
+                raise RunFailed(
+                    "samples", None, f"sample file columns unknown {unknown} / missing {missing}"
+                )
+            return names
+    raise RunFailed(
+        "samples", None, "sample file has no title line (empty: the run wrote nothing?)"
+    )
 
 
 def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
@@ -111,7 +129,8 @@ def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
         )
     ep, es = stats.blocking(pr), stats.blocking(sg)
     em = stats.ratio(sg, pr)
-    ez = stats.blocking(2.0 * series["ncontact"][keep] / p.N)
+    nan = stats.Estimate(float("nan"), float("nan"), float("nan"), 0, 0, False)
+    ez = stats.blocking(2.0 * series["ncontact"][keep] / p.N) if "ncontact" in series else nan
     r2 = p.rate**2
     return {
         "N": p.N,
@@ -132,6 +151,7 @@ def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
         "B_sigma_err": es.err / r2,
         "z": ez.mean,
         "z_err": ez.err,
+        **_parts(series, keep),
         "tau_p": ep.tau * p.sample_strain,
         "tau_sigma": es.tau * p.sample_strain,
         "n_samples": ep.n,
@@ -139,6 +159,25 @@ def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
         "strain_start": float(strain[0]),
         "strain_end": float(strain[-1]),
     }
+
+
+def _parts(series: dict[str, np.ndarray], keep: np.ndarray) -> dict:
+    """Steady-state p and sigma of the dissipative and kinetic parts, when the scene samples them
+    (labelled; never mixed into p and sigma, which are the elastic parts)."""
+    out = {}
+    for part in ("dis", "kin"):
+        if f"pxx_{part}" in series:
+            pp = stats.blocking(0.5 * (series[f"pxx_{part}"][keep] + series[f"pyy_{part}"][keep]))
+            ss = stats.blocking(-series[f"pxy_{part}"][keep])
+            out.update(
+                {
+                    f"p_{part}": pp.mean,
+                    f"p_{part}_err": pp.err,
+                    f"sigma_{part}": ss.mean,
+                    f"sigma_{part}_err": ss.err,
+                }
+            )
+    return out
 
 
 def _check_samples(series: dict[str, np.ndarray]) -> None:
@@ -182,7 +221,7 @@ class _Progress(threading.Thread):
                 lines = f.read().decode(errors="replace").splitlines()
             for ln in reversed(lines[:-1] if len(lines) > 1 else lines):
                 parts = ln.split()
-                if len(parts) == len(store.SERIES_COLUMNS) and not ln.startswith("#"):
+                if len(parts) >= len(store.REQUIRED_COLUMNS) and not ln.startswith("#"):
                     return float(parts[1]) - self.strain0
         except (OSError, ValueError):
             return None
@@ -240,6 +279,7 @@ def run(
     checkpoint_strain: float | None = None,
     resume: bool = False,
     ranks: int = 1,
+    outputs: tuple[str, ...] = deck.DEFAULT_OUTPUTS,
 ) -> Result:
     """Simulate one state point; write ``out/<name>.h5`` if ``out`` is given.
 
@@ -250,6 +290,8 @@ def run(
     one, removed afterwards); checkpoint_strain: strain between checkpoints (binary restarts);
     resume: continue from the newest complete checkpoint in workdir, if there is one, else start.
     ranks: MPI ranks (> 1 runs the same deck under the mpich wheel's mpiexec and lmp).
+    outputs: the optional outputs of the scene (deck.OUTPUTS); they change what is recorded,
+    never the trajectory. A "movie" dump is copied to ``out/<name>.movie.dump``.
     """
     pair, extra = choose_pair(pair)
     if isinstance(start, (str, Path)):
@@ -280,6 +322,8 @@ def run(
         extra_vars=extra,
         checkpoint_every=every,
         ckpt_prefix=str(wd / "ckpt"),
+        outputs=tuple(outputs),
+        movie_file=str(wd / "movie.dump"),
     )
     ok = False
     try:
@@ -363,6 +407,8 @@ def run(
             res.path = store.write_run(
                 outdir / f"{p.name}.h5", p, series, final, record, summary, meta
             )
+        if "movie" in outputs and outdir is not None and (wd / "movie.dump").exists():
+            shutil.copyfile(wd / "movie.dump", outdir / f"{p.name}.movie.dump")
         ok = True
         return res
     finally:
@@ -418,7 +464,7 @@ def _truncate_samples(path: Path, step: int) -> None:
             continue
         parts = ln.split()
         if (
-            len(parts) == len(store.SERIES_COLUMNS)
+            len(parts) >= len(store.REQUIRED_COLUMNS)
             and ln.endswith("\n")
             and float(parts[0]) <= step
         ):

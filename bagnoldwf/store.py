@@ -24,7 +24,10 @@ from .config import Config, ConfigError
 from .model import Params
 
 FORMAT = "bagnoldwf-run-1"
-SERIES_COLUMNS = ("step", "strain", "pxx_el", "pyy_el", "pxy_el", "U_el", "ncontact", "KE", "xy")
+REQUIRED_COLUMNS = ("step", "strain", "pxx_el", "pyy_el", "pxy_el", "U_el", "KE", "xy")
+OPTIONAL_COLUMNS = ("ncontact", "pxx_dis", "pyy_dis", "pxy_dis", "pxx_kin", "pyy_kin", "pxy_kin")
+KNOWN_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
+SERIES_COLUMNS = REQUIRED_COLUMNS  # kept for readers of the required part
 FINAL_FIELDS = {
     "ids": ("i", 1),
     "types": ("i", 1),
@@ -63,8 +66,11 @@ def write_run(
             f.attrs["summary_json"] = json.dumps(summary)
             f.create_dataset("deck", data=deck, dtype=h5py.string_dtype("utf-8"))
             g = f.create_group("series")
-            for col in SERIES_COLUMNS:
-                g.create_dataset(col, data=np.asarray(series[col], dtype=np.float64))
+            for col in KNOWN_COLUMNS:
+                if col in series:
+                    g.create_dataset(col, data=np.asarray(series[col], dtype=np.float64))
+                elif col in REQUIRED_COLUMNS:
+                    raise StoreError(f"series column {col!r} missing")
             fin = f.create_group("final")
             for name in FINAL_FIELDS:
                 arr = getattr(final, name)
@@ -155,7 +161,11 @@ def read_series(path: str | Path) -> dict[str, np.ndarray]:
             raise StoreError(f"{path}: group 'series' missing")
         g = f["series"]
         n = g["step"].shape[0] if "step" in g else None
-        return {c: _dataset(g, c, "f", 1, n, f"{path}:/series") for c in SERIES_COLUMNS}
+        extra = set(g) - set(KNOWN_COLUMNS)
+        if extra:
+            raise StoreError(f"{path}: unexpected datasets in /series: {sorted(extra)}")
+        cols = [c for c in KNOWN_COLUMNS if c in REQUIRED_COLUMNS or c in g]
+        return {c: _dataset(g, c, "f", 1, n, f"{path}:/series") for c in cols}
 
 
 def read_summary(path: str | Path) -> dict:

@@ -83,7 +83,7 @@ def test_paths_and_values_are_checked():
 
 def test_missing_template_is_named(monkeypatch, tmp_path):
     monkeypatch.setattr(deck, "TEMPLATE_DIR", tmp_path)
-    with pytest.raises(deck.DeckError, match="header"):
+    with pytest.raises(deck.DeckError, match=r"template .*(header|out_contacts)"):
         deck.render(Params(N=64, strain=1.0, rate=1e-2, sample_strain=0.01))
 
 

@@ -1,0 +1,519 @@
+"""LAMMPS against the numpy reference, side by side from one state: ``bagnoldwf crosscheck``.
+
+One configuration (random disks, overlaps damped out, then sheared a little, with the tilt put
+just below a flip) is written as a LAMMPS start; the deck's own run section (its segments and
+tilt flips) runs it for ``steps`` steps while a dump records positions, velocities and forces and
+the deck's sample file records the elastic pressure tensor (Eq. 8) at every step. The reference
+(`reference.step_lammps`) integrates the same state, re-initialised at every segment start as
+LAMMPS' setup does (first force from full-step velocities and the current tilt).
+
+What agreement means. At the first running step both sides evaluate Eqs. (2), (3), (8) on the same
+positions (the reference is evaluated on LAMMPS' own step-1 positions and half-step velocities), so
+forces and stress must agree to float64 round-off (1e-14..1e-13 relative to the largest force, set
+by LAMMPS' ghost images at x + Lx rounded to an ulp of L; a few 1e-15 for the stress tensor).
+Afterwards the two trajectories differ only by round-off (summation order; LAMMPS' wrap through
+fractional coordinates; the tilt, which LAMMPS computes as xy0 + rate*Ly*t and the reference as a
+running sum), amplified by the chaotic dynamics of a dense packing: roughly as exp(lambda t) with
+lambda the largest Lyapunov exponent (0.02-0.3 / tau_e measured, see LAMBDA_BOUND). A wrong model term instead shows at the first step, at the relative size of that term.
+
+Positions are compared modulo the Lees-Edwards lattice {m a + k b} with b = (xy, Ly) the tilt the
+step's forces used (LAMMPS wraps atoms only when it rebuilds neighbour lists, the reference every
+step); an image shift k in y comes with the velocity shift k*rate*Ly.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+import sys
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import deck
+from . import reference as R
+from .config import Config
+from .model import Params
+
+#: First-step tolerances, relative to the largest force / pressure-tensor component. The floor is
+#: LAMMPS' ghost images, placed at x + Lx etc. rounded to an ulp of L: ~ulp(L) k_e/d^2 over the
+#: largest force, 1e-14..1e-13 measured (the stress, a sum over all contacts, a few 1e-15). 1e-10
+#: leaves three decades above that and is still ~1e6 below the smallest model term the check must
+#: see (damping forces of k_d * rate * d ~ 1e-4 of the elastic ones at rate 1e-4).
+FORCE_TOL = 1e-10
+STRESS_TOL = 1e-10
+
+#: Round-off growth bound for the trajectories: max |dx| <= POS_EPS0 * exp(LAMBDA_BOUND * t)
+#: (d_s, t in tau_e). POS_EPS0: the step-1 difference is 1e-14 (a few ulps of coordinates of O(10-50)
+#: d_s, which LAMMPS rounds through fractional coordinates when it wraps). LAMBDA_BOUND: measured
+#: growth rates are 0.02-0.06 / tau_e at Q = 1 (N 64-512, phi 0.80-0.90, rate 1e-4..1e-2; 0.17 at
+#: rate 0.1), 0.1 at Q = 10 and 0.3 at Q = 100; 0.5 is above all of them. Once the bound passes ~1e-3 d_s the
+#: trajectory part of the check says nothing any more (chaos), only the first step does.
+POS_EPS0 = 1e-13
+LAMBDA_BOUND = 0.5
+
+#: differences below this (d_s) are at the round-off floor of the coordinates and say nothing of
+#: growth; the Lyapunov fit uses only larger ones
+_FLOOR = 1e-13
+#: ... and the fit stops where the difference nears the contact scale (saturation of the growth)
+_SATURATED = 1e-4
+
+
+@dataclass
+class CrossCheck:
+    """Result of one side-by-side run. Errors are relative to the largest magnitude of the quantity.
+
+    force_rel_err, stress_rel_err: max |f_lmp - f_ref| / max |f_ref| and max |P_lmp - P_ref| /
+    max |P_ref| at the first running step (step 1). steps, segments (their step counts), flips.
+    max_pos_diff (d_s), max_vel_diff (d_s/tau_e): over the whole run, modulo the LE lattice.
+    pos_diff_series, vel_diff_series, force_diff_series: [step, value] at each dumped step;
+    stress_diff_series: [step, relative error] at every step. lyapunov: the slope (1/tau_e) of
+    ln(max |dx|) against time over the points above the round-off floor (None if fewer than three);
+    pos_bound: POS_EPS0 * exp(LAMBDA_BOUND * t_end). passed: all three criteria hold.
+    """
+
+    N: int
+    phi: float
+    rate: float
+    dt: float
+    Q: float
+    seed: int
+    steps: int
+    tilt0: float
+    segments: list[int]
+    flips: int
+    n_contacts: int
+    n_boundary_contacts: int
+    force_rel_err: float
+    stress_rel_err: float
+    max_pos_diff: float
+    max_vel_diff: float
+    max_stress_rel_diff: float
+    pos_bound: float
+    lyapunov: float | None
+    passed: bool
+    failures: list[str] = field(default_factory=list)
+    pos_diff_series: list[list[float]] = field(default_factory=list)
+    vel_diff_series: list[list[float]] = field(default_factory=list)
+    force_diff_series: list[list[float]] = field(default_factory=list)
+    stress_diff_series: list[list[float]] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+# ------------------------------------------------------------------------------------------------
+# the start state
+# ------------------------------------------------------------------------------------------------
+
+
+def start_state(
+    N: int,
+    phi: float,
+    rate: float,
+    *,
+    seed: int = 3,
+    tilt: float = 0.49,
+    dt: float = 0.1,
+    Q: float = 1.0,
+    relax_steps: int = 100,
+    shear_steps: int = 200,
+) -> Config:
+    """A dense, lightly sheared state with its tilt at ``tilt`` * Lx (in [-0.5, 0.5]).
+
+    Random disks (reference.random_bidisperse, seeded) whose overlaps are damped out by
+    ``relax_steps`` Heun steps at rate 0, then the affine flow plus a noise of 10 % of the shear
+    velocity rate*L, sheared for ``shear_steps`` steps of dt (tau_e) with k_d = 1/Q. The start tilt is
+    set back so that the shear ends on the requested one. Lengths d_s, velocities d_s/tau_e.
+    """
+    if not -0.5 <= tilt <= 0.5:
+        raise ValueError(f"tilt must be in [-0.5, 0.5] (a fraction of Lx), got {tilt}")
+    rng = np.random.default_rng(seed)
+    L = R.box_side(N, phi)
+    xy0 = (tilt - shear_steps * rate * dt) * L
+    xy0 -= L * math.floor(xy0 / L + 0.5)  # the same lattice, tilt in [-L/2, L/2)
+    pos, diam, mass, box = R.random_bidisperse(N, phi, rng, xy=xy0)
+    k_d = 1.0 / Q
+    s = R.init(pos, np.zeros((N, 2)), diam, mass, box, k_d=k_d)
+    for _ in range(relax_steps):
+        s = R.step_heun(s, dt)
+    vel = R.affine_velocities(s.pos, box, rate) + rng.normal(0.0, 0.1 * rate * L, (N, 2))
+    s = R.init(s.pos, vel, diam, mass, box, k_d=k_d, rate=rate)
+    for _ in range(shear_steps):
+        s = R.step_lammps(s, dt)
+    s = R.init(s.pos, s.vel, diam, mass, s.box, k_d=k_d, rate=rate)  # wrapped with the final tilt
+    return Config(
+        ids=np.arange(1, N + 1),
+        types=np.where(diam == R.D_SMALL, 1, 2),
+        diameters=np.array(diam, dtype=float),
+        masses=np.array(mass, dtype=float),
+        pos=np.array(s.pos),
+        vel=np.array(s.vel),
+        Lx=box.Lx,
+        Ly=box.Ly,
+        xy=s.box.xy,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# the two sides
+# ------------------------------------------------------------------------------------------------
+
+
+def _dump_steps(steps: int, every: int) -> list[int]:
+    """Step 1, then every multiple of ``every``, and the last step."""
+    return sorted({1, *range(every, steps + 1, every), steps})
+
+
+def parse_dump(text: str) -> dict[int, dict[str, np.ndarray]]:
+    """A LAMMPS custom dump ``id x y vx vy fx fy`` (sorted by id) -> {step: arrays, xy: tilt}."""
+    frames: dict[int, dict[str, np.ndarray]] = {}
+    lines = text.splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i].startswith("ITEM: TIMESTEP"):
+            step = int(lines[i + 1])
+            n = int(lines[i + 3])
+            xy = float(lines[i + 5].split()[2])
+            a = np.array([ln.split() for ln in lines[i + 9 : i + 9 + n]], dtype=float)
+            if a.shape != (n, 7):
+                raise ValueError(f"dump frame at step {step} is truncated or malformed")
+            frames[step] = {
+                "id": a[:, 0].astype(np.int64),
+                "x": a[:, 1:3],
+                "v": a[:, 3:5],
+                "f": a[:, 5:7],
+                "xy": xy,
+            }
+            i += 9 + n
+        else:
+            i += 1
+    return frames
+
+
+def parse_stress(text: str) -> dict[int, np.ndarray]:
+    """The deck's sample file -> {step: elastic pressure tensor (2, 2)} for running steps.
+
+    A new ``run`` prints a sample at its setup too: at a flip that is a second row for the same step,
+    with the setup's forces (current tilt, full-step velocities). The first row, the running step's,
+    is kept; the setup row of step 0 is dropped."""
+    out: dict[int, np.ndarray] = {}
+    names = ["step", "strain", "pxx_el", "pyy_el", "pxy_el"]  # a file without a title line
+    for ln in text.splitlines():
+        if ln.startswith("#"):  # the title names the columns: find them by name
+            names = ln[1:].split()
+            continue
+        if not ln.strip():
+            continue
+        c = ln.split()
+        step = int(c[names.index("step")])
+        if step > 0 and step not in out:
+            pxx, pyy, pxy = (float(c[names.index(k)]) for k in ("pxx_el", "pyy_el", "pxy_el"))
+            out[step] = np.array([[pxx, pxy], [pxy, pyy]])
+    return out
+
+
+def run_lammps(p: Params, cfg: Config, wd: Path, every: int):
+    """Run the deck's segment schedule from ``cfg`` once; (dump frames, stress by step, deck)."""
+    from . import runner  # imports lammps
+
+    wd = Path(wd)
+    start = deck.DataStart(str(wd / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
+    d = deck.render(
+        p, start, samples_file=str(wd / "samples.txt"), final_data=str(wd / "final.data")
+    )
+    with runner.engine(p, cfg, wd) as lmp:
+        # next dump step after `step`: 1 first, then the multiples of every (dump_modify every v_)
+        lmp.command(f"variable cc_next equal (step<1)+(step>=1)*(floor(step/{every})+1)*{every}")
+        lmp.command(f"dump cc all custom 1 {wd / 'dump.txt'} id x y vx vy fx fy")
+        lmp.command("dump_modify cc format float %.17g sort id every v_cc_next")
+        lmp.commands_string(d.runs)
+    frames = parse_dump((wd / "dump.txt").read_text())
+    stress = parse_stress((wd / "samples.txt").read_text())
+    return frames, stress, d
+
+
+def run_reference(
+    cfg: Config,
+    p: Params,
+    segs: tuple[int, ...] | list[int],
+    flip_first: bool,
+    *,
+    k_d: float | None = None,
+    xy_offset: float = 0.0,
+) -> dict[int, dict]:
+    """`reference.step_lammps` over the deck's segments, re-initialised at each segment start.
+
+    Returns {step: pos, vel, f (total force), p_el, xy_used (the tilt the step's forces saw)} for every
+    step. k_d (m_s/tau_e) and xy_offset (d_s, added to the start tilt) exist to show that the check
+    fails when the reference is given a wrong model; leave them alone for a real check.
+    """
+    k_d = p.k_d if k_d is None else k_d
+    Lx, Ly = cfg.Lx, cfg.Ly
+    xy = cfg.xy + xy_offset - (Lx if flip_first else 0.0)
+    kw = dict(k_d=k_d, rate=p.rate)
+    state = R.init(cfg.pos, cfg.vel, cfg.diameters, cfg.masses, R.Box(Lx, Ly, xy), **kw)
+    out, step = {}, 0
+    for k, n in enumerate(segs):
+        if k:  # LAMMPS flipped the tilt by -Lx and its setup recomputed the forces
+            box = state.box
+            if box.xy > 0:  # the reference had not flipped on its own (a last-bit tie)
+                box = R.Box(Lx, Ly, box.xy - Lx)
+            state = R.init(
+                state.pos,
+                state.vel,
+                state.diam,
+                state.mass,
+                box,
+                strain=state.strain,
+                time=state.time,
+                **kw,
+            )
+        for _ in range(n):
+            state = R.step_lammps(state, p.dt)
+            step += 1
+            out[step] = {
+                "pos": state.pos,
+                "vel": state.vel,
+                "f": state.forces.total,
+                "p_el": state.forces.p_el,
+                "xy_used": state.forces.xy,
+            }
+    return out
+
+
+def first_step_forces(
+    frame: dict, cfg: Config, p: Params, xy_used: float, k_d: float | None = None
+) -> R.Forces:
+    """Reference forces and p_el on a LAMMPS dump frame of a running step: its positions, the
+    half-step velocities v - f dt/(2m) the damping saw, and the tilt of the step before."""
+    v_half = frame["v"] - frame["f"] * p.dt / (2 * cfg.masses[:, None])
+    rp = R.Params(k_d=p.k_d if k_d is None else k_d, rate=p.rate)
+    return R.compute_forces(frame["x"], v_half, cfg.diameters, R.Box(cfg.Lx, cfg.Ly, xy_used), rp)
+
+
+def _lattice_diff(ref: dict, lmp: dict, Lx: float, Ly: float, rate: float):
+    """Max |dx| modulo the LE lattice of the step's tilt, max |dv| with the matching LE shift."""
+    box = R.Box(Lx, Ly, ref["xy_used"])
+    dx, k = R.minimum_image(lmp["x"] - ref["pos"], box)
+    dv = lmp["v"] - ref["vel"]
+    dv[:, 0] -= k * rate * Ly
+    return float(np.abs(dx).max()), float(np.abs(dv).max())
+
+
+def _lyapunov(t: np.ndarray, d: np.ndarray) -> float | None:
+    keep = (d > _FLOOR) & (d < _SATURATED)
+    if keep.sum() < 3:
+        return None
+    return float(np.polyfit(t[keep], np.log(d[keep]), 1)[0])
+
+
+def crosscheck(
+    N: int = 256,
+    phi: float = 0.85,
+    rate: float = 1e-3,
+    steps: int = 200,
+    *,
+    seed: int = 3,
+    dt: float = 0.1,
+    Q: float = 1.0,
+    tilt: float = 0.49,
+    every: int = 10,
+    workdir: str | Path | None = None,
+    ref_k_d: float | None = None,
+    ref_xy_offset: float = 0.0,
+) -> CrossCheck:
+    """Build the start (`start_state`), run LAMMPS and the reference, compare (see module doc).
+
+    workdir: keep LAMMPS' files there (start.data, samples.txt, dump.txt, log.lammps); default a
+    temporary folder, removed. ref_k_d, ref_xy_offset: deliberately wrong reference (tests only).
+    """
+    if steps < 10:
+        raise ValueError(f"steps must be >= 10 (the deck samples at least 10 times), got {steps}")
+    if not 1 <= every <= steps:
+        raise ValueError(f"every must be in 1..steps={steps}, got {every}")
+    cfg = start_state(N, phi, rate, seed=seed, tilt=tilt, dt=dt, Q=Q)
+    p = Params(
+        N=N,
+        phi=phi,
+        rate=rate,
+        strain=steps * rate * dt,
+        dt=dt,
+        Q=Q,
+        seed=seed,
+        sample_strain=rate * dt,  # the stress at every step
+    )
+    if p.nsteps != steps:
+        raise ValueError(f"steps={steps} does not round-trip through strain/(rate dt)")
+    own = workdir is None
+    wd = Path(tempfile.mkdtemp(prefix="bagnoldwf-cc-")) if own else Path(workdir)
+    wd.mkdir(parents=True, exist_ok=True)
+    try:
+        frames, stress, d = run_lammps(p, cfg, wd, every)
+    finally:
+        if own:
+            shutil.rmtree(wd, ignore_errors=True)
+    flip_first, segs = deck.segments(cfg.xy, cfg.Lx, cfg.Ly, rate, dt, steps)
+    if tuple(segs) != tuple(d.segments):
+        raise RuntimeError(f"deck segments {d.segments} differ from deck.segments() {segs}")
+    ref = run_reference(cfg, p, segs, flip_first, k_d=ref_k_d, xy_offset=ref_xy_offset)
+
+    c0 = R.contacts(cfg.pos, cfg.diameters, R.Box(cfg.Lx, cfg.Ly, cfg.xy))
+    pos_s, vel_s, f_s, st_s = [], [], [], []
+    for step in _dump_steps(steps, every):
+        fr, rf = frames[step], ref[step]
+        if not np.array_equal(fr["id"], cfg.ids):
+            raise RuntimeError(f"dump at step {step} does not hold atoms 1..N in order")
+        dxm, dvm = _lattice_diff(rf, fr, cfg.Lx, cfg.Ly, rate)
+        ferr = float(np.abs(fr["f"] - rf["f"]).max() / np.abs(rf["f"]).max())
+        pos_s.append([step, dxm])
+        vel_s.append([step, dvm])
+        f_s.append([step, ferr])
+    for step in range(1, steps + 1):
+        P, Pr = stress[step], ref[step]["p_el"]
+        st_s.append([step, float(np.abs(P - Pr).max() / np.abs(Pr).max())])
+
+    t = np.array([s for s, _ in pos_s]) * dt
+    dmax = np.array([v for _, v in pos_s])
+    # The first-step check evaluates the reference on LAMMPS' own step-1 positions and half-step
+    # velocities: LAMMPS rounds every coordinate through fractional (lamda) coordinates when it
+    # wraps, a few ulps of L, which would otherwise enter the force error as k_e * 1e-14.
+    f1 = first_step_forces(frames[1], cfg, p, ref[1]["xy_used"], ref_k_d)
+    force_err = float(np.abs(frames[1]["f"] - f1.total).max() / np.abs(f1.total).max())
+    stress_err = float(np.abs(stress[1] - f1.p_el).max() / np.abs(f1.p_el).max())
+    growth = LAMBDA_BOUND * steps * dt
+    bound = POS_EPS0 * math.exp(growth) if growth < 700 else math.inf
+    max_pos = float(dmax.max())
+    failures = []
+    if not force_err <= FORCE_TOL:
+        failures.append(f"force_rel_err {force_err:.3g} > {FORCE_TOL:g}")
+    if not stress_err <= STRESS_TOL:
+        failures.append(f"stress_rel_err {stress_err:.3g} > {STRESS_TOL:g}")
+    if not max_pos <= bound:
+        failures.append(f"max_pos_diff {max_pos:.3g} d_s > round-off growth bound {bound:.3g}")
+    return CrossCheck(
+        N=N,
+        phi=phi,
+        rate=rate,
+        dt=dt,
+        Q=Q,
+        seed=seed,
+        steps=steps,
+        tilt0=cfg.xy / cfg.Lx,
+        segments=list(segs),
+        flips=len(segs) - 1 + int(flip_first),
+        n_contacts=len(c0.i),
+        n_boundary_contacts=int(np.count_nonzero(c0.k)),
+        force_rel_err=force_err,
+        stress_rel_err=stress_err,
+        max_pos_diff=max_pos,
+        max_vel_diff=float(max(v for _, v in vel_s)),
+        max_stress_rel_diff=float(max(v for _, v in st_s)),
+        pos_bound=bound,
+        lyapunov=_lyapunov(t, dmax),
+        passed=not failures,
+        failures=failures,
+        pos_diff_series=pos_s,
+        vel_diff_series=vel_s,
+        force_diff_series=f_s,
+        stress_diff_series=st_s,
+    )
+
+
+# ------------------------------------------------------------------------------------------------
+# command line
+# ------------------------------------------------------------------------------------------------
+
+
+def _table_rows(res: CrossCheck) -> list[int]:
+    """Dumped steps at roughly logarithmic spacing: 1, 2, 5, 10, 20, 50, ... and the last."""
+    dumped = [int(s) for s, _ in res.pos_diff_series]
+    want = [m * 10**e for e in range(8) for m in (1, 2, 5)]
+    rows = {min(dumped, key=lambda s, w=w: abs(math.log(s / w))) for w in want if w <= res.steps}
+    return sorted(rows | {dumped[-1]})
+
+
+def report(res: CrossCheck) -> str:
+    flip_steps = np.cumsum(res.segments)[:-1].tolist()
+    pos = dict((int(s), v) for s, v in res.pos_diff_series)
+    vel = dict((int(s), v) for s, v in res.vel_diff_series)
+    frc = dict((int(s), v) for s, v in res.force_diff_series)
+    st = dict((int(s), v) for s, v in res.stress_diff_series)
+    lines = [
+        f"crosscheck LAMMPS vs numpy reference: N={res.N} phi={res.phi} rate={res.rate:g} "
+        f"dt={res.dt:g} Q={res.Q:g} seed={res.seed}",
+        f"  start: tilt {res.tilt0:.4f} Lx, {res.n_contacts} contacts "
+        f"({res.n_boundary_contacts} across the sheared y boundary); {res.steps} steps in "
+        f"segments {res.segments} (flip after step {', '.join(map(str, flip_steps)) or '-'})",
+        f"  first running step: force rel. error {res.force_rel_err:.3g} (tol {FORCE_TOL:g}), "
+        f"elastic stress tensor rel. error {res.stress_rel_err:.3g} (tol {STRESS_TOL:g})",
+        "",
+        "   step   time   max|dx| (d_s)  max|dv|      force rel.  stress rel.   (trajectory vs trajectory)",
+    ]
+    for s in _table_rows(res):
+        lines.append(
+            f"  {s:5d} {s * res.dt:6.1f}   {pos[s]:10.3e}   {vel[s]:10.3e}   "
+            f"{frc[s]:10.3e}  {st[s]:10.3e}"
+        )
+    lam = "n/a (still at the round-off floor)" if res.lyapunov is None else f"{res.lyapunov:.3g}"
+    lines += [
+        "",
+        f"  growth: max|dx| over the run {res.max_pos_diff:.3g} d_s, bound {res.pos_bound:.3g} "
+        f"(= {POS_EPS0:g} exp({LAMBDA_BOUND:g} t)); fitted growth rate lambda = {lam} / tau_e.",
+        "  Expected: the trajectories start equal to round-off (~1e-16 relative: summation order,",
+        "  the tilt computed two ways) and part roughly as exp(lambda t), lambda the largest Lyapunov",
+        "  exponent of the sheared packing; a wrong force term would show at step 1 instead.",
+        f"  result: {'PASS' if res.passed else 'FAIL: ' + '; '.join(res.failures)}",
+    ]
+    return "\n".join(lines)
+
+
+def _main_crosscheck(a) -> int:
+    res = crosscheck(
+        a.N,
+        a.phi,
+        a.rate,
+        a.steps,
+        seed=a.seed,
+        dt=a.dt,
+        Q=a.Q,
+        tilt=a.tilt,
+        every=a.every,
+        workdir=a.workdir,
+    )
+    if a.json:
+        print(json.dumps(res.as_dict()))
+    else:
+        print(report(res))
+    if not res.passed:
+        print(f"bagnoldwf crosscheck: FAILED: {'; '.join(res.failures)}", file=sys.stderr)
+    return 0 if res.passed else 1
+
+
+def register(subparsers) -> None:
+    """Add the ``crosscheck`` sub-command (called by cli.build_parser)."""
+    c = subparsers.add_parser(
+        "crosscheck",
+        help="run LAMMPS and the numpy reference side by side from one sheared state",
+        description=__doc__.split("\n\n")[0],
+    )
+    c.add_argument("--N", type=int, default=256, help="number of disks [256]")
+    c.add_argument("--phi", type=float, default=0.85, help="packing fraction, Eq. (7) [0.85]")
+    c.add_argument("--rate", type=float, default=1e-3, help="shear strain rate (1/tau_e) [1e-3]")
+    c.add_argument("--steps", type=int, default=200, help="steps to compare (>= 10) [200]")
+    c.add_argument("--seed", type=int, default=3, help="seed of the start configuration [3]")
+    c.add_argument("--dt", type=float, default=0.1, help="time step (tau_e) [0.1]")
+    c.add_argument("--Q", type=float, default=1.0, help="elasticity parameter, Eq. (6) [1]")
+    c.add_argument(
+        "--tilt",
+        type=float,
+        default=0.49,
+        help="start tilt as a fraction of Lx, in [-0.5, 0.5]; near 0.5 a flip comes early [0.49]",
+    )
+    c.add_argument("--every", type=int, default=10, help="steps between compared dumps [10]")
+    c.add_argument("--workdir", help="keep the LAMMPS files (dump, samples, log) in this folder")
+    c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.set_defaults(func=_main_crosscheck)
