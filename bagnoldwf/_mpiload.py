@@ -15,6 +15,15 @@ from pathlib import Path
 
 _SONAME = "libmpi.so.12"
 _loaded: str | None = None
+_set_ucx = False
+
+
+def env_for_mpiexec() -> dict[str, str]:
+    """The environment for an mpiexec child: without the single-process UCX setting made here."""
+    env = dict(os.environ)
+    if _set_ucx:
+        env.pop("UCX_TLS", None)
+    return env
 
 
 def _candidates() -> list[Path]:
@@ -36,6 +45,13 @@ def ensure_libmpi() -> str | None:
     global _loaded
     if _loaded is not None:
         return _loaded
+    # One embedded LAMMPS is a single MPI process: it needs no shared-memory transport, and UCX's
+    # shared-memory set-up fails under a file-size limit (seen with RLIMIT_FSIZE). Runs on several
+    # ranks go through mpiexec with the user's own environment (see ucx_env_for_mpiexec).
+    global _set_ucx
+    if "UCX_TLS" not in os.environ:
+        os.environ["UCX_TLS"] = "self"
+        _set_ucx = True
     for path in _candidates():
         if path.is_file():
             ctypes.CDLL(str(path), mode=ctypes.RTLD_GLOBAL)

@@ -13,7 +13,7 @@ from pathlib import Path
 from .model import ParameterError, Params
 
 #: modules under bagnoldwf/ that add sub-commands through register(subparsers)
-EXTRA_COMMANDS: list[str] = ["crosscheck", "sweepcli"]
+EXTRA_COMMANDS: list[str] = ["crosscheck", "sweepcli", "costmodel", "accuracy"]
 
 _FIELDS = [
     # (option, Params field, type, help)
@@ -48,11 +48,43 @@ def add_params(ap: argparse.ArgumentParser) -> None:
         help="contact-force formulation: auto = the compiled plugin if available, else stock",
     )
     ap.add_argument(
+        "--outputs",
+        default="contacts",
+        type=_outputs,
+        help="comma list of optional outputs (see `bagnoldwf scenes`), or 'none' [default contacts]",
+    )
+    ap.add_argument(
         "--from",
         dest="start",
         metavar="FILE.h5",
         help="start from the end state of an earlier run (the rate chain)",
     )
+
+
+def _outputs(text: str) -> tuple[str, ...]:
+    from .deck import OUTPUTS
+
+    if text.strip() == "none":
+        return ()
+    names = tuple(x.strip() for x in text.split(",") if x.strip())
+    bad = [n for n in names if n not in OUTPUTS]
+    if bad:
+        raise argparse.ArgumentTypeError(
+            f"unknown output {bad[0]!r}: allowed {sorted(OUTPUTS)} or 'none'"
+        )
+    return names
+
+
+def _main_scenes(a) -> int:
+    from .deck import DEFAULT_OUTPUTS, EFFECTS, OUTPUTS
+
+    print("effects (parameters of the model; the default scene is the paper's):")
+    for k, v in EFFECTS.items():
+        print(f"  --{k:12s} {v}")
+    print("outputs (--outputs a,b; they change what is recorded, never the trajectory):")
+    for k, (hlp, _cols) in OUTPUTS.items():
+        print(f"  {k:14s} {hlp}{'  [default]' if k in DEFAULT_OUTPUTS else ''}")
+    return 0
 
 
 def params_from_args(a: argparse.Namespace) -> Params:
@@ -88,6 +120,7 @@ def _main_run(a) -> int:
         workdir=wd,
         checkpoint_strain=a.checkpoint_strain if a.out else None,
         resume=True,
+        outputs=a.outputs,
     )
     s = res.summary
     if a.json:
@@ -173,6 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--data", default="start.data", help="with --from: where to write the start data"
     )
     d.set_defaults(func=_main_deck)
+    sc = sub.add_parser(
+        "scenes", help="the effects and outputs a scene can switch on, one line each"
+    )
+    sc.set_defaults(func=_main_scenes)
     for name in EXTRA_COMMANDS:  # each module has register(subparsers) adding its command(s)
         importlib.import_module(f"bagnoldwf.{name}").register(sub)
     return ap

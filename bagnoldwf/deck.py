@@ -36,9 +36,9 @@ OUTPUTS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     "dissipative": (
         "damping part of the pressure tensor, Eq. (3) forces (pxx_dis, pyy_dis, pxy_dis)",
         [
-            ("pxx_dis", "$(c_pdis[1]:%.17g)"),
-            ("pyy_dis", "$(c_pdis[2]:%.17g)"),
-            ("pxy_dis", "$(c_pdis[4]:%.17g)"),
+            ("pxx_dis", "$(v_pxx_dis:%.17g)"),
+            ("pyy_dis", "$(v_pyy_dis:%.17g)"),
+            ("pxy_dis", "$(v_pxy_dis:%.17g)"),
         ],
     ),
     "kinetic": (

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, deck, stats, store
-from ._mpiload import ensure_libmpi, mpich_bin
+from ._mpiload import ensure_libmpi, env_for_mpiexec, mpich_bin
 from .config import Config, read_data, write_data
 from .model import M_SMALL, Params, packing_fraction
 
@@ -542,7 +542,7 @@ def _execute_mpi(wd: Path, ranks: int, cmdargs) -> None:
         "-nocite",
         *cmdargs,
     ]
-    r = subprocess.run(cmd, cwd=wd, capture_output=True, text=True)
+    r = subprocess.run(cmd, cwd=wd, capture_output=True, text=True, env=env_for_mpiexec())
     tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
     if r.returncode != 0 or "ERROR" in tail:
         msg = next(
@@ -579,6 +579,7 @@ def engine(
     wd: str | Path,
     cmdargs: tuple[str, ...] = (),
     pair: str = "harmonic",
+    outputs: tuple[str, ...] = deck.DEFAULT_OUTPUTS,
 ):
     """An embedded LAMMPS with the deck's setup done (model, box, start, sampling, watchdogs) and
     no step run yet; for tests and cross-checks that drive steps themselves. Closed on exit."""
@@ -591,8 +592,15 @@ def engine(
     else:
         (wd / "start.data").write_text(write_data(start))
         dstart = deck.DataStart(str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain)
+    pair, extra = choose_pair(pair)
     d = deck.render(
-        p, dstart, samples_file=str(wd / "samples.txt"), final_data=str(wd / "final.data")
+        p,
+        dstart,
+        samples_file=str(wd / "samples.txt"),
+        final_data=str(wd / "final.data"),
+        pair=pair,
+        extra_vars=extra,
+        outputs=outputs,
     )
     lmp = lammps(cmdargs=["-log", str(wd / "log.lammps"), "-screen", "none", "-nocite", *cmdargs])
     try:

@@ -1,0 +1,267 @@
+"""pair_style bagnold (the compiled plugin): Eqs. (2), (3), (8) in a running step, the same forces
+and stress series as the stock formulation, the fallback without a compiler, the build cache."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from contextlib import contextmanager
+
+import numpy as np
+import pytest
+from analytic import forces
+
+from bagnoldwf import deck, plugin, runner
+from bagnoldwf.config import write_data
+from bagnoldwf.model import Params
+
+REL = 1e-12  # float64 round-off on sums of a few O(1) terms (as in test_lammps_forces)
+#: Stress series of the two paths over SERIES_STEPS steps from the same state: the two sum each
+#: disk's pair forces in different orders, so they differ by ~1e-16 at the first step, and the
+#: chaotic dynamics of the dense packing amplifies that by about a decade per 300 steps. Measured
+#: (max relative difference of pxy_el so far, N=64, phi=0.84, rate=1e-2): 2e-15 after 100 steps,
+#: 1e-14 after 300, 4e-13 after 900, 5e-11 after 1900, 4e-8 after 2900; N=256 grows alike. 200
+#: steps (20 tau_e, a strain of 0.2, 200 samples) stay near 1e-14, so 1e-11 leaves a margin of
+#: ~1000 for other compilers/CPUs, while a real difference in the model (a wrong stiffness,
+#: damping or virial term) shows at 1e-3 or more from the first sample.
+SERIES_STEPS, SERIES_REL = 200, 1e-11
+
+
+@pytest.fixture(scope="module")
+def lib():
+    try:
+        return plugin.library_path()
+    except plugin.PluginUnavailable as e:
+        pytest.skip(f"plugin unavailable here: {e}")
+
+
+@contextmanager
+def engine(p: Params, cfg, wd, pair: str):
+    """An embedded LAMMPS after the deck's setup, with the given contact-force block."""
+    from lammps import lammps
+
+    name, extra = runner.choose_pair(pair)
+    (wd / "start.data").write_text(write_data(cfg))
+    start = deck.DataStart(str(wd / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
+    d = deck.render(
+        p,
+        start,
+        samples_file=str(wd / "samples.txt"),
+        final_data=str(wd / "final.data"),
+        pair=name,
+        extra_vars=extra,
+    )
+    lmp = lammps(cmdargs=["-log", str(wd / "log.lammps"), "-screen", "none", "-nocite"])
+    try:
+        lmp.commands_string(d.setup)
+        yield lmp
+    finally:
+        lmp.close()
+
+
+def pair_sums(pos, vel, diam, Lx, Ly, xy, rate, alpha, k_d=1.0):
+    """Brute force over images: elastic energy (Eq. 1) and dissipative virial sum f_dis (x) r."""
+    n, U, W = len(pos), 0.0, np.zeros((2, 2))
+    for i in range(n):
+        for j in range(n):
+            for ny in (-1, 0, 1):
+                for nx in (-2, -1, 0, 1, 2):
+                    if i == j and nx == 0 and ny == 0:
+                        continue
+                    rij = pos[i] - pos[j] - [nx * Lx + ny * xy, ny * Ly]
+                    r, dij = np.hypot(*rij), 0.5 * (diam[i] + diam[j])
+                    if r >= dij:
+                        continue
+                    rhat = rij / r
+                    dv = vel[i] - vel[j] - [ny * rate * Ly, 0.0]
+                    U += 0.5 * (1 - r / dij) ** alpha / alpha
+                    W += 0.5 * np.outer(-k_d * np.dot(dv, rhat) * rhat, rij)
+    return U, W
+
+
+def running_state(lmp, p: Params, rate: float):
+    """Positions, half-step velocities and the tilt that the last step's forces used."""
+    s = runner.snapshot(lmp)
+    Lx, Ly, xy, xlo, ylo = s["box"]
+    vhalf = s["v"] - s["f"] * p.dt / (2 * s["rmass"][:, None])  # damping sees v(n+1/2)
+    return s, (s["x"] - [xlo, ylo], vhalf, 2 * s["radius"], Lx, Ly, xy - rate * Ly * p.dt)
+
+
+@pytest.mark.parametrize("alpha,rate", [(2.0, 1e-2), (2.0, 1e-4), (2.5, 1e-2)])
+def test_running_step_forces_and_stress(tmp_path, boundary_config, lib, alpha, rate):
+    cfg = boundary_config
+    p = Params(N=cfg.N, phi=0.5, rate=rate, strain=1.0, dt=0.1, sample_strain=0.01, alpha=alpha)
+    with engine(p, cfg, tmp_path, "plugin") as lmp:
+        lmp.command("run 3")  # a running step (never run 0: no Lees-Edwards velocity offset there)
+        pel = np.array(lmp.numpy.extract_compute("pel", 0, 1))
+        uel = lmp.numpy.extract_compute("uel", 0, 0)
+        wdis = np.array(lmp.numpy.extract_compute("uel", 0, 1))
+        ncontact = lmp.extract_variable("ncontact")  # compute contact/atom of the sample block
+        s, state = running_state(lmp, p, rate)
+    fel, fdis, P = forces(*state, rate, alpha=alpha)
+    ftot = fel + fdis
+    assert np.abs(fdis).max() > 1e-3 * np.abs(fel).max()  # the damping is really tested
+    assert np.abs(ftot - s["f"]).max() / np.abs(ftot).max() < REL
+    Plmp = np.array([[pel[0], pel[3]], [pel[3], pel[1]]])
+    assert np.abs(P - Plmp).max() / np.abs(P).max() < REL  # Eq. (8): the elastic virial only
+    U, W = pair_sums(*state, rate, alpha)
+    assert uel == pytest.approx(U, rel=REL)
+    Wlmp = np.array([[wdis[0], wdis[3]], [wdis[3], wdis[1]]])
+    assert np.abs(W - Wlmp).max() / np.abs(W).max() < REL  # the dissipative virial, apart
+    assert wdis[2] == wdis[4] == wdis[5] == 0.0
+    assert wdis[6] == ncontact >= 4  # contacts counted in the same pass (c_uel[7])
+
+
+def test_total_virial_is_elastic_plus_dissipative(tmp_path, boundary_config, lib):
+    """F.r of the total force is elastic + dissipative virial; the pair's virial is the first."""
+    cfg = boundary_config
+    p = Params(N=cfg.N, phi=0.5, rate=1e-2, strain=1.0, dt=0.1, sample_strain=0.01)
+    with engine(p, cfg, tmp_path, "plugin") as lmp:
+        lmp.command("run 1")
+        pel = lmp.numpy.extract_compute("pel", 0, 1)[3]
+        wdis = lmp.numpy.extract_compute("uel", 0, 1)[3]
+        s, state = running_state(lmp, p, 1e-2)
+    fel, fdis, P = forces(*state, 1e-2)
+    assert abs(wdis) > 1e-3 * abs(pel * state[3] * state[4])
+    assert pel == pytest.approx(P[0, 1], rel=REL)
+
+
+@pytest.fixture(scope="module")
+def dense_config():
+    """A sheared dense state (N=64, phi=0.84) from a short stock run: many contacts per disk."""
+    p = Params(N=64, phi=0.84, rate=1e-2, strain=0.5, sample_strain=0.01, seed=3)
+    return runner.run(p, pair="harmonic").final
+
+
+@pytest.mark.parametrize("which", ["boundary", "dense"])
+def test_same_forces_as_stock(tmp_path, boundary_config, dense_config, lib, which):
+    cfg = boundary_config if which == "boundary" else dense_config
+    phi = 0.5 if which == "boundary" else 0.84
+    p = Params(N=cfg.N, phi=phi, rate=1e-2, strain=1.0, dt=0.1, sample_strain=0.01)
+    out = {}
+    for pair in ("harmonic", "plugin"):
+        (tmp_path / pair).mkdir()
+        with engine(p, cfg, tmp_path / pair, pair) as lmp:
+            lmp.command("run 1")
+            out[pair] = (
+                runner.snapshot(lmp)["f"],
+                np.array(lmp.numpy.extract_compute("pel", 0, 1)),
+            )
+    (fa, pa), (fb, pb) = out["harmonic"], out["plugin"]
+    assert np.abs(fa - fb).max() / np.abs(fa).max() < REL
+    assert np.abs(pa[[0, 1, 3]] - pb[[0, 1, 3]]).max() / np.abs(pa).max() < REL
+
+
+def test_same_stress_series(dense_config, lib):
+    cfg = dense_config
+    rate = 1e-2
+    p = Params(N=cfg.N, phi=0.84, rate=rate, strain=SERIES_STEPS * rate * 0.1, sample_strain=1e-3)
+    a = runner.run(p, cfg, pair="harmonic").columns
+    b = runner.run(p, cfg, pair="plugin").columns
+    assert len(a["step"]) == len(b["step"]) == SERIES_STEPS // p.sample_every
+    for c in ("pxx_el", "pyy_el", "pxy_el", "U_el", "KE"):
+        scale = np.abs(a[c]).max()
+        assert np.abs(a[c] - b[c]).max() / scale < SERIES_REL, c
+    assert np.array_equal(a["ncontact"], b["ncontact"])
+
+
+# --- fallback and build cache ----------------------------------------------------------------
+
+
+def test_fallback_when_disabled(monkeypatch, capsys):
+    monkeypatch.setenv("BAGNOLDWF_NO_PLUGIN", "1")
+    assert not plugin.available()
+    assert runner.choose_pair("auto") == ("harmonic", {})
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "stock formulation" in err
+    with pytest.raises(plugin.PluginUnavailable):  # an explicit request never falls back
+        runner.choose_pair("plugin")
+
+
+def test_fallback_without_compiler(monkeypatch, capsys, tmp_path):
+    monkeypatch.delenv("BAGNOLDWF_NO_PLUGIN", raising=False)
+    monkeypatch.delenv("CXX", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))  # no g++, no c++
+    monkeypatch.setenv("BAGNOLDWF_CACHE_DIR", str(tmp_path / "cache"))
+    assert plugin.choose() == ("harmonic", {})
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "no C++ compiler" in err
+
+
+def test_fallback_run_uses_stock(monkeypatch, tmp_path):
+    monkeypatch.setenv("BAGNOLDWF_NO_PLUGIN", "1")
+    p = Params(N=16, phi=0.5, rate=1e-2, strain=0.05, sample_strain=0.001)
+    res = runner.run(p)
+    assert res.meta["pair"] == "harmonic" and "harmonic/cut" in res.deck
+
+
+def _copy_sources(dst):
+    dst.mkdir()
+    for name in plugin.SOURCES:
+        shutil.copy(plugin.SRC_DIR / name, dst / name)
+    return dst
+
+
+def test_cache_reuse_and_rebuild(monkeypatch, tmp_path, lib):
+    monkeypatch.delenv("BAGNOLDWF_NO_PLUGIN", raising=False)
+    src, cache = _copy_sources(tmp_path / "src"), tmp_path / "cache"
+    with pytest.raises(plugin.PluginUnavailable, match="no cached build"):
+        plugin.library_path(src_dir=src, cache=cache, build=False)
+    first = plugin.library_path(src_dir=src, cache=cache)
+    assert first.is_file() and first.name == lib.name  # same sources, same key as the package's
+    assert sorted(os.listdir(first.parent)) == [first.name]  # no temporary left behind
+
+    def no_build(*a, **k):
+        raise AssertionError("rebuilt although the cache holds this build")
+
+    with monkeypatch.context() as m:
+        m.setattr(plugin.subprocess, "run", no_build)
+        assert plugin.library_path(src_dir=src, cache=cache) == first
+    with open(src / "pair_bagnold.cpp", "a") as f:
+        f.write("\n// a changed source\n")
+    second = plugin.library_path(src_dir=src, cache=cache)
+    assert second != first and second.is_file() and first.is_file()
+
+
+def test_new_lammps_version_is_a_new_build(monkeypatch, tmp_path, lib):
+    wheel, vstring, pkg = plugin._lammps()
+    key = plugin.build_key()
+    monkeypatch.setattr(plugin, "_lammps", lambda: (wheel + ".post1", vstring, pkg))
+    assert plugin.build_key() != key
+    with pytest.raises(plugin.PluginUnavailable, match="no cached build"):
+        plugin.library_path(cache=tmp_path, build=False)
+
+
+def test_failed_build_leaves_nothing(monkeypatch, tmp_path, lib):
+    monkeypatch.delenv("BAGNOLDWF_NO_PLUGIN", raising=False)
+    src, cache = _copy_sources(tmp_path / "src"), tmp_path / "cache"
+    (src / "pair_bagnold.cpp").write_text("this is not C++\n")
+    with pytest.raises(plugin.PluginUnavailable, match="build failed"):
+        plugin.library_path(src_dir=src, cache=cache)
+    assert os.listdir(cache / "plugin") == []
+
+
+def test_plugin_deck_needs_every_pair_coefficient(tmp_path, boundary_config, lib):
+    """pair_style bagnold refuses a type pair without coefficients (no mixing)."""
+    from lammps import lammps
+
+    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+    try:
+        lmp.commands_string(
+            f"""units lj
+            dimension 2
+            atom_style sphere
+            comm_modify vel yes
+            region b block 0 8 0 8 -0.5 0.5
+            create_box 2 b
+            create_atoms 1 single 1 1 0
+            create_atoms 2 single 1.8 1 0
+            plugin load {lib}
+            pair_style bagnold 2.0 1.0
+            pair_coeff 1 1 1.0 1.0
+            pair_coeff 2 2 1.4 0.5"""
+        )
+        with pytest.raises(Exception, match="not set"):
+            lmp.command("run 0")
+    finally:
+        lmp.close()

@@ -1,0 +1,113 @@
+"""Scenes: a deck holds only what its setup needs; outputs change the record, never the trajectory."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bagnoldwf
+from bagnoldwf import deck, runner
+from bagnoldwf.model import Params
+
+P = Params(N=64, phi=0.85, rate=1e-2, strain=0.6, sample_strain=0.002, seed=4)
+
+
+def commands(text):
+    return "\n".join(ln.split("#")[0] for ln in text.splitlines())
+
+
+@pytest.mark.parametrize("pair", ["harmonic", "plugin"])
+def test_default_scene_has_nothing_it_does_not_need(pair):
+    name, extra = runner.choose_pair(pair)
+    cmd = commands(deck.render(P, pair=name, extra_vars=extra, outputs=()).text)
+    for m in (
+        "fix             integrate all nve",
+        "deform 1 xy erate",
+        "comm_modify     vel yes",
+        "compute         pel all pressure NULL",
+    ):
+        assert m in cmd, m
+    for m in (
+        "linear_history",
+        "mindlin",
+        "nve/sphere",
+        "rigid",
+        "langevin",
+        "nvt",
+        "temp/berendsen",
+        "thermostat",
+        "dump ",
+        "/atom ",
+        "temp/deform",
+        "enforce2d",
+        "gravity",
+        "contact/atom",
+        "shell",
+        "python",
+    ):
+        assert m not in cmd, m
+
+
+def test_outputs_add_only_their_blocks():
+    base = commands(deck.render(P, outputs=()).text)
+    full = commands(deck.render(P, outputs=("contacts", "dissipative", "kinetic", "movie")).text)
+    added = set(full.splitlines()) - set(base.splitlines())
+    assert any("contact/atom" in a for a in added) and any("temp/deform" in a for a in added)
+    assert any(a.startswith("dump            movie") for a in added)
+    assert set(base.splitlines()) - set(full.splitlines()) <= {
+        ln for ln in base.splitlines() if "sample all print" in ln
+    }
+    with pytest.raises(deck.DeckError, match="unknown"):
+        deck.render(P, outputs=("bogus",))
+
+
+@pytest.mark.parametrize("pair", ["harmonic", "plugin"])
+def test_switching_outputs_on_leaves_the_trajectory_alone(tmp_path, pair):
+    a = bagnoldwf.run(P, pair=pair, outputs=())
+    b = bagnoldwf.run(
+        P, pair=pair, outputs=("contacts", "dissipative", "kinetic", "movie"), out=tmp_path
+    )
+    for c in ("pxx_el", "pyy_el", "pxy_el", "U_el", "KE", "xy"):
+        np.testing.assert_array_equal(a.columns[c], b.columns[c])
+    np.testing.assert_array_equal(a.final.pos, b.final.pos)
+    assert "ncontact" not in a.columns and "pxy_dis" in b.columns and "pxy_kin" in b.columns
+    assert (tmp_path / f"{P.name}.movie.dump").stat().st_size > 0
+    s = b.summary
+    # damping resists the shear: its shear stress has the same sign as the elastic one
+    assert s["sigma_dis"] > 0 and s["p_kin"] > 0
+
+
+def test_dissipative_output_is_the_damping_virial(tmp_path):
+    """p_el + p_dis = the full pair virial, on both formulations; and the two agree."""
+    out = {}
+    for pair in ("harmonic", "plugin"):
+        wd = tmp_path / pair
+        wd.mkdir()
+        with runner.engine(P, None, wd, pair=pair, outputs=("dissipative",)) as lmp:
+            if pair == "harmonic":
+                lmp.command("compute pvir all pressure NULL virial")
+                lmp.command("thermo_style custom step ke c_pvir[4] v_pxy_dis c_pel[4]")
+            else:
+                lmp.command("thermo_style custom step ke v_pxy_dis c_pel[4]")
+            lmp.command("run 50")
+            pel = lmp.numpy.extract_compute("pel", 0, 1)[3]
+            pdis = lmp.extract_variable("pxy_dis")
+            if pair == "harmonic":
+                pvir = lmp.numpy.extract_compute("pvir", 0, 1)[3]
+                assert pel + pdis == pytest.approx(pvir, rel=1e-12)
+            out[pair] = (pel, pdis)
+    assert out["plugin"][0] == pytest.approx(out["harmonic"][0], rel=1e-9)
+    assert out["plugin"][1] == pytest.approx(out["harmonic"][1], rel=1e-9)
+
+
+def test_scenes_command_lists_effects_and_outputs():
+    r = subprocess.run(
+        [str(Path(sys.executable).parent / "bagnoldwf"), "scenes"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    for k in ("alpha", "Q", "size_ratio", "contacts", "dissipative", "kinetic", "movie"):
+        assert k in r.stdout
