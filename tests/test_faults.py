@@ -1,6 +1,5 @@
 """Faults end with a clear message and a non-zero exit; earlier results are untouched."""
 
-import os
 import resource
 import signal
 import subprocess
