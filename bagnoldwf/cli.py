@@ -27,6 +27,13 @@ _FIELDS = [
     ("--sample-strain", "sample_strain", float, "strain between stress samples"),
     ("--discard", "discard", float, "fraction of the run discarded before averaging"),
     ("--skin", "skin", float, "neighbour-list skin (d_s)"),
+    (
+        "--alpha",
+        "alpha",
+        float,
+        "elastic exponent, Eq. (1): 2 harmonic, 2.5 Hertzian (plugin pair style)",
+    ),
+    ("--size-ratio", "size_ratio", float, "big/small diameter ratio"),
 ]
 
 

@@ -146,3 +146,21 @@ def test_blow_up_is_reported_not_recorded(tmp_path):
 def test_start_state_must_match(run64):
     with pytest.raises(ValueError, match="N="):
         bagnoldwf.run(Params(**{**SMALL, "N": 128}, strain=0.1), run64.final)
+
+
+def test_same_seed_same_numbers():
+    p = Params(**SMALL, strain=0.5)
+    a, b = bagnoldwf.run(p), bagnoldwf.run(p)
+    assert a.summary == b.summary
+    c = bagnoldwf.run(p.replace(seed=4))
+    assert c.summary["p"] != a.summary["p"]
+
+
+def test_two_mpi_ranks_run_the_same_deck(tmp_path):
+    p = Params(N=256, phi=0.85, rate=1e-2, strain=0.3, sample_strain=0.003, seed=3)
+    one = bagnoldwf.run(p)
+    two = bagnoldwf.run(p, ranks=2, out=tmp_path)
+    assert two.meta["ranks"] == 2 and store.read_attrs(two.path)["ranks"] == 2
+    # a different summation order: the same trajectory to round-off growth over this short run
+    np.testing.assert_allclose(two.columns["pxy_el"][:20], one.columns["pxy_el"][:20], rtol=1e-6)
+    assert np.isfinite(two.summary["sigma"])

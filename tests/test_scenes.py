@@ -111,3 +111,41 @@ def test_scenes_command_lists_effects_and_outputs():
     )
     for k in ("alpha", "Q", "size_ratio", "contacts", "dissipative", "kinetic", "movie"):
         assert k in r.stdout
+
+
+@pytest.mark.parametrize(
+    "pair,kw",
+    [
+        ("harmonic", {}),
+        ("plugin", {}),
+        ("plugin", {"alpha": 2.5}),
+        ("harmonic", {"Q": 0.5}),
+        ("plugin", {"Q": 10.0}),
+        ("harmonic", {"size_ratio": 1.2}),
+        ("plugin", {"alpha": 2.5, "size_ratio": 1.25, "Q": 2.0}),
+    ],
+)
+def test_variant_forces_match_the_numpy_reference(tmp_path, pair, kw):
+    """Every model variant, in a running step of a dense sheared random state, against
+    bagnoldwf.reference (which computes Eqs. 2, 3, 8 from diameters, k_e and k_d itself)."""
+    from bagnoldwf import reference as R
+
+    p = Params(N=128, phi=0.88, rate=1e-2, strain=1.0, sample_strain=0.01, seed=11, **kw)
+    with runner.engine(p, None, tmp_path, pair=pair, outputs=()) as lmp:
+        lmp.command("run 30")
+        s = runner.snapshot(lmp)
+        pel = np.array(lmp.numpy.extract_compute("pel", 0, 1))
+    Lx, Ly, xy, xlo, ylo = s["box"]
+    x = s["x"] - [xlo, ylo]
+    vhalf = s["v"] - s["f"] * p.dt / (2 * s["rmass"][:, None])
+    box = R.Box(Lx, Ly, xy - p.rate * Ly * p.dt)  # the tilt of the previous step
+    f = R.compute_forces(
+        x, vhalf, 2 * s["radius"], box, R.Params(k_e=1.0, k_d=p.k_d, alpha=p.alpha, rate=p.rate)
+    )
+    assert f.n_contacts > p.N  # dense: the check covers many contacts
+    assert np.abs(f.total - s["f"]).max() / np.abs(f.total).max() < 1e-12
+    P_lmp = np.array([[pel[0], pel[3]], [pel[3], pel[1]]])
+    assert np.abs(f.p_el - P_lmp).max() / np.abs(f.p_el).max() < 1e-12
+    # the masses follow the area for any size ratio
+    big = s["radius"] > 0.5 + 1e-9
+    np.testing.assert_allclose(s["rmass"][big], p.size_ratio**2, rtol=1e-15)
