@@ -49,15 +49,15 @@ def test_lammps_steady_state_equals_the_numpy_heun_integrator():
 
 
 def test_bagnold_scaling_far_below_jamming():
-    """Hard-core limit at phi = 0.75 (9 % below phi_J): B_p = p/rate^2 does not depend on the rate."""
-    r1 = bagnoldwf.run(Params(N=1024, phi=0.75, rate=1e-4, strain=6.0, seed=1))
-    r2 = bagnoldwf.run(Params(N=1024, phi=0.75, rate=3e-5, strain=4.0, seed=1), r1.final)
-    a, b = r1.summary, r2.summary
-    assert agree(a["B_p"], a["B_p_err"], b["B_p"], b["B_p_err"]), (
-        a["B_p"],
-        a["B_p_err"],
-        b["B_p"],
-        b["B_p_err"],
-    )
-    assert agree(a["B_sigma"], a["B_sigma_err"], b["B_sigma"], b["B_sigma_err"])
-    assert agree(a["mu"], a["mu_err"], b["mu"], b["mu_err"])
+    """Hard-core limit at phi = 0.75 (9 % below phi_J): along a rate chain 1e-3 -> 3e-4 -> 1e-4,
+    B_p = p/rate^2, B_sigma and mu do not depend on the rate (within 3 combined errors)."""
+    prev, res = None, []
+    for rate in (1e-3, 3e-4, 1e-4):
+        r = bagnoldwf.run(Params(N=256, phi=0.75, rate=rate, strain=10.0, seed=1), prev)
+        prev = r.final
+        res.append(r.summary)
+    for a, b in zip(res, res[1:], strict=False):
+        for k in ("B_p", "B_sigma", "mu"):
+            assert agree(a[k], a[k + "_err"], b[k], b[k + "_err"]), (k, a["rate"], a[k], b[k])
+    # and the stress really scales: p falls by (1e-3/1e-4)^2 = 100 within the errors
+    assert res[0]["p"] / res[2]["p"] == pytest.approx(100, rel=0.15)
