@@ -328,6 +328,10 @@ def run(
     ok = False
     try:
         resumed = _resume_point(wd, p) if resume else None
+        if resumed is not None and resumed[2].get("start_sha256", "") != (
+            "" if start is None else start.sha256()
+        ):
+            resumed = None  # the checkpoints belong to a run from another start state: start afresh
         if resumed is None:
             for f in wd.glob("ckpt*"):
                 f.unlink()
