@@ -49,6 +49,10 @@ def ensure_libmpi() -> str | None:
     # shared-memory set-up fails under a file-size limit (seen with RLIMIT_FSIZE). Runs on several
     # ranks go through mpiexec with the user's own environment (see ucx_env_for_mpiexec).
     global _set_ucx
+    # One thread per LAMMPS: with OMP_NUM_THREADS unset the OpenMP runtime keeps a second thread
+    # spinning (measured: CPU time twice the wall time, no speed-up), which also starves a
+    # second worker on the other core.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     if "UCX_TLS" not in os.environ:
         os.environ["UCX_TLS"] = "self"
         _set_ucx = True

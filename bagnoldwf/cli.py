@@ -13,7 +13,7 @@ from pathlib import Path
 from .model import ParameterError, Params
 
 #: modules under bagnoldwf/ that add sub-commands through register(subparsers)
-EXTRA_COMMANDS: list[str] = ["crosscheck", "sweepcli"]
+EXTRA_COMMANDS: list[str] = ["crosscheck", "sweepcli", "costmodel", "accuracy"]
 
 _FIELDS = [
     # (option, Params field, type, help)

@@ -183,14 +183,46 @@ def measured_throughput(out: Path) -> float | None:
     return sorted(vals)[len(vals) // 2] if vals else None
 
 
+def _resolve_pair(pair: str) -> str:
+    """The pair path a run with this formulation name would use ("auto" -> plugin or harmonic)."""
+    from . import runner
+
+    return runner.choose_pair(pair)[0]
+
+
 def pretend(
-    plan: Plan, workers: int = 1, atom_steps_per_s: float | None = None, stream=None
+    plan: Plan,
+    workers: int = 1,
+    atom_steps_per_s: float | None = None,
+    stream=None,
+    cost_model="stored",
 ) -> float:
-    """Print what would run, in order, with the estimated cost; returns the wall estimate (s)."""
+    """Print what would run, in order, with the estimated cost; returns the wall estimate (s).
+
+    The cost model, in order of preference: ``atom_steps_per_s`` when given; the stored cost
+    model of this machine (costmodel.py: per-process and per-run overheads plus atom-steps/s per
+    N and pair path; ``cost_model`` may also be a CostModel, or None to skip it); the median
+    throughput of the runs already in the store; the default for one core. The line at the end
+    names the source used.
+    """
     stream = stream or sys.stdout
     out = Path(plan.out)
     rate_src = "given"
-    if atom_steps_per_s is None:
+    model, pair = None, None
+    if atom_steps_per_s is None and cost_model is not None:
+        from . import costmodel
+
+        model = costmodel.load() if cost_model == "stored" else cost_model
+        if model is not None:
+            pair = _resolve_pair(plan.pair)
+            if pair not in model.pairs:
+                print(
+                    f"note: the stored cost model has no entry for pair path {pair!r}; "
+                    f"run `bagnoldwf costmodel --pair {pair}`",
+                    file=stream,
+                )
+                model = None
+    if atom_steps_per_s is None and model is None:
         atom_steps_per_s = measured_throughput(out) if out.exists() else None
         rate_src = "measured in this store"
         if atom_steps_per_s is None:
@@ -201,7 +233,14 @@ def pretend(
         t = 0.0
         for s in ch:
             st = run_status(out, s.params.name)["state"] if out.exists() else "pending"
-            est = 0.0 if st == "done" else estimate_seconds(s, atom_steps_per_s)
+            if st == "done":
+                est = 0.0
+            elif model is not None:
+                est = model.run_seconds(
+                    s.params.N, s.params.nsteps, pair, random_start=s.after is None
+                )
+            else:
+                est = estimate_seconds(s, atom_steps_per_s)
             t += est
             start = "random start" if s.after is None else f"from {s.after}"
             print(
@@ -216,9 +255,20 @@ def pretend(
     for t in sorted(per_chain, reverse=True):
         loads[loads.index(min(loads))] += t
     wall = max(loads)
+    if model is not None:
+        # every process (the sweep itself, or each spawned worker, in parallel) imports once
+        wall += model.process_overhead_s
+        e = model.entry(pair)
+        desc = (
+            f"stored cost model ({pair}, measured {e.measured} at N {min(e.N)}..{max(e.N)}: "
+            f"{e.throughput(plan.N) / 1e6:.3g} M atom-steps/s at N={plan.N}, "
+            f"{e.overhead(plan.N):.2g} s per random start, "
+            f"{model.process_overhead_s:.2g} s per process)"
+        )
+    else:
+        desc = f"{atom_steps_per_s / 1e6:.3g} M atom-steps/s per worker ({rate_src})"
     print(
-        f"{sum(len(c) for c in chains)} runs in {len(chains)} chains; cost model "
-        f"{atom_steps_per_s / 1e6:.3g} M atom-steps/s per worker ({rate_src}): "
+        f"{sum(len(c) for c in chains)} runs in {len(chains)} chains; cost model {desc}: "
         f"{total:.1f} CPU s, ~{wall:.1f} s wall on {workers} worker(s)",
         file=stream,
     )

@@ -9,6 +9,14 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bagnoldwf.config import Config, wrap  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def _isolated_cost_model(tmp_path_factory, monkeypatch):
+    """Tests never read or write the user's stored cost model (~/.cache/bagnoldwf)."""
+    monkeypatch.setenv(
+        "BAGNOLDWF_COSTMODEL", str(tmp_path_factory.getbasetemp() / "costmodel.json")
+    )
+
+
 @pytest.fixture
 def boundary_config():
     """16 hand-placed disks in a box of side 8 tilted near a flip (xy = 0.45 L): a small-small pair
