@@ -1,5 +1,4 @@
-"""The cost model: interpolation, storage, its use by sweep --pretend, and the estimate of a small
-sweep against the sweep's measured wall time (issue 7, item 3)."""
+"""The cost model: interpolation, storage and its use by sweep --pretend (issue 7, item 3)."""
 
 import json
 import socket
