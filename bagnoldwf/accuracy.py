@@ -718,13 +718,14 @@ def plot(res: dict, path: Path) -> Path:
         ax.set_title(f"{'p' if q == 'p' else 'sigma'}: relative error left by each knob")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("relative error |bias| or statistical error")
-    axes[1].legend(fontsize=7, loc="upper right")
+    handles, labels = axes[1].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, loc="lower center", ncol=3, frameon=False)
     fig.suptitle(
         f"phi = {res['phi']:g}, rate = {res['rate']:g}, N = {res['N']} ({res['pair_used']}); "
         "open markers: bias not significant",
         fontsize=10,
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))  # room for the legend below the panels
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)

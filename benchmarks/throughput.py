@@ -36,6 +36,7 @@ from pathlib import Path
 
 import bagnoldwf  # noqa: F401  (makes libmpi loadable)
 from bagnoldwf import deck, plugin, runner, store
+from bagnoldwf._mpiload import env_for_mpiexec
 from bagnoldwf.config import write_data
 from bagnoldwf.model import Params
 
@@ -122,7 +123,7 @@ def bench_one(kind: str, ranks: int, N: int, steps: int, h5: Path, data: Path, w
     p = Params(N=N, phi=PHI, rate=RATE, strain=steps * RATE * 0.1, seed=1)
     run_dir = Path(tempfile.mkdtemp(prefix=f"{kind}{ranks}-{N}-", dir=wd))
     mpi = [BIN / "mpiexec", "-n", str(ranks)] if ranks > 1 else []
-    env = dict(os.environ, OMP_NUM_THREADS="1")
+    env = dict(env_for_mpiexec(), OMP_NUM_THREADS="1")  # without our single-process UCX setting
     if kind == "stock":
         env["BAGNOLDWF_NO_PLUGIN"] = "1"
     if kind == "peer":
@@ -283,7 +284,7 @@ def main_neighbor(a) -> None:
             for k, name in enumerate(NEIGHBOR_VARIANTS):
                 cmd = [sys.executable, __file__, "--one", str(k), "--h5", str(h5)]
                 cmd += ["--steps", str(a.steps), "--pair", a.pair]
-                out = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ))
+                out = subprocess.run(cmd, capture_output=True, text=True, env=env_for_mpiexec())
                 try:
                     t, builds, pct = out.stdout.split()[:3]
                     res[name].append((float(t), int(builds), float(pct)))
