@@ -115,6 +115,35 @@ def _main_run(a) -> int:
         print(
             f"bagnoldwf run {p.name}: {p.nsteps} steps of dt={p.dt}, L={p.L:.6g}", file=sys.stderr
         )
+    for line in p.advice():
+        print(f"bagnoldwf: warning: {line}", file=sys.stderr)
+    if a.out:
+        from . import store
+
+        target = Path(a.out) / f"{p.name}.h5"
+        if a.start and Path(a.start).resolve() == target.resolve():
+            raise ValueError(
+                f"--from {a.start} is the file this run would write: use another --out"
+            )
+        if target.exists() and not a.force:
+            if store.read_params(target) != p:
+                raise ValueError(
+                    f"{target} exists with other parameters (the file name does not "
+                    "hold strain, dt or sampling): use --force to replace it"
+                )
+            print(
+                f"already done: {target} (same parameters); --force runs it again", file=sys.stderr
+            )
+            s = store.read_summary(target)
+            print(
+                json.dumps(s)
+                if a.json
+                else "\n".join(
+                    f"  {k:16s} {s[k]:.6g} +- {s[k + '_err']:.2g}"
+                    for k in ("p", "sigma", "mu", "B_p", "B_sigma")
+                )
+            )
+            return 0
     # with --out, the run works in DIR/.work/<name> and checkpoints there: after a kill, the same
     # command resumes from the newest checkpoint
     wd = Path(a.out) / ".work" / p.name if a.out else None
@@ -204,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="with --out: strain between checkpoints (a killed run resumes from the last)",
     )
     r.add_argument("--no-progress", action="store_true")
+    r.add_argument("--force", action="store_true", help="with --out: replace an existing run file")
     r.set_defaults(func=_main_run)
     d = sub.add_parser("deck", help="print the complete LAMMPS deck (runs under a plain lmp)")
     add_params(d)

@@ -15,6 +15,8 @@ K_E = 1.0  #: elastic stiffness k_e (the energy unit)
 M_SMALL = 1.0  #: small-disk mass m_s (the mass unit)
 N_MIN = 16  #: below this the periodic box is smaller than a few particle diameters
 SEED_MAX = 2**31 - 1  #: LAMMPS seeds are positive 32-bit integers
+DT_ADVISED = 0.25  #: above this the CLI warns (accuracy, numerical heating in dense packings)
+MIN_SAMPLES_KEPT = 40  #: samples after the discarded fraction, at least (error estimate needs 32)
 
 
 class ParameterError(ValueError):
@@ -163,10 +165,10 @@ class Params:
             "0.05 <= skin <= 2 (d_s)",
         )
         _check(
-            _is_num(self.sample_strain) and 0.0 < self.sample_strain <= self.strain / 10,
+            _is_num(self.sample_strain) and 0.0 < self.sample_strain <= self.strain,
             "sample_strain",
             self.sample_strain,
-            f"0 < sample_strain <= strain/10 = {self.strain / 10:g}",
+            f"0 < sample_strain <= strain = {self.strain:g}",
         )
         _check(
             self.nsteps <= 10**13,
@@ -209,6 +211,30 @@ class Params:
     def sample_every(self) -> int:
         """Steps between stress samples: sample_strain / (rate dt), at least 1."""
         return max(1, round(self.sample_strain / (self.rate * self.dt)))
+
+    def advice(self) -> list[str]:
+        """Warnings for accepted but risky settings (printed by the CLI before a run)."""
+        out = []
+        if self.dt > DT_ADVISED:
+            out.append(
+                f"dt={self.dt:g} > {DT_ADVISED:g} tau_e: the stress bias grows like dt (0.6 % on sigma "
+                "at dt=0.1, benchmarks/dt_accuracy.py); near the stability limit numerical heating "
+                "distorts dense packings before any watchdog trips"
+            )
+        return out
+
+    def check_summarizable(self) -> None:
+        """A run that computes a steady-state summary needs >= MIN_SAMPLES_KEPT samples after the
+        discarded fraction (the error estimate needs 32): checked before LAMMPS starts."""
+        kept = (self.nsteps // self.sample_every) * (1.0 - self.discard)
+        smax = self.strain * (1.0 - self.discard) / MIN_SAMPLES_KEPT
+        _check(
+            kept >= MIN_SAMPLES_KEPT,
+            "sample_strain",
+            self.sample_strain,
+            f"0 < sample_strain <= strain (1 - discard) / {MIN_SAMPLES_KEPT} = {smax:g} and at least "
+            f"one step per sample (this run keeps {kept:.0f} samples)",
+        )
 
     def pair_table(self) -> dict[tuple[int, int], dict[str, float]]:
         """Per type pair (1 small, 2 big): contact distance d_ij (Eq. 2) and stiffness k_e/d_ij^alpha.

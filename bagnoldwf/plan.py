@@ -32,7 +32,7 @@ from pathlib import Path
 
 import tomllib
 
-from .model import ParameterError, Params
+from .model import MIN_SAMPLES_KEPT, ParameterError, Params
 
 
 class PlanError(ValueError):
@@ -102,7 +102,9 @@ class Plan:
                         dt=self.dt,
                         Q=self.Q,
                         seed=seed,
-                        sample_strain=min(self.sample_strain, strain / 10),
+                        sample_strain=min(
+                            self.sample_strain, strain * (1 - self.discard) / MIN_SAMPLES_KEPT
+                        ),
                         discard=self.discard,
                         skin=self.skin,
                     )
@@ -211,6 +213,11 @@ def from_dict(d: dict, text: str | None = None, base: Path | None = None) -> Pla
         raise PlanError(
             f"plan key 'campaign.out'{_line(text, 'out')}: expected a folder name, got {out!r}"
         )
+    if not re.match(r"^[A-Za-z0-9_./+-]+$", out):
+        raise PlanError(
+            f"plan key 'campaign.out'{_line(text, 'out')}: {out!r} has characters a deck "
+            "path cannot take (allowed letters, digits and _ . / + -)"
+        )
     if base is not None and not Path(out).is_absolute():
         out = str(base / out)
     N = _num(c["N"], "campaign.N", text, int)
@@ -317,7 +324,9 @@ def from_dict(d: dict, text: str | None = None, base: Path | None = None) -> Pla
         **kw,
     )
     try:  # every state point must validate now, before anything runs
-        plan.chains()
+        for ch in plan.chains():
+            for spec in ch:
+                spec.params.check_summarizable()
     except ParameterError as e:
         raise PlanError(f"plan gives an invalid state point: {e}{_line(text, e.name)}") from e
     return plan

@@ -113,7 +113,7 @@ def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
     """Steady-state p, sigma, mu and Bagnold coefficients (Eq. 9) after the discarded fraction.
 
     p = (pxx + pyy)/2, sigma = -pxy (elastic parts only), mu = sigma/p, B_p = p/rate^2,
-    B_sigma = sigma/rate^2; errors from blocking (stats.py), mu by a blocked jackknife.
+    B_sigma = sigma/rate^2; errors from the integrated autocorrelation time (stats.estimate), mu by the delta method.
     """
     strain = series["strain"]
     s0 = strain[0] + p.discard * (strain[-1] - strain[0])
@@ -127,10 +127,10 @@ def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
             f"only {len(pr)} samples after the discarded {p.discard:.0%}; "
             f"need >= {2 * stats.MIN_BLOCKS}: lower sample_strain or raise strain",
         )
-    ep, es = stats.blocking(pr), stats.blocking(sg)
+    ep, es = stats.estimate(pr), stats.estimate(sg)
     em = stats.ratio(sg, pr)
     nan = stats.Estimate(float("nan"), float("nan"), float("nan"), 0, 0, False)
-    ez = stats.blocking(2.0 * series["ncontact"][keep] / p.N) if "ncontact" in series else nan
+    ez = stats.estimate(2.0 * series["ncontact"][keep] / p.N) if "ncontact" in series else nan
     r2 = p.rate**2
     return {
         "N": p.N,
@@ -167,8 +167,8 @@ def _parts(series: dict[str, np.ndarray], keep: np.ndarray) -> dict:
     out = {}
     for part in ("dis", "kin"):
         if f"pxx_{part}" in series:
-            pp = stats.blocking(0.5 * (series[f"pxx_{part}"][keep] + series[f"pyy_{part}"][keep]))
-            ss = stats.blocking(-series[f"pxy_{part}"][keep])
+            pp = stats.estimate(0.5 * (series[f"pxx_{part}"][keep] + series[f"pyy_{part}"][keep]))
+            ss = stats.estimate(-series[f"pxy_{part}"][keep])
             out.update(
                 {
                     f"p_{part}": pp.mean,
@@ -293,6 +293,7 @@ def run(
     outputs: the optional outputs of the scene (deck.OUTPUTS); they change what is recorded,
     never the trajectory. A "movie" dump is copied to ``out/<name>.movie.dump``.
     """
+    p.check_summarizable()
     pair, extra = choose_pair(pair)
     if isinstance(start, (str, Path)):
         start = start_from(start)
@@ -306,7 +307,7 @@ def run(
     if not (isinstance(ranks, int) and 1 <= ranks <= 4096):
         raise ValueError(f"ranks={ranks!r} out of range: allowed an integer 1..4096")
     persistent = workdir is not None
-    wd = Path(workdir) if persistent else _workdir(outdir)
+    wd = Path(workdir).resolve() if persistent else _workdir(outdir)  # absolute: mpiexec runs in wd
     wd.mkdir(parents=True, exist_ok=True)
     every = None
     if checkpoint_strain is not None:
@@ -325,9 +326,10 @@ def run(
         outputs=tuple(outputs),
         movie_file=str(wd / "movie.dump"),
     )
+    scene = {"pair": pair, "outputs": sorted(outputs)}
     ok = False
     try:
-        resumed = _resume_point(wd, p) if resume else None
+        resumed = _resume_point(wd, p, scene) if resume else None
         if resumed is not None and resumed[2].get("start_sha256", "") != (
             "" if start is None else start.sha256()
         ):
@@ -356,6 +358,7 @@ def run(
                         "start": "random" if start is None else "config",
                         "start_sha256": "" if start is None else start.sha256(),
                         "resumes": [],
+                        "scene": scene,
                     }
                 ),
             )
@@ -386,7 +389,8 @@ def run(
         _check_samples(series)
         _check_complete(series, p, strain0)
         final = read_data((wd / "final.data").read_text(), {1: M_SMALL, 2: p.m_big})
-        final = Config(**{**final.__dict__, "strain": float(series["strain"][-1])})
+        # the end of the run, not of the last sample (they differ when nsteps % sample_every != 0)
+        final = Config(**{**final.__dict__, "strain": strain0 + p.nsteps * p.rate * p.dt})
         summary = summarize(series, p)
         record = (wd / "deck.orig.lmp").read_text()  # the deck of the run as planned
         meta = {
@@ -436,14 +440,14 @@ def _atomic_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def _resume_point(wd: Path, p: Params):
+def _resume_point(wd: Path, p: Params, scene: dict):
     """(segment, step, state) of the newest complete checkpoint of this run in wd, or None."""
     try:
         state = json.loads((wd / "state.json").read_text())
     except (OSError, ValueError):
         return None
-    if state.get("params") != p.as_dict():
-        return None
+    if state.get("params") != p.as_dict() or state.get("scene") != scene:
+        return None  # another state point or another scene (pair, outputs): start afresh
     try:
         lines = (wd / "ckpt.log").read_text().splitlines()
     except OSError:

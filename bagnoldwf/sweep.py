@@ -100,7 +100,16 @@ def run_one(
     p = Params.from_dict(spec_params)
     st = run_status(outp, p.name)
     if st["state"] == "done":
-        return {"name": p.name, **st, "skipped": True}
+        stored = store.read_params(outp / "runs" / f"{p.name}.h5")
+        if stored == p:
+            return {"name": p.name, **st, "skipped": True}
+        # the plan changed this state point (strain, sampling, ...): the old result is superseded
+        old = outp / "runs" / f"{p.name}.h5"
+        sup = outp / "superseded"
+        sup.mkdir(exist_ok=True)
+        os.replace(old, sup / f"{p.name}.{int(time.time())}.h5")
+    if st["state"] == "running":
+        return {"name": p.name, **st, "skipped": True, "reason": "running in another sweep"}
     if st["state"] == "failed" and not retry_failed:
         return {"name": p.name, **st, "skipped": True}
     start = None
@@ -111,9 +120,13 @@ def run_one(
         start = store.read_final(prev)
     wd = outp / "work" / p.name
     wd.mkdir(parents=True, exist_ok=True)
-    _atomic_json(
-        wd / "lock.json", {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
-    )
+    if not _take_lock(wd / "lock.json"):
+        return {
+            "name": p.name,
+            "state": "running",
+            "skipped": True,
+            "reason": "running in another sweep",
+        }
     (outp / "failed" / f"{p.name}.json").unlink(missing_ok=True)
     try:
         res = runner.run(
@@ -133,6 +146,9 @@ def run_one(
         )
         (wd / "lock.json").unlink(missing_ok=True)
         return {"name": p.name, "state": "failed", "reason": str(e)}
+    except BaseException:  # interrupted or an unexpected error: the checkpoints stay for a resume
+        (wd / "lock.json").unlink(missing_ok=True)
+        raise
     return {
         "name": p.name,
         "state": "done",
@@ -141,6 +157,27 @@ def run_one(
         "p": res.summary["p"],
         "sigma": res.summary["sigma"],
     }
+
+
+def _take_lock(path: Path) -> bool:
+    """Create the run's lock atomically (O_EXCL); a stale lock of a dead process is replaced."""
+    info = json.dumps({"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()})
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                old = json.loads(path.read_text())
+            except (OSError, ValueError):
+                old = {}
+            if old.get("host") == socket.gethostname() and _alive(int(old.get("pid", -1))):
+                return False
+            path.unlink(missing_ok=True)  # the process that held it is gone
+            continue
+        with os.fdopen(fd, "w") as f:
+            f.write(info)
+        return True
+    return False
 
 
 def run_chain(
@@ -349,7 +386,9 @@ def sweep(
 ) -> list[dict]:
     """Run every chain of the plan not yet done; returns the records of all runs attempted."""
     stream = stream or sys.stderr
-    out = Path(plan.out)
+    out = Path(plan.out).resolve()  # absolute: workers (mpiexec, remote Dask) see the same path
+    if scheduler is not None and dask_local is not None:
+        raise ValueError("give either --scheduler or --dask-local, not both")
     try:
         out.mkdir(parents=True, exist_ok=True)
         (out / "runs").mkdir(exist_ok=True)
@@ -399,10 +438,20 @@ def sweep(
     else:
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+        ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+        try:
             futs = [ex.submit(run_chain, ch, *args) for ch in chains]
             for f in _poll(as_completed(futs), mon):
                 records += f.result()
+        except BaseException:
+            # SIGINT/SIGTERM: cancel what has not started and stop the workers now (their
+            # checkpoints stay; the next sweep resumes them) instead of waiting for every chain
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for pr in procs:
+                pr.terminate()
+            raise
+        ex.shutdown(wait=True)
     if mon:
         mon.poll()
         stream.write("\n")
@@ -528,6 +577,8 @@ def table(out: str | Path):
     """The analysis table (MODEL.md columns first) of every finished run, as a DataFrame."""
     import pandas as pd
 
+    if not (Path(out) / "campaign.json").exists() and not (Path(out) / "runs").is_dir():
+        raise store.StoreError(f"{out} is not a campaign store (no campaign.json, no runs/)")
     rows = []
     for h5 in sorted(Path(out, "runs").glob("*.h5")):
         s = store.read_summary(h5)

@@ -45,6 +45,12 @@ def _plan(a):
     from . import plan as P
 
     if a.plan:
+        given = [o for o in ("phi", "rates", "strain") if getattr(a, o)]
+        given += ["N"] * (a.N != 1024) + ["seeds"] * (a.seeds != "1")
+        if given:
+            raise P.PlanError(
+                f"--{given[0]} cannot be combined with a plan file: edit the plan instead"
+            )
         pl = P.load(a.plan)
         if a.out:
             import dataclasses

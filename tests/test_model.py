@@ -50,7 +50,7 @@ def test_defaults_follow_the_paper():
         ("seed", 0, "integer 1.."),
         ("Q", -1.0, "0 < Q"),
         ("alpha", 3.0, "2 (harmonic) or 2.5"),
-        ("sample_strain", 0.5, "sample_strain <= strain/10"),
+        ("sample_strain", 1.5, "0 < sample_strain <= strain"),
     ],
 )
 def test_bad_values_name_parameter_and_range(field, value, fragment):
@@ -81,3 +81,15 @@ def test_round_trip_dict_and_unknown_key():
 def test_step_arithmetic():
     p = Params(rate=1e-4, strain=5.0, dt=0.1, sample_strain=1e-3)
     assert p.nsteps == 500000 and p.sample_every == 100
+
+
+def test_a_run_must_keep_enough_samples():
+    Params(strain=1.0, sample_strain=0.02).check_summarizable()  # 40 kept after 20 %
+    with pytest.raises(ParameterError, match="sample_strain") as e:
+        Params(strain=1.0, sample_strain=0.05).check_summarizable()
+    assert "keeps 16 samples" in str(e.value)
+    # rate so large that there are fewer steps than samples asked for
+    with pytest.raises(ParameterError, match="at least one step per sample"):
+        Params(
+            N=64, phi=0.95, rate=0.5, strain=1.0, dt=0.7, sample_strain=0.01
+        ).check_summarizable()

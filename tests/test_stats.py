@@ -37,7 +37,7 @@ def test_white_noise_has_tau_half():
     assert e.tau == pytest.approx(0.5, rel=0.5)
 
 
-def test_ratio_jackknife_matches_propagation():
+def test_ratio_delta_method_matches_propagation():
     rng = np.random.default_rng(3)
     n = 8192
     den = 2.0 + 0.1 * rng.normal(size=n)
@@ -54,3 +54,24 @@ def test_too_short_or_nan_refused():
         stats.blocking(np.ones(5))
     with pytest.raises(ValueError):
         stats.blocking(np.array([1.0, np.nan] * 20))
+
+
+@pytest.mark.parametrize("n,a", [(800, 0.9), (3200, 0.98), (4000, 0.97)])
+def test_estimate_is_honest_on_ar1(n, a):
+    """The runner's estimator: errors within ~15 % of the exact one, and 1-sigma coverage near 68 %
+    (the tolerance on coverage is 3 binomial sigma of 200 replicas, +-0.1)."""
+    rng = np.random.default_rng(11)
+    tau = 0.5 * (1 + a) / (1 - a)
+    exact = np.sqrt(2 * tau / (1 - a * a) / n)
+    est = [stats.estimate(ar1(n, a, rng)) for _ in range(200)]
+    ratio = np.median([e.err for e in est]) / exact
+    cover = np.mean([abs(e.mean) < e.err for e in est])
+    assert 0.85 < ratio < 1.1
+    assert 0.58 < cover < 0.78
+    assert np.median([e.tau for e in est]) == pytest.approx(tau, rel=0.25)
+
+
+def test_short_series_is_flagged_not_converged():
+    rng = np.random.default_rng(5)
+    e = stats.estimate(ar1(400, 0.98, rng))  # tau = 50 samples: only 8 tau in the series
+    assert not e.plateau

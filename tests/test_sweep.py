@@ -210,3 +210,38 @@ def test_paper_strain_rule():
     assert P.paper_strain(0.8434, 1e-4) == pytest.approx(30.0)
     assert P.paper_strain(0.80, 1e-6) == pytest.approx(2.0, rel=1e-3)
     assert P.paper_strain(0.80, 1e-7) == pytest.approx(0.5, rel=1e-3)
+
+
+def test_a_changed_state_point_is_rerun_and_the_old_result_kept(tmp_path):
+    text = PLAN.replace("phi = [0.82, 0.86]", "phi = [0.82]").replace(
+        "rates = [1e-2, 5e-3, 2e-3]", "rates = [1e-2]"
+    )
+    text = text.replace('"5e-3" = 0.6\n', "").replace('"2e-3" = 0.4\n', "")
+    out = tmp_path / "s"
+    sweep.sweep(P.load(write_plan(tmp_path, out, text)), progress=False)
+    first = sweep.table(out)
+    recs = sweep.sweep(
+        P.load(write_plan(tmp_path, out, text.replace('"1e-2" = 1.0', '"1e-2" = 0.8'))),
+        progress=False,
+    )
+    assert recs[0]["state"] == "done" and not recs[0].get("skipped")
+    assert sweep.table(out).strain.tolist() == [0.8] and first.strain.tolist() == [1.0]
+    assert len(list((out / "superseded").glob("*.h5"))) == 1
+
+
+def test_the_run_lock_is_exclusive(tmp_path):
+    lock = tmp_path / "lock.json"
+    assert sweep._take_lock(lock)
+    assert not sweep._take_lock(lock)  # held by a live process (this one)
+    lock.write_text(json.dumps({"pid": 2**22 + 12345, "host": __import__("socket").gethostname()}))
+    assert sweep._take_lock(lock)  # a dead holder's lock is replaced
+
+
+def test_table_of_a_non_store_is_an_error(tmp_path):
+    with pytest.raises(store.StoreError, match="not a campaign store"):
+        sweep.table(tmp_path)
+
+
+def test_plan_out_with_a_space_is_refused(tmp_path):
+    with pytest.raises(P.PlanError, match="campaign.out"):
+        P.load(write_plan(tmp_path, tmp_path / "my camp"))
