@@ -70,7 +70,7 @@ def test_smallest_system():
 
 
 def test_largest_system_short():
-    p = Params(N=65536, phi=0.84, rate=1e-3, strain=0.02, sample_strain=0.0005, seed=8)
+    p = Params(N=65536, phi=0.84, rate=1e-3, strain=0.02, sample_strain=0.0002, seed=8)
     stable(bagnoldwf.run(p), p)
 
 
