@@ -18,7 +18,9 @@ import numpy as np
 
 from .model import D_SMALL, K_E, M_SMALL, Params
 
-TEMPLATE_DIR = Path(__file__).resolve().parent.parent / "lammps_inputs"
+# lammps_inputs/ at the top of the repository; bagnoldwf/lammps_inputs links to it, so a wheel
+# install carries the templates as package data
+TEMPLATE_DIR = Path(__file__).parent / "lammps_inputs"
 _SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")
 
 #: Watchdog bounds. A kinetic energy per disk far above the affine flow's, or an elastic energy per
