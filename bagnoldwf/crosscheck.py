@@ -36,7 +36,7 @@ import numpy as np
 from . import deck
 from . import reference as R
 from .config import Config
-from .model import Params
+from .model import Params, packing_fraction
 
 #: First-step tolerances, relative to the largest force / pressure-tensor component. The floor is
 #: LAMMPS' ghost images, placed at x + Lx etc. rounded to an ulp of L: ~ulp(L) k_e/d^2 over the
@@ -325,18 +325,28 @@ def crosscheck(
     workdir: str | Path | None = None,
     ref_k_d: float | None = None,
     ref_xy_offset: float = 0.0,
+    start: Config | None = None,
 ) -> CrossCheck:
     """Build the start (`start_state`), run LAMMPS and the reference, compare (see module doc).
 
-    workdir: keep LAMMPS' files there (start.data, samples.txt, dump.txt, log.lammps); default a
+    start: compare from this configuration (N, phi and size ratio follow from it) instead of
+    building one. workdir: keep LAMMPS' files there (start.data, samples.txt, dump.txt, log.lammps); default a
     temporary folder, removed. ref_k_d, ref_xy_offset: deliberately wrong reference (tests only).
     """
     if steps < 10:
         raise ValueError(f"steps must be >= 10 (the deck samples at least 10 times), got {steps}")
     if not 1 <= every <= steps:
         raise ValueError(f"every must be in 1..steps={steps}, got {every}")
-    cfg = start_state(N, phi, rate, seed=seed, tilt=tilt, dt=dt, Q=Q)
+    if start is not None:  # a configuration of the user's own, e.g. a run's end state
+        cfg = start
+        N = cfg.N
+        ratio = float(cfg.diameters.max() / cfg.diameters.min())
+        phi = packing_fraction(N, math.sqrt(cfg.Lx * cfg.Ly), ratio)
+    else:
+        ratio = 1.4
+        cfg = start_state(N, phi, rate, seed=seed, tilt=tilt, dt=dt, Q=Q)
     p = Params(
+        size_ratio=ratio,
         N=N,
         phi=phi,
         rate=rate,
@@ -471,6 +481,14 @@ def report(res: CrossCheck) -> str:
     return "\n".join(lines)
 
 
+def _from(path):
+    if path is None:
+        return None
+    from .store import read_final
+
+    return read_final(path)
+
+
 def _main_crosscheck(a) -> int:
     res = crosscheck(
         a.N,
@@ -483,6 +501,7 @@ def _main_crosscheck(a) -> int:
         tilt=a.tilt,
         every=a.every,
         workdir=a.workdir,
+        start=_from(a.start),
     )
     if a.json:
         print(json.dumps(res.as_dict()))
@@ -516,4 +535,10 @@ def register(subparsers) -> None:
     c.add_argument("--every", type=int, default=10, help="steps between compared dumps [10]")
     c.add_argument("--workdir", help="keep the LAMMPS files (dump, samples, log) in this folder")
     c.add_argument("--json", action="store_true", help="print one JSON object")
+    c.add_argument(
+        "--from",
+        dest="start",
+        metavar="FILE.h5",
+        help="compare from the end state of a run (N and phi follow from it)",
+    )
     c.set_defaults(func=_main_crosscheck)

@@ -100,3 +100,15 @@ def test_bad_arguments():
         C.crosscheck(N=64, steps=5)
     with pytest.raises(ValueError, match="tilt"):
         C.start_state(64, 0.85, 1e-2, tilt=0.7)
+
+
+def test_crosscheck_from_a_run_end_state(tmp_path):
+    import bagnoldwf
+    from bagnoldwf.model import Params
+    from bagnoldwf.store import read_final
+
+    r = bagnoldwf.run(
+        Params(N=64, phi=0.86, rate=1e-2, strain=0.5, sample_strain=0.005), out=tmp_path
+    )
+    res = C.crosscheck(rate=1e-2, steps=40, every=5, start=read_final(r.path))
+    assert res.passed and res.force_rel_err < 1e-12 and res.stress_rel_err < 1e-12
