@@ -81,25 +81,43 @@ def fig_collapse(fits: dict[str, FitResult], table, path) -> Path:
         pj, q, s = f.params[:3]
         g = table if f.rate_max is None else table[table["rate"] <= f.rate_max * (1 + 1e-9)]
         colors = _rate_colors(g["rate"])
+        xs_all, ys_all = [], []
         for r, gg in g.groupby("rate"):
             x = (gg["phi"] - pj) / r**s
-            ax.errorbar(x, gg[obs] / r**q, gg[f"{obs}_err"] / r**q, fmt="o", ms=3,
+            y = gg[obs] / r**q
+            ax.errorbar(x, y, gg[f"{obs}_err"] / r**q, fmt="o", ms=3,
                         color=colors[r], label=f"{r:.0e}")  # fmt: skip
-        if f.model == "leading":
-            xs = np.linspace(-(f.x_max or 1), f.x_max or 1, 200)
-            ax.plot(xs, np.exp(np.polynomial.polynomial.polyval(xs, f.params[3:])), "k-", lw=1,
-                    label="fit $f_1$")  # fmt: skip
+            xs_all += list(x)
+            ys_all += list(y)
+        xs_all, ys_all = np.asarray(xs_all), np.asarray(ys_all)
+        good = bool(f.converged and getattr(f, "acceptable", True))
+        inwin = np.abs(xs_all) <= (f.x_max or np.inf)
+        if f.model == "leading" and inwin.any():
+            # the fitted f1 only where it was fitted: over the selected data, never extrapolated
+            xs = np.linspace(xs_all[inwin].min(), xs_all[inwin].max(), 200)
+            ax.plot(
+                xs,
+                np.exp(np.polynomial.polynomial.polyval(xs, f.params[3:])),
+                "k-" if good else "r--",
+                lw=1,
+                label="fit $f_1$" if good else "fit $f_1$ (rejected)",
+            )
         if f.x_max:
             for sgn in (-1, 1):
                 ax.axvline(sgn * f.x_max, ls="--", color="gray", lw=0.8)
         b = f.derived.get("beta", (np.nan, np.nan))
+        verdict = "" if good else ("NOT CONVERGED: " if not f.converged else "POOR FIT: ")
         ax.set_title(
-            f"{obs}: $\\phi_J$={pj:.5f} q={q:.3f} 1/z$\\nu$={s:.3f} $\\beta$={b[0]:.2f}"
-            f" ($\\chi^2_{{dof}}$={f.chi2_dof:.2f})", fontsize=8,
+            f"{verdict}{obs}: $\\phi_J$={pj:.5f} q={q:.3f} 1/z$\\nu$={s:.3f} $\\beta$={b[0]:.2f}"
+            f" ($\\chi^2_{{dof}}$={f.chi2_dof:.2f})", fontsize=8, color="k" if good else "r",
         )  # fmt: skip
         ax.set(yscale="log", xlabel=r"$x = (\phi-\phi_J)/\dot\gamma^{1/z\nu}$",
                ylabel=rf"${obs if obs == 'p' else chr(92) + 'sigma'}/\dot\gamma^q$")  # fmt: skip
-        ax.set_xlim(-1.05, 1.05)
+        fin = np.isfinite(ys_all) & (ys_all > 0)
+        if fin.any():  # limits from the data, not from a fitted curve
+            ax.set_ylim(ys_all[fin].min() / 3, ys_all[fin].max() * 3)
+            span = max(np.abs(xs_all).max(), f.x_max or 0) * 1.05
+            ax.set_xlim(-span, span)
         ax.legend(fontsize=6, ncol=2)
     fig.suptitle("scaling collapse, leading form Eq. (11) (Fig. 5)")
     return _save(fig, path)
@@ -163,8 +181,16 @@ def fig_scan(scan: ScanResult, model: str, path, which: str = "params") -> Path:
                 g = d[d["x_max"] == xm].sort_values("rate_max")
                 if col not in g:
                     continue
+                v = g[col].astype(float)
+                fin = np.isfinite(v)  # inf/NaN (failed fits) cannot go on a log axis
+                if col == "chi2_dof":
+                    fin &= (v > 0) & (v < 1e12)
+                g = g[fin]
                 ok = g["converged"].astype(bool)
                 err = g.get(f"{col}_err")
+                if err is not None:  # no error bar where it is undefined or dwarfs the value
+                    e = err.astype(float)
+                    err = e.where(np.isfinite(e) & (e < 10 * np.abs(g[col].astype(float))), np.nan)
                 off = 1 + 0.04 * (k - len(xms) / 2)  # spread the x_max curves apart a little
                 ax.errorbar(g["rate_max"][ok] * off, g[col][ok],
                             None if err is None else err[ok].astype(float), fmt="o-", ms=4,
