@@ -399,8 +399,11 @@ def run(
             "deck_sha256": state["deck_sha256"],
             "wall_seconds": wall,
             "cpu_seconds": cpu if ranks == 1 else float("nan"),
-            "atom_steps_per_second": p.N * p.nsteps / wall
-            if wall > 0 and not state["resumes"]
+            # this leg only: a resumed run ran the steps after its checkpoint
+            "atom_steps_per_second": p.N
+            * (p.nsteps - (state["resumes"][-1] if state["resumes"] else 0))
+            / wall
+            if wall > 0
             else float("nan"),
             "start": state["start"],
             "pair": pair,
