@@ -190,18 +190,10 @@ def _main_run(a) -> int:
 
 def _main_deck(a) -> int:
     from . import deck
+    from .runner import choose_pair, deck_start
 
     p = params_from_args(a)
-    if a.start is None:
-        start = deck.RandomStart()
-    else:
-        from .config import write_data
-
-        cfg = _start(a)
-        data = Path(a.data)
-        data.write_text(write_data(cfg))
-        start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    from .runner import choose_pair
+    start = deck_start(_start(a), Path(a.data))
 
     pair, extra = choose_pair(a.pair)
     d = deck.render(

@@ -337,13 +337,7 @@ def run(
         if resumed is None:
             for f in wd.glob("ckpt*"):
                 f.unlink()
-            if start is None:
-                dstart: deck.RandomStart | deck.DataStart = deck.RandomStart()
-            else:
-                (wd / "start.data").write_text(write_data(start))
-                dstart = deck.DataStart(
-                    str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain
-                )
+            dstart = deck_start(start, wd / "start.data")
             d = deck.render(p, dstart, **files)
             _atomic_text(
                 wd / "state.json",
@@ -425,6 +419,15 @@ def run(
     finally:
         if not keep_workdir and (ok or not persistent):
             shutil.rmtree(wd, ignore_errors=True)
+
+
+def deck_start(start: Config | None, data_path: Path) -> deck.RandomStart | deck.DataStart:
+    """The deck's start for a configuration: a random start for None, else the configuration
+    written as a LAMMPS data file at data_path (with its box, tilt and accumulated strain)."""
+    if start is None:
+        return deck.RandomStart()
+    Path(data_path).write_text(write_data(start))
+    return deck.DataStart(str(data_path), start.Lx, start.Ly, start.xy, start.strain)
 
 
 def _check_start(p: Params, start: Config) -> None:
@@ -598,11 +601,7 @@ def engine(
     from lammps import lammps
 
     wd = Path(wd)
-    if start is None:
-        dstart: deck.RandomStart | deck.DataStart = deck.RandomStart()
-    else:
-        (wd / "start.data").write_text(write_data(start))
-        dstart = deck.DataStart(str(wd / "start.data"), start.Lx, start.Ly, start.xy, start.strain)
+    dstart = deck_start(start, wd / "start.data")
     pair, extra = choose_pair(pair)
     d = deck.render(
         p,
@@ -650,7 +649,3 @@ def _classify(msg: str, tail: str) -> RunFailed:
     if m:
         return RunFailed("lost-atoms", None, msg.strip(), tail)
     return RunFailed("lammps-error", None, msg.strip(), tail)
-
-
-def summary_json(res: Result) -> str:
-    return json.dumps(res.summary)

@@ -13,7 +13,7 @@ err/sqrt(2(n_blocks-1)), with every later level that still has at least MIN_BLOC
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,12 +28,6 @@ class Estimate:
     n: int  #: samples used
     block: int  #: block length at the plateau (samples)
     plateau: bool  #: False when no plateau was reached: err is then a lower bound
-
-    def as_dict(self, prefix: str) -> dict:
-        return {
-            f"{prefix}{k}" if k != "mean" else prefix.rstrip("_"): v
-            for k, v in asdict(self).items()
-        }
 
 
 def _levels(x: np.ndarray):

@@ -7,7 +7,7 @@ file or the new one. Layout (no pickles, no object arrays, fixed dtypes, checked
     /                 attrs: format, every Params field verbatim (param_*), versions, deck_sha256,
                       summary_* (the steady-state averages), status
     /deck             the complete LAMMPS deck (UTF-8 string)
-    /series/<col>     float64 time series, one sample per row (SERIES_COLUMNS)
+    /series/<col>     float64 time series, one sample per row (REQUIRED_COLUMNS, plus the outputs' OPTIONAL_COLUMNS)
     /final/...        end state: ids, types, diameters, masses (N,), pos, vel (N, 2); attrs Lx Ly xy strain
 """
 
@@ -27,7 +27,6 @@ FORMAT = "bagnoldwf-run-1"
 REQUIRED_COLUMNS = ("step", "strain", "pxx_el", "pyy_el", "pxy_el", "U_el", "KE", "xy")
 OPTIONAL_COLUMNS = ("ncontact", "pxx_dis", "pyy_dis", "pxy_dis", "pxx_kin", "pyy_kin", "pxy_kin")
 KNOWN_COLUMNS = REQUIRED_COLUMNS + OPTIONAL_COLUMNS
-SERIES_COLUMNS = REQUIRED_COLUMNS  # kept for readers of the required part
 FINAL_FIELDS = {
     "ids": ("i", 1),
     "types": ("i", 1),
