@@ -320,11 +320,8 @@ class _Monitor:
         self.plan, self.stream = plan, stream or sys.stderr
         self.specs = [s for ch in plan.chains() for s in ch]
         self.out = Path(plan.out)
-        self.seen = {
-            s.params.name
-            for s in self.specs
-            if run_status(self.out, s.params.name)["state"] == "done"
-        }
+        # runs that are done with the plan's own parameters (a sweep skips exactly these)
+        self.seen = {s.params.name for s in self.specs if self._done_as_planned(s)}
         self.t0 = time.monotonic()
         self.strain_total = sum(s.params.strain for s in self.specs)
         self.strain_done0 = sum(s.params.strain for s in self.specs if s.params.name in self.seen)
@@ -334,6 +331,10 @@ class _Monitor:
         ndone = 0
         for s in self.specs:
             name = s.params.name
+            if name in self.seen:  # done stays done: no need to open its run file again
+                ndone += 1
+                done_strain += s.params.strain
+                continue
             st = run_status(self.out, name)
             if st["state"] == "done":
                 ndone += 1
@@ -365,6 +366,14 @@ class _Monitor:
             f"  elapsed {el:6.0f} s  left ~{eta_s} "
         )
         self.stream.flush()
+
+    def _done_as_planned(self, spec: RunSpec) -> bool:
+        if run_status(self.out, spec.params.name)["state"] != "done":
+            return False
+        try:
+            return store.read_params(self.out / "runs" / f"{spec.params.name}.h5") == spec.params
+        except store.StoreError:
+            return False
 
     def _strain0(self, spec: RunSpec) -> float:
         if spec.after is None:
@@ -421,20 +430,9 @@ def sweep(
             client.close()
             if cluster is not None:
                 cluster.close()
-    elif workers <= 1 and len(chains) > 0:
-        import threading
-
-        stop = threading.Event()
-        th = threading.Thread(target=_poll_loop, args=(mon, stop), daemon=True) if mon else None
-        if th:
-            th.start()
-        try:
-            for ch in chains:
-                records += run_chain(ch, *args)
-        finally:
-            stop.set()
-            if th:
-                th.join()
+    elif workers <= 1:
+        for ch in _poll(iter(chains), mon):
+            records += run_chain(ch, *args)
     else:
         import multiprocessing as mp
 
