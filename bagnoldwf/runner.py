@@ -494,6 +494,14 @@ def _writable(d: Path) -> bool:
         return False
 
 
+def _embedded_lammps(log: Path, cmdargs=()):
+    """An in-process LAMMPS (one rank) logging to ``log``, quiet on screen."""
+    ensure_libmpi()
+    from lammps import lammps
+
+    return lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
+
+
 def _execute(wd: Path, p: Params, strain0: float, progress: bool, cmdargs, ranks: int = 1) -> None:
     """Run wd/deck.lmp: embedded (one rank) or under mpiexec with the wheel's lmp (ranks > 1)."""
     log = wd / "log.lammps"
@@ -502,10 +510,7 @@ def _execute(wd: Path, p: Params, strain0: float, progress: bool, cmdargs, ranks
         bar.start()
     try:
         if ranks == 1:
-            ensure_libmpi()
-            from lammps import lammps
-
-            lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
+            lmp = _embedded_lammps(log, cmdargs)
             err: list[BaseException] = []
 
             def work():
@@ -597,9 +602,6 @@ def engine(
 ):
     """An embedded LAMMPS with the deck's setup done (model, box, start, sampling, watchdogs) and
     no step run yet; for tests and cross-checks that drive steps themselves. Closed on exit."""
-    ensure_libmpi()
-    from lammps import lammps
-
     wd = Path(wd)
     dstart = deck_start(start, wd / "start.data")
     pair, extra = choose_pair(pair)
@@ -612,7 +614,7 @@ def engine(
         extra_vars=extra,
         outputs=outputs,
     )
-    lmp = lammps(cmdargs=["-log", str(wd / "log.lammps"), "-screen", "none", "-nocite", *cmdargs])
+    lmp = _embedded_lammps(wd / "log.lammps", cmdargs)
     try:
         lmp.commands_string(d.setup)
         yield lmp
