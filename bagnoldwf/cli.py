@@ -106,6 +106,36 @@ def _start(a):
     return read_final(a.start)
 
 
+def _print_summary(s: dict, p: Params, path, meta: dict, as_json: bool) -> None:
+    """The steady-state summary of a run, as one JSON object or as text."""
+    if as_json:
+        print(json.dumps(s))
+        return
+    print(f"run file: {path}" if path else "run file: (none, no --out)")
+    s0 = s["strain_start"] + p.discard * (s["strain_end"] - s["strain_start"])
+    print(
+        f"steady state over strain {s0:.4g}..{s['strain_end']:.4g} ({s['n_samples']} samples, "
+        "elastic parts only):"
+    )
+    for k, lab in (
+        ("p", "p"),
+        ("sigma", "sigma"),
+        ("mu", "mu"),
+        ("B_p", "B_p = p/rate^2"),
+        ("B_sigma", "B_sigma"),
+        ("z", "contacts/disk"),
+    ):
+        print(f"  {lab:16s} {s[k]:.6g} +- {s[k + '_err']:.2g}")
+    if not s["errors_converged"]:
+        print(
+            "  note: the run spans fewer than 50 autocorrelation times: the error bars are not "
+            "reliable; run longer"
+        )
+    print(
+        f"  {meta['atom_steps_per_second'] / 1e6:.3g} M atom-steps/s, {meta['wall_seconds']:.3g} s wall"
+    )
+
+
 def _main_run(a) -> int:
     from . import runner
 
@@ -134,15 +164,7 @@ def _main_run(a) -> int:
             print(
                 f"already done: {target} (same parameters); --force runs it again", file=sys.stderr
             )
-            s = store.read_summary(target)
-            print(
-                json.dumps(s)
-                if a.json
-                else "\n".join(
-                    f"  {k:16s} {s[k]:.6g} +- {s[k + '_err']:.2g}"
-                    for k in ("p", "sigma", "mu", "B_p", "B_sigma")
-                )
-            )
+            _print_summary(store.read_summary(target), p, target, store.read_attrs(target), a.json)
             return 0
     # with --out, the run works in DIR/.work/<name> and checkpoints there: after a kill, the same
     # command resumes from the newest checkpoint
@@ -158,33 +180,7 @@ def _main_run(a) -> int:
         resume=True,
         outputs=a.outputs,
     )
-    s = res.summary
-    if a.json:
-        print(json.dumps(s))
-        return 0
-    print(f"run file: {res.path}" if res.path else "run file: (none, no --out)")
-    print(
-        f"steady state over strain {s['strain_start'] + p.discard * (s['strain_end'] - s['strain_start']):.4g}"
-        f"..{s['strain_end']:.4g} ({s['n_samples']} samples, elastic parts only):"
-    )
-    for k, lab in (
-        ("p", "p"),
-        ("sigma", "sigma"),
-        ("mu", "mu"),
-        ("B_p", "B_p = p/rate^2"),
-        ("B_sigma", "B_sigma"),
-        ("z", "contacts/disk"),
-    ):
-        print(f"  {lab:16s} {s[k]:.6g} +- {s[k + '_err']:.2g}")
-    if not s["errors_converged"]:
-        print(
-            "  note: the blocking analysis found no plateau: the errors are lower bounds; "
-            "run longer for honest error bars"
-        )
-    print(
-        f"  {res.meta['atom_steps_per_second'] / 1e6:.3g} M atom-steps/s, "
-        f"{res.meta['wall_seconds']:.3g} s wall"
-    )
+    _print_summary(res.summary, p, res.path, res.meta, a.json)
     return 0
 
 
