@@ -6,6 +6,7 @@ lengths in d_s, velocities in d_s/tau_e, the lab frame (velocities include the a
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,7 +21,8 @@ class Config:
     """N disks in the box [0, Lx) x [0, Ly) with tilt xy (the x shift of the image above).
 
     types: 1 small, 2 big. ids: LAMMPS atom ids (sorted ascending here). strain: accumulated
-    shear strain at this state (rate * time summed over the rate chain).
+    shear strain at this state (rate * time summed over the rate chain). rate: the strain rate
+    (1/tau_e) the state was sheared at, where known (the end state of a stored run), else None.
     """
 
     ids: np.ndarray
@@ -33,6 +35,7 @@ class Config:
     Ly: float
     xy: float
     strain: float = 0.0
+    rate: float | None = None
 
     def __post_init__(self):
         n = len(self.ids)
@@ -56,6 +59,10 @@ class Config:
     @property
     def N(self) -> int:
         return len(self.ids)
+
+    def with_velocities_scaled(self, factor: float) -> Config:
+        """The same state with every velocity multiplied by ``factor`` (see runner.start_scale)."""
+        return dataclasses.replace(self, vel=self.vel * float(factor))
 
     def sha256(self) -> str:
         """Hash of the state (ids, types, diameters, positions, velocities, box): chains record

@@ -1,9 +1,10 @@
 """RunOptions: how a state point is run, beside model.Params (what is run), validated when built.
 
-Options change how a run is computed or what it records, never the physics of its trajectory:
+Options change how a run is computed or what it records, never the model of its trajectory:
 the contact-force formulation (every one reproduces Eqs. 2, 3), the optional outputs, the strain
-between checkpoints (a run boundary, so part of the protocol of a resumable run) and the MPI
-ranks. Plans (plan.py) and the command line (cli/) are generated from the fields of Params and
+between checkpoints (a run boundary, so part of the protocol of a resumable run), the MPI ranks,
+and how a run takes over the velocities of an end state sheared at another rate (the protocol of
+a rate chain, :func:`bagnoldwf.runner.start_scale`). Plans (plan.py) and the command line (cli/) are generated from the fields of Params and
 RunOptions (:func:`field_kinds`), so a new field is settable from a plan, the CLI and the API at
 once.
 """
@@ -21,17 +22,22 @@ from .model import ParameterError, Params
 PAIR_BLOCKS = tuple(sorted(deck.PAIR_BLOCKS))  #: the deck's contact-force formulations
 PAIRS = ("auto", *PAIR_BLOCKS)  #: "auto": the compiled plugin if available, else stock
 RANKS_MAX = 4096
+#: "scaled": a run that starts from an end state sheared at rate r0 multiplies its velocities by
+#: rate / r0 (the Bagnold scaling of every velocity); "kept": takes them over unchanged
+START_VELOCITIES = ("scaled", "kept")
 
 
 @dataclass(frozen=True)
 class RunOptions:
     """pair: contact-force formulation (PAIRS); outputs: optional outputs (deck.OUTPUTS), sorted;
-    checkpoint_strain: strain between checkpoints of a resumable run; ranks: MPI ranks per run."""
+    checkpoint_strain: strain between checkpoints of a resumable run; ranks: MPI ranks per run;
+    start_velocities: START_VELOCITIES, for a start sheared at another rate."""
 
     pair: str = "auto"
     outputs: tuple[str, ...] = deck.DEFAULT_OUTPUTS
     checkpoint_strain: float = 1.0
     ranks: int = 1
+    start_velocities: str = "scaled"
 
     def __post_init__(self):
         if self.pair not in PAIRS:
@@ -47,6 +53,10 @@ class RunOptions:
         r = self.ranks
         if isinstance(r, bool) or not isinstance(r, int) or not 1 <= r <= RANKS_MAX:
             raise ParameterError("ranks", r, f"an integer 1..{RANKS_MAX}")
+        if self.start_velocities not in START_VELOCITIES:
+            raise ParameterError(
+                "start_velocities", self.start_velocities, f"one of {list(START_VELOCITIES)}"
+            )
 
     def as_dict(self) -> dict:
         return {**dataclasses.asdict(self), "outputs": list(self.outputs)}

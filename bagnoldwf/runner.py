@@ -242,10 +242,16 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
         movie_file=wf.movie.name,
     )
     scene = {"pair": pair, "outputs": sorted(opts.outputs)}
+    scale = start_scale(start, p, opts)
+    if scale != 1.0:  # part of what a checkpoint must match to be resumed
+        scene["start_velocity_scale"] = scale
+    # the stored end state the run starts from: a chain's links are checked by this hash
     sha = "" if start is None else start.sha256()
     resumed = wf.resume_point(p.as_dict(), scene, sha) if resume else None
     if resumed is None:
         wf.clear_checkpoints()
+        if scale != 1.0:
+            start = start.with_velocities_scaled(scale)
         dstart = deck_start(start, wf.start_data, wf.start_data.name)
         d = deck.render(p, dstart, **files)
         state = wf.write_state(
@@ -299,11 +305,29 @@ def _collect(wf, p: Params, leg: _Leg, opts: RunOptions, wall: float, cpu: float
         "ranks": opts.ranks,
         "resumed_at_steps": json.dumps(state["resumes"]),
         "start_sha256": state.get("start_sha256", ""),
+        "start_velocity_scale": float(state["scene"].get("start_velocity_scale", 1.0)),
         "final_sha256": final.sha256(),
         "status": "done",
     }
     record = wf.deck_orig.read_text()  # the deck of the run as planned
     return Result(p, series, samples.summarize(series, p), final, record, None, meta)
+
+
+def start_scale(start: Config | None, p: Params, opts: RunOptions) -> float:
+    """The factor a run multiplies its start's velocities by: rate / r0 for an end state sheared
+    at r0 != rate with ``start_velocities="scaled"``, else 1.
+
+    A state sheared at r0 carries the streaming profile r0 y and velocity fluctuations of order
+    r0 d; sheared at a smaller rate it must shed that kinetic energy first. Near and above phi_J
+    the contacts do so within a small strain; in a dilute flow only the collisions do, slowly:
+    at N = 1024, phi = 0.78, from the end state at 3e-4, B_p = p/rate^2 at 1e-4 was 70 +- 17 over
+    strain 4 with the velocities kept, 29.9 +- 0.8 scaled, against 29 from a random start and
+    30 at 1e-3 (a rate-independent Bagnold coefficient). In the Bagnold regime every velocity
+    scales with the rate, so the scaled state is the new rate's steady state to leading order.
+    """
+    if start is None or opts.start_velocities == "kept" or start.rate is None:
+        return 1.0
+    return 1.0 if start.rate == p.rate else float(p.rate / start.rate)
 
 
 def deck_start(

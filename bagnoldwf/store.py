@@ -217,7 +217,7 @@ def read_final(path: str | Path) -> Config:
         except KeyError as e:
             raise StoreError(f"{path}: /final attribute {e} missing") from e
     try:
-        return Config(**arrs, **box)
+        return Config(**arrs, **box, rate=read_params(path).rate)
     except ConfigError as e:
         raise StoreError(f"{path}: end state invalid: {e}") from e
 

@@ -61,6 +61,9 @@ def test_chaining_links_every_run_to_the_previous_end_state(reference_table):
         for prev, nxt, name in zip(attrs, attrs[1:], names, strict=False):
             assert nxt["start"] == "config"
             assert nxt["start_sha256"] == prev["final_sha256"], name
+        # the velocities of each end state enter the next rate scaled by the rate ratio
+        scales = [a["start_velocity_scale"] for a in attrs]
+        assert scales == pytest.approx([1.0, 0.5, 0.4])
         # and the strain axis continues along the chain
         s = [store.read_series(out / "runs" / f"{n}.h5")["strain"] for n in names]
         assert s[1][0] == pytest.approx(1.0 + 0.002) and s[2][-1] == pytest.approx(2.0)

@@ -36,6 +36,8 @@ HELP = {
     "outputs": "comma list of optional outputs (see `bagnoldwf scenes`), or 'none'",
     "checkpoint_strain": "strain between checkpoints (with --out: a killed run resumes from the last)",
     "ranks": "MPI ranks per run (the mpich wheel's mpiexec)",
+    "start_velocities": "scaled (velocities of a start sheared at rate r0 times rate/r0, the "
+    "Bagnold scaling) or kept (as stored)",
 }
 
 
