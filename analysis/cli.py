@@ -17,7 +17,7 @@ from .fit import fit_scaling
 from .hardcore import hardcore_analysis
 from .scan import DEFAULT_X_MAX, scan
 from .table import load_table
-from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window
+from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 DEFAULT_FIT_X_MAX = 0.4  # the paper's working window (Sec. V A)
 
@@ -145,11 +145,8 @@ def _main_scan(a) -> int:
 def _main_hardcore(a) -> int:
     table = load_table(a.table)
     pj = None
-    if a.phi_J is None:  # the corrections fit's phi_J picks phi for Eq. (38), as in the paper
-        lo, hi = parse_phi_window("auto", table)
-        corr = fit_scaling(table, "p", "corrections", x_max=DEFAULT_FIT_X_MAX, phi_min=lo,
-                           phi_max=hi, drop_invalid=True)  # fmt: skip
-        pj = corr.value("phi_J") if corr.converged else None
+    if a.phi_J is None:  # the scaling fit's phi_J picks phi for Eq. (38), as in the paper
+        pj, _ = scaling_phi_J(table, DEFAULT_FIT_X_MAX)
     res = hardcore_analysis(table, phi_mu=a.phi_mu, phi_J=a.phi_J, phi_J_scaling=pj,
                             tol_sigma=a.tol_sigma, I_max=a.I_max)  # fmt: skip
     d = {k: v.to_dict() for k, v in res.items()}

@@ -266,6 +266,30 @@ def fig_law(fit: LawFit, path) -> Path:
     return _save(fig, path)
 
 
+def fig_finite_size(table, companion, path) -> Path:
+    """Fig. 17: p and sigma against rate at the companion table's phi, for both N."""
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+    phis = sorted(companion["phi"].unique())
+    colors = plt.get_cmap("tab10")
+    for ax, o in zip(axes, ("p", "sigma"), strict=True):
+        for i, phi in enumerate(phis):
+            for df, marker, ls in ((table, "o", "-"), (companion, "s", "--")):
+                d = df[np.isclose(df["phi"], phi, rtol=0, atol=1e-9)].sort_values("rate")
+                if d.empty:
+                    continue
+                n = int(d["N"].iloc[0])
+                ax.errorbar(d["rate"], d[o], yerr=d[f"{o}_err"], marker=marker, ls=ls, ms=4,
+                            color=colors(i), mfc="none" if marker == "s" else colors(i),
+                            label=f"phi={phi:g}, N={n}")  # fmt: skip
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("rate")
+        ax.set_ylabel(o)
+    axes[0].legend(fontsize=7)
+    fig.suptitle("finite-size check (Fig. 17)")
+    return _save(fig, path)
+
+
 def make_all(table, out: str | os.PathLike, *, leading: dict, corrections: dict, scan,
              hardcore: dict | None) -> list[Path]:  # fmt: skip
     """Write every figure into ``out``; returns the paths."""

@@ -297,7 +297,7 @@ def hardcore_analysis(
     ``phi_J`` fixes phi_J in Eq. (32); ``phi_J_scaling``, the phi_J of the corrections fit, is
     the fallback of Eq. (32) when phi_J free fails and, as in the paper (phi = 0.8434 beside
     phi_J = 0.84335), picks the phi of Eq. (38): mu(rate) is fitted at ``phi_mu``, else at the
-    table's phi nearest phi_J, phi_J_scaling or (last resort) the dilatancy fit's phi_J.
+    table's phi nearest phi_J, phi_J_scaling or (last resort) the converged dilatancy fit's phi_J.
     """
     df = load_table(table)
     pts = hardcore_points(df, tol_sigma=tol_sigma, I_max=I_max, phi_J=phi_J)
@@ -309,7 +309,8 @@ def hardcore_analysis(
     dil = replace(dil, rule=rule, message=f"{dil.message}; {DILATANCY_BIAS}")
     fri = replace(_friction_with_fallback(pts, phi_J, phi_J_scaling), rule=rule)
     if phi_mu is None:
-        target = next((v for v in (phi_J, phi_J_scaling, dil.value("phi_J"))
+        last = dil.value("phi_J") if dil.converged else None  # never an unconverged fit's
+        target = next((v for v in (phi_J, phi_J_scaling, last)
                        if v is not None and np.isfinite(v)), None)  # fmt: skip
         if target is None:
             raise AnalysisError("cannot choose phi for mu(rate): give phi_mu or phi_J")

@@ -93,13 +93,18 @@ def covariance(J) -> tuple[np.ndarray | None, str]:
     if np.any(norms == 0):
         return None, "singular Jacobian: a parameter does not affect the model"
     Jn = J / norms
-    s = np.linalg.svd(Jn, compute_uv=False)
+    try:
+        _, s, vt = np.linalg.svd(Jn, full_matrices=False)
+    except np.linalg.LinAlgError as exc:
+        return None, f"Jacobian SVD failed: {exc}"
     if s[-1] < SINGULAR_RCOND * s[0]:
         return None, (
             f"singular Jacobian (condition {s[0] / s[-1]:.1e}): parameters not determined by the "
             "data in this window"
         )
-    return np.linalg.inv(Jn.T @ Jn) / np.outer(norms, norms), "ok"
+    # (Jn^T Jn)^-1 = V S^-2 V^T from the SVD itself: inverting Jn^T Jn, whose condition is the
+    # square of Jn's, can fail (or lose every digit) where Jn is merely ill-conditioned
+    return (vt.T / s**2) @ vt / np.outer(norms, norms), "ok"
 
 
 def linear_fit(A, rhs, w) -> tuple[np.ndarray, float]:

@@ -34,7 +34,7 @@ from .hardcore import I_MAX, hardcore_analysis, hardcore_points
 from .result import P_ACCEPT
 from .scan import THRESHOLD_SIGMA, agreement_verdict, drift_verdict, scan, summarize
 from .table import load_table
-from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window
+from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 BEGIN = "<!-- numbers:begin -->"
 END = "<!-- numbers:end -->"
@@ -62,11 +62,11 @@ PAPER_HARDCORE = {"dilatancy_phi_J": (0.84314, None), "a": (0.526, 0.006),
 HARDCORE_FIGURES = (("friction_rate", "Fig. 14", "fig14_mu_vs_rate.png"),
                     ("dilatancy", "Fig. 15", "fig15_dilatancy.png"),
                     ("friction_phi", "Fig. 16", "fig16_friction_phi.png"))  # fmt: skip
+FSS_FIGURE = "fig17_finite_size.png"
 PAPER_I_RANGE = (5e-5, 6e-3)  # Sec. V: the inertial numbers of the paper's hard-core data
 #: the paper's figures the report does not draw, and why
 NOT_DRAWN = {
-    "Fig. 17": "finite-size comparison: needs the N = 4096 companion (data/<campaign>/fss/), "
-    "not shipped yet",
+    "Fig. 17": "finite-size comparison: needs a companion table at another N (--fss)",
     "Figs. 18-21": "logarithmic corrections (App. B): not part of the report (bagnold-analysis "
     "scan --model log draws them)",
 }
@@ -234,18 +234,24 @@ def bagnold_numbers(table, phi_J) -> dict:
     }  # fmt: skip
 
 
+def _mu_phi_reason(h: dict) -> str:
+    """Why Eq. (38) is evaluated at that phi: the scaling fit whose phi_J it is nearest."""
+    pj = h.get("phi_J_scaling")
+    if pj is None:
+        return " (no scaling fit converged: nearest the dilatancy fit's phi_J)"
+    return f" (the table's phi nearest phi_J = {pj:.5f} of the {h.get('phi_J_scaling_source')})"
+
+
 def hardcore_numbers(table, table_arg) -> dict:
     """Sec. V D laws exactly as ``bagnold-analysis hardcore TABLE`` computes them."""
-    lo, hi = parse_phi_window("auto", table)
-    corr = fit_scaling(table, "p", "corrections", x_max=X_MAX, phi_min=lo, phi_max=hi,
-                       drop_invalid=True)  # fmt: skip
-    pj = corr.value("phi_J") if corr.converged else None
+    pj, pj_source = scaling_phi_J(table, X_MAX)
     cmd = f"bagnold-analysis hardcore {table_arg} --json"
     try:
         res = hardcore_analysis(table, phi_J_scaling=pj)
     except AnalysisError as exc:
         return {"determined": False, "reason": str(exc), "command": cmd}, None
-    out = {"determined": True, "command": cmd, "phi_J_scaling": _num(pj), "errors": "covariance"}
+    out = {"determined": True, "command": cmd, "phi_J_scaling": _num(pj),
+           "phi_J_scaling_source": pj_source, "errors": "covariance"}  # fmt: skip
     for k, v in res.items():
         out[k] = v.to_dict()
     out["phi_mu"] = float(res["friction_rate"].points["phi"].iloc[0]) if len(
@@ -282,8 +288,10 @@ def figures(table, out, lead_kw, hc, scan_res) -> tuple[list[str], dict]:
 
 
 def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
-                    workers=None, corrections=True, with_scan=True, out=None) -> dict:  # fmt: skip
-    """Every number of the report (module doc); with ``out``, the figures too."""
+                    workers=None, corrections=True, with_scan=True, out=None,
+                    fss=None) -> dict:  # fmt: skip
+    """Every number of the report (module doc); with ``out``, the figures too; with ``fss``, the
+    finite-size check against that companion table (Fig. 17)."""
     table = load_table(table_path)
     table_arg = table_arg or str(table_path)
     sc, lead_fits, _ = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
@@ -306,13 +314,47 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
         scan_res = scan(table, phi_min=lo, phi_max=hi, drop_invalid=True)
         nums["scan"] = {"summary": scan_res.verdict["summary"], "errors": "covariance",
                         "command": f"bagnold-analysis scan {table_arg} --drop-invalid"}  # fmt: skip
+    if fss is not None:
+        nums["fss"] = fss_numbers(table, fss)
     if out is not None:
         lead_kw = dict(x_max=X_MAX, phi_min=sc["phi_window"][0], phi_max=sc["phi_window"][1],
                        drop_invalid=True)  # fmt: skip
         names, not_drawn = figures(table, out, lead_kw, hc_res, scan_res if with_scan else None)
+        if fss is not None:
+            from .figures import fig_finite_size
+
+            names.append(fig_finite_size(table, load_table(fss), Path(out) / FSS_FIGURE).name)
+            not_drawn.pop("Fig. 17", None)
         nums["figures"] = names
         nums["not_drawn"] = not_drawn
     return nums
+
+
+def fss_numbers(table, fss_path, fss_arg=None) -> dict:
+    """The finite-size check (Fig. 17): every state point of the companion table ``fss_path``
+    (another N) that the main table also has, with z = (O_companion - O_main) / combined error
+    for p and sigma, and the relative difference."""
+    comp = load_table(fss_path)
+    rows = []
+    for r in comp.sort_values(["phi", "rate"], ascending=[True, False]).itertuples():
+        m = table[np.isclose(table["phi"], r.phi, rtol=0, atol=1e-9)
+                  & np.isclose(table["rate"], r.rate, rtol=1e-9, atol=0)]  # fmt: skip
+        if m.empty:
+            continue
+        a = m.iloc[0]
+        row = {"phi": float(r.phi), "rate": float(r.rate), "N": int(a["N"]), "N_fss": int(r.N)}
+        for o in ("p", "sigma"):
+            v, e = float(getattr(r, o)), float(getattr(r, f"{o}_err"))
+            v0, e0 = float(a[o]), float(a[f"{o}_err"])
+            row[o] = {"main": v0, "main_err": e0, "fss": v, "fss_err": e,
+                      "z": (v - v0) / float(np.hypot(e, e0)), "rel": v / v0 - 1}  # fmt: skip
+        rows.append(row)
+    arg = fss_arg or str(fss_path)
+    low = min((r["rate"] for r in rows), default=None)
+    zs = [abs(r[o]["z"]) for r in rows for o in ("p", "sigma")]
+    return {"table": arg, "table_sha256": table_sha256(fss_path), "rows": rows,
+            "lowest_rate": low, "max_abs_z": max(zs) if zs else None,
+            "n_beyond_2sigma": int(sum(z > 2 for z in zs)), "n_compared": len(zs)}  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- markdown
@@ -403,7 +445,8 @@ def _law(d, names) -> str:
 def render_markdown(n: dict) -> str:
     """The generated block of REPORT.md (between BEGIN and END) from ``numbers.json``."""
     cmd = (f"bagnold-analysis report {n['table']} --out {Path(n['table']).parent} "
-           f"--bootstrap {n['bootstrap']} --seed {n['seed']} --readme README.md")  # fmt: skip
+           f"--bootstrap {n['bootstrap']} --seed {n['seed']}"
+           + (f" --fss {n['fss']['table']}" if "fss" in n else "") + " --readme README.md")  # fmt: skip
     L = [f"_Generated by `{cmd}` from `{n['table']}` (sha256 {n['table_sha256'][:12]}...): "
          f"{n['n_rows']} state points, N = {', '.join(map(str, n['N']))}, {n['n_phi']} phi, "
          f"rates {max(n['rates']):g} to {min(n['rates']):g}. Do not edit by hand._", ""]  # fmt: skip
@@ -460,7 +503,7 @@ def render_markdown(n: dict) -> str:
               + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {_pv(*P['a'])}.",
               f"- friction, mu = mu_J + C (phi_J - phi)^(omega nu) (Fig. 16): "
               f"{_law(h['friction_phi'], ('phi_J', 'omega_nu', 'mu_J'))}.",
-              f"- mu(rate) at phi = {_e(h['phi_mu'])}, Eq. (38) (Fig. 14): "
+              f"- mu(rate) at phi = {_e(h['phi_mu'])}{_mu_phi_reason(h)}, Eq. (38) (Fig. 14): "
               f"{_law(h['friction_rate'], ('h1', 'h2', 'omega_z'))}. Paper: omega/z = "
               f"{_pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
               f"- points: {h['dilatancy']['rule']}."]  # fmt: skip
@@ -469,10 +512,37 @@ def render_markdown(n: dict) -> str:
         L += ["", f"### Window scan, Figs. 4, 6, 7, 9-12 ({n['scan']['errors']} errors)", ""]
         L += [f"- {s}" for s in n["scan"]["summary"]] + ["", "```bash", n["scan"]["command"],
                                                           "```"]  # fmt: skip
+    if "fss" in n:
+        L += ["", *_fss_markdown(n["fss"])]
     if "figures" in n:
         L += ["", "### Figures", "", "Drawn: " + ", ".join(f"`{f}`" for f in n["figures"]) + ".",
               "", "Not drawn:", ""] + [f"- {k}: {v}" for k, v in n["not_drawn"].items()]  # fmt: skip
     return "\n".join(L) + "\n"
+
+
+def _fss_markdown(f: dict) -> list[str]:
+    rows = f["rows"]
+    if not rows:
+        return ["### Finite-size check, Fig. 17", "", f"`{f['table']}` shares no state point "
+                "with the table."]  # fmt: skip
+    n0, n1 = rows[0]["N"], rows[0]["N_fss"]
+    L = [f"### Finite-size check, Fig. 17 (N = {n0} against N = {n1}, `{f['table']}`)", "",
+         f"z = (O(N = {n1}) - O(N = {n0})) / combined error; rel = O(N = {n1}) / O(N = {n0}) - 1.",
+         "", f"| phi | rate | p (N={n0}) | p (N={n1}) | z_p | rel_p | sigma (N={n0}) | "
+         f"sigma (N={n1}) | z_sigma | rel_sigma |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        cells = [f"{r['phi']:.5g}", f"{r['rate']:.3g}"]
+        for o in ("p", "sigma"):
+            d = r[o]
+            cells += [f"{d['main']:.4g} ± {d['main_err']:.2g}", f"{d['fss']:.4g} ± {d['fss_err']:.2g}",
+                      f"{d['z']:+.1f}", f"{100 * d['rel']:+.0f} %"]  # fmt: skip
+        L.append("| " + " | ".join(cells) + " |")
+    low = [r for r in rows if r["rate"] == f["lowest_rate"]]
+    rel = [100 * abs(r[o]["rel"]) for r in low for o in ("p", "sigma")]
+    L += ["", f"- {f['n_beyond_2sigma']} of {f['n_compared']} differences exceed 2 combined "
+          f"errors (largest |z| = {f['max_abs_z']:.1f}); at the lowest common rate "
+          f"{f['lowest_rate']:.3g} the two sizes differ by {min(rel):.0f}-{max(rel):.0f} %."]  # fmt: skip
+    return L
 
 
 def _narrowest(rows, obs):
@@ -535,14 +605,14 @@ def extract_block(text: str, begin: str = BEGIN, end: str = END) -> str:
 
 def run_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None,
                report: str | os.PathLike | None = None, table_arg=None,
-               readme: str | os.PathLike | None = None) -> dict:  # fmt: skip
+               readme: str | os.PathLike | None = None, fss=None) -> dict:  # fmt: skip
     """Write figures, numbers.json, numbers.md and refresh REPORT.md's block (module doc)."""
     if bootstrap and bootstrap < 2:
         raise AnalysisError(f"--bootstrap needs at least 2 replicas, got {bootstrap}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     nums = compute_numbers(table_path, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
-                           workers=workers, out=out)  # fmt: skip
+                           workers=workers, out=out, fss=fss)  # fmt: skip
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
         stale.unlink()  # a figure an earlier table drew and this one does not must not linger
     (out / "numbers.json").write_text(json.dumps(nums, indent=1, allow_nan=False) + "\n")
@@ -569,7 +639,8 @@ def _main(a) -> int:
     t0 = time.perf_counter()
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # LM probes far out
         nums = run_report(a.table, a.out, bootstrap=a.bootstrap, seed=a.seed,
-                          workers=a.workers, report=a.report, readme=a.readme)  # fmt: skip
+                          workers=a.workers, report=a.report, readme=a.readme,
+                          fss=a.fss)  # fmt: skip
     print(render_markdown(nums))
     note = "refreshed" if nums["report_updated"] else "absent, not written (its prose is by hand)"
     print(f"numbers.json, numbers.md and {len(nums['figures'])} figures in {a.out}; REPORT.md "
@@ -589,4 +660,6 @@ def add_parser(sub) -> None:
     r.add_argument("--readme", help=f"also refresh the Results table between {README_BEGIN} and "
                    f"{README_END} in this file (the repository's README.md)")  # fmt: skip
     r.add_argument("--workers", type=int, help="bootstrap processes (default: all cores)")
+    r.add_argument("--fss", metavar="TABLE", help="a companion table at another N on some of the "
+                   "same state points: the finite-size check and Fig. 17")  # fmt: skip
     r.set_defaults(func=_main)

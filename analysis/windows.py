@@ -82,3 +82,18 @@ def collapse_rate_max(table, fit, observable: str = "p", x_max: float = COLLAPSE
         if inside.sum() >= need and np.unique(data.rate[inside]).size >= MIN_RATES:
             best = float(rm)
     return best
+
+
+def scaling_phi_J(table, x_max: float = COLLAPSE_X_MAX) -> tuple[float | None, str]:
+    """The scaling fits' phi_J for the hard-core laws (Eq. 32's fallback, the phi of Eq. 38):
+    the corrections fit of p over all rates in the default phi window with |x| <= x_max, as the
+    paper's Table I; where that fit does not converge, the leading fit of the same window. Returns
+    (phi_J or None, which fit gave it)."""
+    lo, hi = parse_phi_window("auto", table)
+    kw = dict(x_max=x_max, phi_min=lo, phi_max=hi, drop_invalid=True)
+    lead = fit_scaling(table, "p", "leading", **kw)
+    corr = fit_scaling(table, "p", "corrections", leading=lead, **kw)
+    for fit, name in ((corr, "corrections"), (lead, "leading")):
+        if fit.converged and np.isfinite(fit.value("phi_J")):
+            return fit.value("phi_J"), f"{name} fit of p, |x| <= {x_max:g}, all rates"
+    return None, "neither the corrections nor the leading fit of p converged"

@@ -23,6 +23,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "data" / "vot2016-n1024"
 TABLE = CAMPAIGN / "table.csv"
 TABLE_ARG = "data/vot2016-n1024/table.csv"  # as the report quotes it, from the repository root
+FSS_TABLE = CAMPAIGN / "fss_table.csv"
+FSS_ARG = "data/vot2016-n1024/fss_table.csv"
 REL = 1e-6  # central values: same code, same table; only summation order may differ
 
 
@@ -39,6 +41,28 @@ def test_shipped_table_is_the_stores_table():
     assert list(fresh.columns) == list(shipped.columns)
     fresh = pd.read_csv(pd.io.common.StringIO(fresh.to_csv(index=False)))  # same dtypes as read
     pd.testing.assert_frame_equal(fresh, shipped, check_exact=False, rtol=1e-12)
+
+
+def test_shipped_finite_size_table_is_its_stores_table():
+    from bagnoldwf import sweep
+
+    fresh = sweep.table(CAMPAIGN / "fss")
+    fresh = pd.read_csv(pd.io.common.StringIO(fresh.to_csv(index=False)))
+    pd.testing.assert_frame_equal(fresh, pd.read_csv(FSS_TABLE), check_exact=False, rtol=1e-12)
+
+
+def test_finite_size_numbers_are_what_the_analysis_prints(numbers):
+    assert numbers["fss"]["table"] == FSS_ARG
+    assert numbers["fss"]["table_sha256"] == report.table_sha256(FSS_TABLE)
+    fresh = report.fss_numbers(report.load_table(TABLE), FSS_TABLE, FSS_ARG)
+    assert fresh["n_compared"] == numbers["fss"]["n_compared"]
+    assert fresh["n_beyond_2sigma"] == numbers["fss"]["n_beyond_2sigma"]
+    assert len(fresh["rows"]) == len(numbers["fss"]["rows"]) > 0
+    for new, old in zip(fresh["rows"], numbers["fss"]["rows"], strict=True):
+        assert (new["phi"], new["rate"]) == (old["phi"], old["rate"])
+        for o in ("p", "sigma"):
+            for k, v in old[o].items():
+                assert _close(new[o][k], v, REL), (new["phi"], new["rate"], o, k)
 
 
 def test_numbers_were_made_from_the_shipped_table(numbers):
@@ -183,6 +207,7 @@ def test_full_regeneration_reproduces_the_report(numbers, tmp_path, monkeypatch)
     """The whole command (bootstrap, scan, figures): 2-3 minutes on 2 cores."""
     monkeypatch.chdir(ROOT)
     fresh = report.run_report(TABLE_ARG, tmp_path, bootstrap=numbers["bootstrap"],
-                              seed=numbers["seed"], report=tmp_path / "none.md")  # fmt: skip
+                              seed=numbers["seed"], report=tmp_path / "none.md",
+                              fss=FSS_ARG)  # fmt: skip
     fresh = json.loads((tmp_path / "numbers.json").read_text())
     assert differences(fresh, numbers) == []
