@@ -52,9 +52,10 @@ def test_scaled_and_kept_runs_start_from_the_scaled_and_the_stored_velocities(tm
 
 @pytest.mark.slow
 def test_scaled_start_gives_the_rate_independent_bagnold_coefficient_of_a_dilute_flow(tmp_path):
-    """phi = 0.78, N = 1024: B_p at 1e-4 from the end state at 3e-4 agrees with B_p at 3e-4
-    (a rate-independent Bagnold coefficient) when scaled; kept, it is biased high."""
-    base = Params(N=1024, phi=0.78, rate=3e-4, strain=4.0, seed=1, sample_strain=4e-3)
+    """phi = 0.78, N = 1024: B_p at 1e-4 from the end state at 1e-3 agrees with B_p at 1e-3
+    (a rate-independent Bagnold coefficient) when scaled; kept, the 100x kinetic energy of the
+    larger rate biases it high over the whole run (strain 4)."""
+    base = Params(N=1024, phi=0.78, rate=1e-3, strain=4.0, seed=1, sample_strain=4e-3)
     hi = runner.run(base, out=tmp_path / "hi")
     b_hi = hi.summary["p"] / base.rate**2
     e_hi = hi.summary["p_err"] / base.rate**2
@@ -66,5 +67,7 @@ def test_scaled_start_gives_the_rate_independent_bagnold_coefficient_of_a_dilute
         out[mode] = (s["p"] / p.rate**2, s["p_err"] / p.rate**2)
     b, e = out["scaled"]
     assert abs(b - b_hi) < 3 * np.hypot(e, e_hi), (out, b_hi, e_hi)
-    bk, ek = out["kept"]
-    assert bk - b_hi > 2 * np.hypot(ek, e_hi), (out, b_hi, e_hi)
+    # kept, the run never reaches the steady state (its own error bar, from a drifting series, is
+    # meaningless): measured 101 against 30, more than three times the Bagnold coefficient
+    bk, _ = out["kept"]
+    assert bk > 2 * b_hi, (out, b_hi, e_hi)
