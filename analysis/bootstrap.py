@@ -45,8 +45,9 @@ UNDERCOVER_WARNING = (
     "the correction to scaling is not resolved: the 68 % bootstrap intervals of phi_J, q, 1/z nu "
     "and beta are then too narrow and biased towards the leading-form values (on synthetic data "
     "with a weak correction in a narrow window they covered the truth in only ~20-45 % of "
-    "replicas instead of 68 %); read them as lower bounds, fix omega/z from a broader window or "
-    "compare with the leading fit before quoting them"
+    "replicas instead of 68 %); read them as lower bounds, hold omega/z from a broader window "
+    "that resolves it (fit_scaling's omega_z_from, `fit --omega-z-from-rate-max`: 64-73 % with a "
+    "strong correction, 29-40 % with a weak one) or compare with the leading fit before quoting them"
 )
 
 
@@ -95,15 +96,20 @@ def _with_derived(theta: np.ndarray, names: tuple) -> np.ndarray:
 
 
 def _replicas(job) -> np.ndarray:
-    """Refit the replicas of one chunk of seeds; a failed replica is a row of NaN."""
-    spec, theta, free, data, base, x_max, seeds = job
+    """Refit the replicas of one chunk of seeds; a failed replica is a row of NaN. ``fixed_draws``
+    (name -> one value per seed, or None) holds a fixed parameter at its own value in each
+    replica: a parameter taken from another fit, with that fit's bootstrap distribution."""
+    spec, theta, free, data, base, x_max, seeds, fixed_draws = job
     ln_r = np.log(data.rate)
     out = np.full((len(seeds), theta.size), np.nan)
     for i, ss in enumerate(seeds):
         rng = np.random.default_rng(ss)
         drawn = replace(data, value=data.value + data.error * rng.standard_normal(len(data)))
+        start = theta.copy()
+        for k, vals in (fixed_draws or {}).items():
+            start[spec.names.index(k)] = vals[i]
         t = fit_with_selection(
-            spec, theta, free, drawn, ln_r, base, x_max, _MAX_SELECTION_ITER, _TOL, need_cov=False
+            spec, start, free, drawn, ln_r, base, x_max, _MAX_SELECTION_ITER, _TOL, need_cov=False
         )
         if t.ok and np.all(np.isfinite(t.theta)):
             out[i] = t.theta
@@ -127,10 +133,17 @@ def run_replicas(jobs: list, workers: int) -> list[np.ndarray]:
 
 
 def bootstrap_fit(
-    fit: FitResult, n: int, *, seed: int = 0, workers: int | None = None
+    fit: FitResult,
+    n: int,
+    *,
+    seed: int = 0,
+    workers: int | None = None,
+    fixed_samples: dict | None = None,
 ) -> FitResult:
     """``fit`` with bootstrap errors from ``n`` replicas (``workers`` processes; default: all
-    cores). A fit that did not converge is returned unchanged: it has no errors to give."""
+    cores). A fit that did not converge is returned unchanged: it has no errors to give.
+    ``fixed_samples`` (name -> array) gives a fixed parameter a distribution instead of a value:
+    replica i holds it at the i-th value (cycled), so its uncertainty enters every interval."""
     if n < 2:
         raise AnalysisError(f"bootstrap needs at least 2 replicas, got {n}")
     if not fit.converged or fit.spec is None or fit.data is None:
@@ -141,7 +154,17 @@ def bootstrap_fit(
     base = window_mask(fit.data, fit.rate_max, fit.phi_min, fit.phi_max)
     seeds = np.random.SeedSequence(seed).spawn(n)
     chunks = np.array_split(np.arange(n), workers)
-    jobs = [(fit.spec, fit.params, free, fit.data, base, fit.x_max, [seeds[i] for i in c])
+    draws = {}
+    for k, vals in (fixed_samples or {}).items():
+        vals = np.asarray(vals, float)
+        vals = vals[np.isfinite(vals)]
+        if k not in fit.fixed or vals.size == 0:
+            raise AnalysisError(
+                f"fixed_samples: {k!r} must be a fixed parameter with finite samples"
+            )
+        draws[k] = np.resize(vals, n)
+    jobs = [(fit.spec, fit.params, free, fit.data, base, fit.x_max, [seeds[i] for i in c],
+             {k: v[c] for k, v in draws.items()} or None)
             for c in chunks]  # fmt: skip
     theta = np.concatenate(run_replicas(jobs, workers))
     ok = np.all(np.isfinite(theta), axis=1)

@@ -97,12 +97,16 @@ def _phi_window(a, table) -> tuple:
 def _main_fit(a) -> int:
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
-    r = fit_scaling(
-        table, a.observable, a.model, rate_max=a.rate_max, x_max=a.x_max, phi_min=lo,
-        phi_max=hi, order=a.order, order2=a.order2, start=_pairs(a.start),
-        fixed=_pairs(a.fix), drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed,
-        workers=a.workers,
-    )  # fmt: skip
+    kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, order=a.order, order2=a.order2,
+              drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed, workers=a.workers)  # fmt: skip
+    source = None
+    if a.omega_z_from_rate_max is not None:  # omega/z from a broader window, then this one
+        if a.model != "corrections":
+            raise AnalysisError("--omega-z-from-rate-max applies to --model corrections")
+        source = fit_scaling(table, a.observable, "corrections",
+                             rate_max=a.omega_z_from_rate_max, **kw)  # fmt: skip
+    r = fit_scaling(table, a.observable, a.model, rate_max=a.rate_max, start=_pairs(a.start),
+                    fixed=_pairs(a.fix), omega_z_from=source, **kw)  # fmt: skip
     d = r.to_dict()
     _emit(d, a.json, _fit_text(d))
     return 0 if r.converged else 1
@@ -232,6 +236,10 @@ def _add_fit(sub) -> None:
     f.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
                    help=f"|x| cut (default {DEFAULT_FIT_X_MAX}; 'none' for no cut)")  # fmt: skip
     f.add_argument("--start", help="starting values, e.g. phi_J=0.843,inv_znu=0.3")
+    f.add_argument("--omega-z-from-rate-max", type=float, metavar="R",
+                   help="corrections form: hold omega/z at the corrections fit of the window "
+                        "rate_max R (broader: same x_max and phi window), its bootstrap "
+                        "distribution propagated (for a window that cannot resolve omega/z)")  # fmt: skip
     f.set_defaults(func=_main_fit)
 
 

@@ -21,6 +21,14 @@ cost; basic (pivot) and bias-corrected percentile intervals 0.20 and 0.17. Such 
 :data:`.bootstrap.UNDERCOVER_WARNING` (``warned`` below counts it). The STRONG correction in the
 narrow window, resolved in only 38 % of the replicas, sits just below the band (0.56-0.61 at
 100 x 30); both broad-window cases are in it.
+
+``TWO_STAGE`` ("narrow<-broad"): the narrow fit with omega/z held at the broad window's
+corrections fit, each bootstrap replica at one of that fit's replica values (``omega_z_from``).
+Measured at 100 x 30: strong 0.64-0.73 (in the band), weak 0.29-0.40 (omega/z resolved in the
+broad window in 67 % of the replicas; even at a known omega/z the flexible f2 biases the narrow
+fit). An envelope of the chi^2 profile over omega/z (Delta chi^2 <= 1 at each omega/z, the other
+parameters refitted by continuation from the best fit) covered 0.16-0.24 in the weak/narrow case
+(60 tables): a local minimum near the truth lies ~4 in chi^2 above the degenerate one.
 """
 
 from __future__ import annotations
@@ -38,6 +46,9 @@ STRONG = TruthParameters()
 WEAK = TruthParameters(b_p=(1.5, 1.2, -0.4, 0.0), b_sigma=(0.4, 1.0, -0.3, 0.0))
 TRUTHS = {"strong": STRONG, "weak": WEAK}
 WINDOWS = {"broad": (1e-4, 0.4), "narrow": (1e-5, 0.3)}  # (rate_max in 1/tau_e, x_max)
+#: two-stage windows: the first window's fit, with omega/z (and its bootstrap distribution) from
+#: the corrections fit of the second (fit_scaling's ``omega_z_from``)
+TWO_STAGE = {"narrow<-broad": ("narrow", "broad")}
 CHECKED = ("phi_J", "q", "inv_znu", "beta", "omega_z")
 
 
@@ -48,10 +59,18 @@ def _truth_value(truth: TruthParameters, name: str) -> float:
 def _one(job) -> dict | None:
     strength, window, replica, n_boot = job
     truth = TRUTHS[strength]
+    window, source = TWO_STAGE.get(window, (window, None))
     rate_max, x_max = WINDOWS[window]
     table = synthetic_table(truth, seed=10_000 + replica)
+    src = None
+    if source is not None:
+        rm, xm = WINDOWS[source]
+        src = fit_scaling(table, "p", "corrections", rate_max=rm, x_max=xm, bootstrap=n_boot,
+                          seed=replica, workers=1)  # fmt: skip
+        if not src.converged:
+            return None
     fit = fit_scaling(table, "p", "corrections", rate_max=rate_max, x_max=x_max,
-                      bootstrap=n_boot, seed=replica, workers=1)  # fmt: skip
+                      bootstrap=n_boot, seed=replica, workers=1, omega_z_from=src)  # fmt: skip
     if not fit.converged:
         return None
     out = {"failed_fraction": fit.boot.failed_fraction, "resolved": bool(fit.correction_resolved),

@@ -12,6 +12,8 @@ omega/z; the log form starts from the leading fit with c1 = c2 = 0, as App. B do
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from . import lsq
@@ -146,6 +148,7 @@ def fit_scaling(
     bootstrap: int = 0,
     seed: int = 0,
     workers: int | None = None,
+    omega_z_from: FitResult | None = None,
 ) -> FitResult:
     """Fit ``observable`` (p or sigma) to Eq. (11)/(35), (18)/(36) or (47) in one data window.
 
@@ -155,12 +158,18 @@ def fit_scaling(
     ``leading`` may pass an existing leading fit of the same window to start the corrections fit.
     ``bootstrap`` > 0 replaces the covariance errors by those of that many parametric bootstrap
     replicas (:mod:`.bootstrap`; ``seed``, ``workers`` processes, default all cores).
+    ``omega_z_from`` (corrections form): a converged corrections fit of a broader window whose
+    omega/z this fit holds, with its distribution: each bootstrap replica takes one of that fit's
+    bootstrap values of omega/z (or a Gaussian draw from its covariance error), so that the
+    uncertainty of omega/z enters every interval (:func:`omega_z_note` says so on the result).
     Invalid input raises :class:`AnalysisError`; numerical failure gives ``converged=False``.
     """
     table = load_table(table)
     _check_args(observable, rate_max, x_max, phi_min, phi_max, n_starts, bootstrap)
     mdl = make_model(model, order=order, order2=order2)
     start, fixed = _known(mdl, start), _known(mdl, fixed)
+    if omega_z_from is not None:
+        fixed = {**fixed, "omega_z": _borrowed_omega_z(mdl, omega_z_from, fixed)}
     data = observable_data(table, observable, drop_invalid=drop_invalid)
     if model == "log" and np.any(data.rate >= 1):
         raise AnalysisError("the log form Eq. (47) needs rate < 1 (|ln rate| > 0)")
@@ -180,7 +189,55 @@ def fit_scaling(
         return _failed(starts, **ctx)
     best = _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_selection_iter)
     res = _result(best, **ctx)
-    return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
+    if omega_z_from is None:
+        return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
+    # the covariance errors of omega/z (and of what is derived from it) are the source fit's
+    iw, ew = mdl.names.index("omega_z"), omega_z_from.error("omega_z")
+    stderr, cov = res.stderr.copy(), res.cov.copy()
+    stderr[iw], cov[iw, iw] = ew, ew**2
+    res = replace(
+        res, stderr=stderr, cov=cov, warnings=res.warnings + (omega_z_note(omega_z_from),)
+    )
+    if res.converged and res.correction_resolved is False:
+        res = replace(res, message=unresolved_message(res.value("omega_z"), ew, "covariance"))
+    if not bootstrap:
+        return res
+    return bootstrap_fit(res, bootstrap, seed=seed, workers=workers,
+                         fixed_samples={"omega_z": _omega_z_samples(omega_z_from, bootstrap, seed)})  # fmt: skip
+
+
+def _borrowed_omega_z(mdl, src: FitResult, fixed: dict) -> float:
+    if mdl.key != "corrections":
+        raise AnalysisError("omega_z_from applies to the corrections form only")
+    if "omega_z" in fixed:
+        raise AnalysisError("omega_z is both fixed and taken from another fit")
+    if src.model != "corrections" or not src.converged or not np.isfinite(src.value("omega_z")):
+        raise AnalysisError(f"omega_z_from needs a converged corrections fit ({src.message})")
+    return src.value("omega_z")
+
+
+def _omega_z_samples(src: FitResult, n: int, seed: int) -> np.ndarray:
+    """The source fit's bootstrap values of omega/z, else n Gaussian draws from its error."""
+    if src.boot is not None:
+        col = src.boot.samples[:, src.boot.names.index("omega_z")]
+        col = col[np.isfinite(col)]
+        if col.size >= 2:
+            return col
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 13]))
+    return src.value("omega_z") + src.error("omega_z") * rng.standard_normal(n)
+
+
+def omega_z_note(src: FitResult) -> str:
+    """What a fit with omega/z taken from ``src`` says about it."""
+    lo, hi = src.interval("omega_z")
+    return (
+        f"omega/z held at {src.value('omega_z'):.3g} [{lo:.3g}, {hi:.3g}] ({src.errors}) from the "
+        f"corrections fit of {src.observable} at rate_max {src.rate_max}, x_max {src.x_max}; its "
+        "distribution enters the bootstrap intervals (with --bootstrap), not the covariance ones. "
+        "Measured on synthetic tables (narrow window rate_max 1e-5, omega/z from rate_max 1e-4): "
+        "the 68 % intervals covered the truth in 64-73 % of replicas with a strong correction and "
+        "in only 29-40 % with a weak one (benchmarks/bench_analysis_coverage.py)"
+    )
 
 
 def _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_iter) -> Trial:

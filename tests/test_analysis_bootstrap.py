@@ -87,3 +87,36 @@ def test_not_converged_fit_is_returned_unchanged_and_has_no_errors():
     r = fit_scaling(t, "p", "corrections", rate_max=2e-8, bootstrap=10)
     assert not r.converged and r.boot is None
     assert r.to_dict()["phi_J_err"] is None and r.to_dict()["errors"] == "covariance"
+
+
+def test_omega_z_from_a_broader_window_carries_its_distribution(boot):
+    """A narrow window holds omega/z at the broad window's corrections fit (fit_scaling's
+    omega_z_from): omega/z has the broad interval, and its spread widens phi_J's interval over
+    that of the same fit with omega/z held at one value."""
+    t = synthetic_table(seed=41)
+    kw = dict(rate_max=1e-5, x_max=0.3, bootstrap=N_BOOT, seed=3, workers=1)
+    two = fit_scaling(t, "p", "corrections", omega_z_from=boot, **kw)
+    point = fit_scaling(t, "p", "corrections", fixed={"omega_z": boot.value("omega_z")}, **kw)
+    assert two.converged and two.fixed == ("omega_z",)
+    assert two.value("omega_z") == boot.value("omega_z")
+    assert two.interval("omega_z") == pytest.approx(boot.interval("omega_z"))
+    assert any("omega/z held at" in w for w in two.warnings)
+    lo2, hi2 = two.interval("phi_J")
+    lo1, hi1 = point.interval("phi_J")
+    assert hi2 - lo2 > hi1 - lo1
+    # without a bootstrap the covariance error of omega/z is the source's, not zero
+    cov = fit_scaling(t, "p", "corrections", rate_max=1e-5, x_max=0.3, omega_z_from=boot)
+    assert cov.error("omega_z") == pytest.approx(boot.error("omega_z"))
+
+
+def test_omega_z_from_refuses_what_it_cannot_mean(boot):
+    from bagnold_analysis import AnalysisError
+
+    t = synthetic_table(seed=41)
+    with pytest.raises(AnalysisError, match="corrections form only"):
+        fit_scaling(t, "p", "leading", omega_z_from=boot)
+    with pytest.raises(AnalysisError, match="both fixed"):
+        fit_scaling(t, "p", "corrections", fixed={"omega_z": 0.3}, omega_z_from=boot)
+    lead = fit_scaling(t, "p", "leading", rate_max=1e-4)
+    with pytest.raises(AnalysisError, match="converged corrections fit"):
+        fit_scaling(t, "p", "corrections", omega_z_from=lead)

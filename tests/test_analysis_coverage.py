@@ -16,7 +16,7 @@ the noise: coverage ~0), not by chance (P(k < 2 of 12) = 3e-4 per parameter, <= 
 """
 
 import pytest
-from bagnold_analysis.coverage import CHECKED, TRUTHS, WINDOWS, coverage
+from bagnold_analysis.coverage import CHECKED, TRUTHS, TWO_STAGE, WINDOWS, coverage
 from scipy.stats import binom
 
 N_SMALL, BOOT_SMALL = 12, 16
@@ -28,7 +28,13 @@ FULL_LOW, FULL_HIGH = 0.60, 0.76
 # degeneracy (coverage.py docstring; measured at 100 x 30: weak/narrow 0.18-0.44 with 10 % resolved,
 # strong/narrow 0.56-0.61 with 38 % resolved). Value: whether phi_J's coverage must still be
 # below the band (the weak/narrow limit is far from it; strong/narrow sits at its edge).
-KNOWN_UNDERCOVER = {("weak", "narrow"): True, ("strong", "narrow"): False}
+# With omega/z from the broad window (TWO_STAGE, measured at 100 x 30): strong/narrow 0.64-0.73,
+# in the band; weak/narrow 0.29-0.40 (omega/z resolved in the broad window in 67 % of replicas).
+KNOWN_UNDERCOVER = {
+    ("weak", "narrow"): True,
+    ("strong", "narrow"): False,
+    ("weak", "narrow<-broad"): True,
+}
 
 
 def test_small_coverage_strong_broad():
@@ -39,15 +45,17 @@ def test_small_coverage_strong_broad():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("window", list(WINDOWS))
+@pytest.mark.parametrize("window", [*WINDOWS, *TWO_STAGE])
 @pytest.mark.parametrize("strength", list(TRUTHS))
 def test_full_coverage(strength, window):
     r = coverage(strength, window, N_FULL, BOOT_FULL)
     assert r["converged"] >= 0.9, r
     if (strength, window) in KNOWN_UNDERCOVER:
         # the user is told: every fit with an unresolved correction carries UNDERCOVER_WARNING,
-        # and most fits here are such fits ...
-        assert r["warned"] == pytest.approx(1 - r["resolved"]) and r["warned"] >= 0.5, r
+        # and most single-window fits here are such fits (a two-stage fit says its measured
+        # coverage in its omega/z note: fit.omega_z_note) ...
+        assert r["warned"] == pytest.approx(1 - r["resolved"]), r
+        assert window in TWO_STAGE or r["warned"] >= 0.5, r
         # ... and the weak/narrow limit is real: if phi_J reaches the band, the estimator has been
         # fixed and the warning, the coverage docstring and this branch must go
         if KNOWN_UNDERCOVER[(strength, window)]:
