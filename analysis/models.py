@@ -19,10 +19,23 @@ _EXP_CLIP = 700.0  # exp(700) ~ 1e304: far outside any physical stress, still fi
 
 
 def _poly(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """sum_n coef[n] x^n by Horner's rule."""
-    out = np.zeros_like(x) + coef[-1]
+    """sum_n coef[n] x^n by Horner's rule (in place: the fits call it ~1e6 times a scan)."""
+    out = np.full_like(x, coef[-1], dtype=float)
     for c in coef[-2::-1]:
-        out = out * x + c
+        out *= x
+        out += c
+    return out
+
+
+def _vander(x: np.ndarray, n: int) -> np.ndarray:
+    """Columns x^0 .. x^(n-1), as np.vander(x, n, increasing=True) bit for bit, without its
+    argument handling."""
+    out = np.empty((x.size, n))
+    out[:, 0] = 1.0
+    if n > 1:
+        out[:, 1] = x
+        for k in range(2, n):
+            np.multiply(out[:, k - 1], x, out=out[:, k])
     return out
 
 
@@ -33,8 +46,16 @@ def _dpoly(x: np.ndarray, coef: np.ndarray) -> np.ndarray:
     return _poly(x, coef[1:] * np.arange(1, len(coef)))
 
 
+def _tail(b: np.ndarray) -> np.ndarray:
+    """(0, b_1, b_2, ...): the exponent polynomial of f2 in Eq. (36), b_0 its prefactor."""
+    t = np.array(b, float)
+    t[0] = 0.0
+    return t
+
+
 def _exp(z: np.ndarray) -> np.ndarray:
-    return np.exp(np.clip(z, -_EXP_CLIP, _EXP_CLIP))
+    """exp of z clipped to +-_EXP_CLIP (two ufuncs: np.clip's wrapper costs twice as much)."""
+    return np.exp(np.minimum(np.maximum(z, -_EXP_CLIP), _EXP_CLIP))
 
 
 def scaling_variable(phi, rate, phi_J: float, inv_znu: float) -> np.ndarray:
@@ -50,7 +71,7 @@ def f1_exp_poly(x, a) -> np.ndarray:
 def f2_exp_poly(x, b) -> np.ndarray:
     """f2(x) = b_0 exp(sum_{n>=1} b_n x^n), Eq. (36); b_0 may be negative."""
     b = np.asarray(b, float)
-    tail = np.concatenate([[0.0], b[1:]])
+    tail = _tail(b)
     return b[0] * _exp(_poly(np.asarray(x, float), tail))
 
 
@@ -104,7 +125,7 @@ class LeadingModel:
         J[:, 0] = -O * dP * g
         J[:, 1] = O * ln_r
         J[:, 2] = -O * dP * x * ln_r
-        J[:, 3:] = O[:, None] * np.vander(x, self.order + 1, increasing=True)
+        J[:, 3:] = O[:, None] * _vander(x, self.order + 1)
         return J
 
 
@@ -131,7 +152,7 @@ class CorrectionsModel:
     def value(self, theta, phi, ln_r):
         (phi_J, q, s, w), a, b = self._split(theta)
         x = (phi - phi_J) * np.exp(-s * ln_r)
-        tail = np.concatenate([[0.0], b[1:]])
+        tail = _tail(b)
         F1 = _exp(q * ln_r + _poly(x, a))
         F2 = b[0] * _exp((q + w) * ln_r + _poly(x, tail))
         return F1 + F2
@@ -140,7 +161,7 @@ class CorrectionsModel:
         (phi_J, q, s, w), a, b = self._split(theta)
         g = np.exp(-s * ln_r)
         x = (phi - phi_J) * g
-        tail = np.concatenate([[0.0], b[1:]])
+        tail = _tail(b)
         E2 = _exp((q + w) * ln_r + _poly(x, tail))  # f2 / b0 times rate^(q + w)
         F1 = _exp(q * ln_r + _poly(x, a))
         F2 = b[0] * E2
@@ -151,9 +172,10 @@ class CorrectionsModel:
         J[:, 1] = (F1 + F2) * ln_r
         J[:, 2] = -dOdx * x * ln_r
         J[:, 3] = F2 * ln_r
-        J[:, 4 : 4 + na] = F1[:, None] * np.vander(x, na, increasing=True)
+        V = _vander(x, max(na, nb))  # x^0.. once for both polynomials
+        J[:, 4 : 4 + na] = F1[:, None] * V[:, :na]
         J[:, 4 + na] = E2
-        J[:, 5 + na :] = F2[:, None] * np.vander(x, nb, increasing=True)[:, 1:]
+        J[:, 5 + na :] = F2[:, None] * V[:, 1:nb]
         return J
 
 
@@ -187,7 +209,7 @@ class LogModel:
         J[:, 2] = -dP * x * ln_r
         J[:, 3] = O * lnL
         J[:, 4] = -dP * x * lnL
-        J[:, 5:] = O[:, None] * np.vander(x, self.order + 1, increasing=True)
+        J[:, 5:] = O[:, None] * _vander(x, self.order + 1)
         return J
 
 

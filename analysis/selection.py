@@ -73,11 +73,15 @@ def lm_fit(
         th[free] = t
         return th
 
+    all_free = bool(free.all())  # then no column selection (a copy) per Jacobian
+    err_col = err[:, None]
+
     def resid(t):
         return (model.value(full(t), phi, ln_r) - y) / err
 
     def jac(t):
-        return model.jacobian(full(t), phi, ln_r)[:, free] / err[:, None]
+        J = model.jacobian(full(t), phi, ln_r)
+        return (J if all_free else J[:, free]) / err_col
 
     nan_cov = np.full((theta.size, theta.size), np.nan)
     nfev = (_LENIENT_NFEV if lenient else 100) * (int(free.sum()) + 1)
