@@ -196,6 +196,16 @@ def _dataset(g, name: str, kind: str, ndim2: int, n: int | None, where: str) -> 
         raise StoreError(f"{where}: dataset {name!r} unreadable (truncated file?): {e}") from e
 
 
+def _rate_attr(v) -> float | None:
+    """The rate the end state was sheared at, if the run file holds a plain positive number (only
+    the end state's typed arrays are trusted from a file: anything else is unknown, None)."""
+    try:
+        r = float(v) if isinstance(v, (int, float, np.integer, np.floating)) else None
+    except (TypeError, ValueError):
+        return None
+    return r if r is not None and np.isfinite(r) and r > 0 else None
+
+
 def read_final(path: str | Path) -> Config:
     """The end state of a run, checked for shapes, dtypes and consistency."""
     with _open(path) as f:
@@ -216,8 +226,9 @@ def read_final(path: str | Path) -> Config:
             box = {k: float(g.attrs[k]) for k in ("Lx", "Ly", "xy", "strain")}
         except KeyError as e:
             raise StoreError(f"{path}: /final attribute {e} missing") from e
+        rate = _rate_attr(f.attrs.get("param_rate"))
     try:
-        return Config(**arrs, **box, rate=read_params(path).rate)
+        return Config(**arrs, **box, rate=rate)
     except ConfigError as e:
         raise StoreError(f"{path}: end state invalid: {e}") from e
 

@@ -31,6 +31,13 @@ def test_scale_is_the_rate_ratio_only_for_a_start_sheared_at_another_rate(tmp_pa
     assert runner.start_scale(unknown, p1, RunOptions()) == 1.0
     with pytest.raises(ParameterError, match="start_velocities"):
         RunOptions(start_velocities="halved")
+    # a run file whose rate attribute is not a plain positive number gives a start of unknown
+    # rate (taken as it is), never an error or a value pasted anywhere
+    import h5py
+
+    with h5py.File(first.path, "a") as h:
+        h.attrs["param_rate"] = "1e-2\nshell touch /tmp/x"
+    assert store.read_final(first.path).rate is None
 
 
 def test_scaled_and_kept_runs_start_from_the_scaled_and_the_stored_velocities(tmp_path):
