@@ -395,6 +395,11 @@ def _e(v) -> str:
     return "-" if v is None else f"{v:.3g}"
 
 
+def _phi(v) -> str:
+    """A packing fraction as the table has it (0.8425, not _e's 0.843)."""
+    return "-" if v is None else f"{v:.6g}"
+
+
 def _chi(r) -> str:
     return "-" if r["chi2_dof"] is None else f"{r['chi2_dof']:.2f}"
 
@@ -503,7 +508,7 @@ def render_markdown(n: dict) -> str:
               + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {_pv(*P['a'])}.",
               f"- friction, mu = mu_J + C (phi_J - phi)^(omega nu) (Fig. 16): "
               f"{_law(h['friction_phi'], ('phi_J', 'omega_nu', 'mu_J'))}.",
-              f"- mu(rate) at phi = {_e(h['phi_mu'])}{_mu_phi_reason(h)}, Eq. (38) (Fig. 14): "
+              f"- mu(rate) at phi = {_phi(h['phi_mu'])}{_mu_phi_reason(h)}, Eq. (38) (Fig. 14): "
               f"{_law(h['friction_rate'], ('h1', 'h2', 'omega_z'))}. Paper: omega/z = "
               f"{_pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
               f"- points: {h['dilatancy']['rule']}."]  # fmt: skip
