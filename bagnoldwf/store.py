@@ -490,6 +490,16 @@ class Campaign:
         """Remove a finished run's work folder (its lock with it)."""
         shutil.rmtree(self.work(name), ignore_errors=True)
 
+    def clear_orphans(self, name: str) -> int:
+        """Remove the temp files that a killed writer of this run's result left in runs/ (an
+        atomic_write cut off between its temp file and the rename). Call with the run's lock
+        held: then no other sweep is writing that file. Returns how many were removed."""
+        n = 0
+        for tmp in (self.root / "runs").glob(f".{name}.h5.*.tmp"):
+            tmp.unlink(missing_ok=True)
+            n += 1
+        return n
+
     def supersede(self, name: str) -> Path:
         """Move a finished run aside (its state point changed in the plan); returns where to."""
         sup = self.root / "superseded"

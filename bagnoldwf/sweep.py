@@ -91,6 +91,7 @@ def run_in(camp: store.Campaign, p: Params, start, options: RunOptions, progress
 
     name = p.name
     camp.clear_failure(name)
+    camp.clear_orphans(name)  # the lock is ours: a temp file of this run is a killed writer's
     try:
         with camp.heartbeat(name):  # another host's sweep sees the lock is held (store.py)
             res = runner.run(

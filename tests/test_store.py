@@ -50,3 +50,17 @@ def test_campaign_record_round_trips_and_a_non_store_says_so(tmp_path):
         camp.read_record()
     camp.write_record({"format": "x", "plan": {}})
     assert camp.read_record() == {"format": "x", "plan": {}}
+
+
+def test_clear_orphans_removes_only_this_runs_killed_temp_files(tmp_path):
+    from bagnoldwf import store as S
+
+    camp = S.Campaign(tmp_path / "store")
+    runs = tmp_path / "store" / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    mine = runs / ".N64_phi0.820000_rate5.0000e-03_Q1_a2_seed1.h5.ab12cd.tmp"
+    other = runs / ".N64_phi0.860000_rate5.0000e-03_Q1_a2_seed1.h5.ef34gh.tmp"
+    for f in (mine, other):
+        f.write_bytes(b"half")
+    assert camp.clear_orphans("N64_phi0.820000_rate5.0000e-03_Q1_a2_seed1") == 1
+    assert not mine.exists() and other.exists()
