@@ -128,6 +128,8 @@ def test_scenes_command_lists_effects_and_outputs():
 def test_variant_forces_match_the_numpy_reference(tmp_path, pair, kw):
     """Every model variant, in a running step of a dense sheared random state, against
     bagnoldwf.reference (which computes Eqs. 2, 3, 8 from diameters, k_e and k_d itself)."""
+    from running import ref_params, running_state
+
     from bagnoldwf import reference as R
 
     p = Params(N=128, phi=0.88, rate=1e-2, strain=1.0, sample_strain=0.01, seed=11, **kw)
@@ -135,13 +137,7 @@ def test_variant_forces_match_the_numpy_reference(tmp_path, pair, kw):
         lmp.command("run 30")
         s = runner.snapshot(lmp)
         pel = np.array(lmp.numpy.extract_compute("pel", 0, 1))
-    Lx, Ly, xy, xlo, ylo = s["box"]
-    x = s["x"] - [xlo, ylo]
-    vhalf = s["v"] - s["f"] * p.dt / (2 * s["rmass"][:, None])
-    box = R.Box(Lx, Ly, xy - p.rate * Ly * p.dt)  # the tilt of the previous step
-    f = R.compute_forces(
-        x, vhalf, 2 * s["radius"], box, R.RefParams(k_e=1.0, k_d=p.k_d, alpha=p.alpha, rate=p.rate)
-    )
+    f = R.compute_forces(*running_state(s, p), ref_params(p))
     assert f.n_contacts > p.N  # dense: the check covers many contacts
     assert np.abs(f.total - s["f"]).max() / np.abs(f.total).max() < 1e-12
     P_lmp = np.array([[pel[0], pel[3]], [pel[3], pel[1]]])

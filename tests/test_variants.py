@@ -3,6 +3,7 @@ its effect needs, and the constant-pressure deck (short runs; the physics is in 
 
 import numpy as np
 import pytest
+from running import ref_params, running_state
 
 import bagnoldwf
 from bagnoldwf import deck, runner
@@ -19,10 +20,6 @@ def commands(text):
     return "\n".join(ln.split("#")[0] for ln in text.splitlines())
 
 
-def _ref_params(p):
-    return R.RefParams(k_e=1.0, k_d=p.k_d, alpha=p.alpha, rate=p.rate, dissipation=p.dissipation)
-
-
 @pytest.mark.parametrize(
     "kw", [{"dissipation": "CDt"}, {"dissipation": "RD"}, {"dissipation": "RD", "Q": 0.5}]
 )
@@ -35,11 +32,8 @@ def test_running_step_forces_and_stress_match_the_reference(tmp_path, kw):
         lmp.command("run 30")
         s = runner.snapshot(lmp)
         pel = np.array(lmp.numpy.extract_compute("pel", 0, 1))
-    Lx, Ly, xy, xlo, ylo = s["box"]
-    x = s["x"] - [xlo, ylo]
-    vhalf = s["v"] - s["f"] * p.dt / (2 * s["rmass"][:, None])
-    box = R.Box(Lx, Ly, xy - p.rate * Ly * p.dt)
-    f = R.compute_forces(x, vhalf, 2 * s["radius"], box, _ref_params(p))
+    x, vhalf, diam, box = running_state(s, p)
+    f = R.compute_forces(x, vhalf, diam, box, ref_params(p))
     assert f.n_contacts > p.N
     # the damping is really tested: a wrong dissipation model would show at this size
     assert np.abs(f.f_dis).max() > 1e-3 * np.abs(f.f_el).max()
@@ -47,7 +41,7 @@ def test_running_step_forces_and_stress_match_the_reference(tmp_path, kw):
     P_lmp = np.array([[pel[0], pel[3]], [pel[3], pel[1]]])
     assert np.abs(f.p_el - P_lmp).max() / np.abs(f.p_el).max() < REL
     # and it is not the paper's model: CDn from the same state misses by far more than round-off
-    cdn = R.compute_forces(x, vhalf, 2 * s["radius"], box, R.RefParams(k_d=p.k_d, rate=p.rate))
+    cdn = R.compute_forces(x, vhalf, diam, box, R.RefParams(k_d=p.k_d, rate=p.rate))
     assert np.abs(cdn.total - s["f"]).max() / np.abs(f.total).max() > 1e-6
 
 
@@ -63,10 +57,7 @@ def test_cdt_dissipative_virial_is_lammps_r_x_f_y(tmp_path, boundary_config):
         lmp.command("run 3")
         s = runner.snapshot(lmp)
         pdis = np.array(lmp.numpy.extract_compute("pdis", 0, 1))
-    Lx, Ly, xy, xlo, ylo = s["box"]
-    vhalf = s["v"] - s["f"] * p.dt / (2 * s["rmass"][:, None])
-    box = R.Box(Lx, Ly, xy - p.rate * Ly * p.dt)
-    f = R.compute_forces(s["x"] - [xlo, ylo], vhalf, 2 * s["radius"], box, _ref_params(p))
+    f = R.compute_forces(*running_state(s, p), ref_params(p))
     scale = np.abs(f.p_dis).max()
     assert abs(pdis[3] - f.p_dis[1, 0]) < REL * scale
     assert abs(pdis[0] - f.p_dis[0, 0]) < REL * scale and abs(pdis[1] - f.p_dis[1, 1]) < REL * scale
@@ -137,7 +128,7 @@ def test_pressure_deck_forces_on_the_moving_box_match_the_reference(tmp_path):
     Lx, Ly, xy, xlo, ylo = s["box"]
     assert abs(Ly / ly0 - 1) > 1e-4  # the barostat moved the box
     f = R.compute_forces(
-        s["x"] - [xlo, ylo], s["v"], 2 * s["radius"], R.Box(Lx, Ly, xy), _ref_params(p)
+        s["x"] - [xlo, ylo], s["v"], 2 * s["radius"], R.Box(Lx, Ly, xy), ref_params(p)
     )
     assert np.abs(f.total - s["f"]).max() / np.abs(f.total).max() < REL
     P_lmp = np.array([[pel[0], pel[3]], [pel[3], pel[1]]])

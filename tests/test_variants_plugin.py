@@ -4,6 +4,7 @@ round-off (as test_variants.py for the stock decks); the default CDn path is tes
 
 import numpy as np
 import pytest
+from running import ref_params, running_state
 
 from bagnoldwf import deck, effects, runner
 from bagnoldwf import reference as R
@@ -16,10 +17,6 @@ if not plugin.available():
 #: forces and stresses of one running step: float64 round-off, relative to the largest
 REL = 1e-12
 RESERVOIR = "fix reservoir all bagnold/reservoir {k_d} {rate}"
-
-
-def _ref_params(p):
-    return R.RefParams(k_e=1.0, k_d=p.k_d, alpha=p.alpha, rate=p.rate, dissipation=p.dissipation)
 
 
 def _step(p, tmp_path, fix=None, kernel=None):
@@ -37,12 +34,9 @@ def _step(p, tmp_path, fix=None, kernel=None):
         s = runner.snapshot(lmp)
         pel = np.array(lmp.numpy.extract_compute("pel", 0, 1))
         uel = np.array(lmp.numpy.extract_compute("uel", 0, 1))
-    Lx, Ly, xy, xlo, ylo = s["box"]
-    x = s["x"] - [xlo, ylo]
-    vhalf = s["v"] - s["f"] * p.dt / (2 * s["rmass"][:, None])
-    box = R.Box(Lx, Ly, xy - p.rate * Ly * p.dt)
-    f = R.compute_forces(x, vhalf, 2 * s["radius"], box, _ref_params(p))
-    return f, s, pel, uel, Lx * Ly
+    x, vhalf, diam, box = running_state(s, p)
+    f = R.compute_forces(x, vhalf, diam, box, ref_params(p))
+    return f, s, pel, uel, box.Lx * box.Ly
 
 
 @pytest.mark.parametrize(
