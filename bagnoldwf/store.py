@@ -199,11 +199,9 @@ def _dataset(g, name: str, kind: str, ndim2: int, n: int | None, where: str) -> 
 def _rate_attr(v) -> float | None:
     """The rate the end state was sheared at, if the run file holds a plain positive number (only
     the end state's typed arrays are trusted from a file: anything else is unknown, None)."""
-    try:
-        r = float(v) if isinstance(v, (int, float, np.integer, np.floating)) else None
-    except (TypeError, ValueError):
+    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
         return None
-    return r if r is not None and np.isfinite(r) and r > 0 else None
+    return float(v) if np.isfinite(v) and v > 0 else None
 
 
 def read_final(path: str | Path) -> Config:
