@@ -10,8 +10,10 @@ many worker processes share them.
 
 Why a bootstrap rather than a profile likelihood: the selection |x| <= x_max moves with phi_J and
 1/z nu, so chi^2 jumps as points enter and leave and a profile in omega/z or phi_J is ragged; the
-replicas carry that selection jitter, the degeneracy of a weak correction with the leading form
-and the non-linearity of omega nu = (omega/z)/(1/z nu) into the intervals, at the cost of N fits.
+replicas carry that selection jitter and the non-linearity of omega nu = (omega/z)/(1/z nu) into
+the intervals, at the cost of N fits. Where omega/z is not resolved the replicas stay in the best
+fit's part of a flat valley; :func:`bootstrap_fit` then also walks the omega/z profile on the best
+fit's selection (:mod:`.profile`), and the intervals join it (:meth:`.result.FitResult.interval`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 from .errors import AnalysisError
 from .exponents import derived_with_gradients
+from .profile import omega_profile
 from .result import DERIVED, FitResult, unresolved_message
 from .selection import fit_with_selection, window_mask
 
@@ -32,22 +35,15 @@ _MAX_SELECTION_ITER = 6  # a replica starts at the best fit: its selection settl
 _TOL = 1e-8  # LM tolerance of a replica: chi^2 to ~1e-6, far below its bootstrap spread of ~1
 _MIN_PER_WORKER = 8  # below this many replicas per process, forking costs more than it saves
 
-# Measured (benchmarks/bench_analysis_coverage.py 100 30; coverage.py, WEAK truth, rate_max 1e-5,
-# x_max 0.3, omega/z resolved in 10 % of the replicas): with the correction unresolved the
-# estimator itself is biased along the omega/z degeneracy. The fit falls into the omega/z -> 0 or
-# omega/z >> 1 end of a flat chi^2 valley, where the correction is absorbed by (or dropped from)
-# the leading form, so phi_J, q and 1/z nu land near the *leading* fit's values (phi_J ~1.5 of
-# the estimator's own scatter below the truth there) and the replicas, refitted in the same end
-# of the valley, are narrow. Neither the replica's evaluation cap (20 -> 200 per parameter),
-# nor a multistart in omega/z per replica, nor basic or bias-corrected percentile intervals bring
-# the coverage of phi_J above ~0.3 (see the module docstring of .coverage).
-UNDERCOVER_WARNING = (
-    "the correction to scaling is not resolved: the 68 % bootstrap intervals of phi_J, q, 1/z nu "
-    "and beta are then too narrow and biased towards the leading-form values (on synthetic data "
-    "with a weak correction in a narrow window they covered the truth in only ~20-45 % of "
-    "replicas instead of 68 %); read them as lower bounds, hold omega/z from a broader window "
-    "that resolves it (fit_scaling's omega_z_from, `fit --omega-z-from-rate-max`: 64-73 % with a "
-    "strong correction, 29-40 % with a weak one) or compare with the leading fit before quoting them"
+#: what a bootstrap fit with an unresolved correction says (see FitResult.interval; measured by
+#: benchmarks/bench_analysis_coverage.py, coverage.py)
+UNRESOLVED_WARNING = (
+    "the correction to scaling is not resolved: the corrections and leading forms describe these "
+    "data alike, so the 68 % intervals of phi_J, q, 1/z nu, beta, y and a span the bootstrap "
+    "replicas, the omega/z profile (Delta chi2 <= 1) and the leading fit of the same window, and "
+    "omega/z's reaches up to its cap (the leading form is omega/z -> inf); on synthetic tables "
+    "with a weak correction in a narrow window such intervals covered the truth in 60-73 % of "
+    "replicas. Quote the interval, not the point estimate, which sits anywhere along the valley"
 )
 
 
@@ -139,11 +135,14 @@ def bootstrap_fit(
     seed: int = 0,
     workers: int | None = None,
     fixed_samples: dict | None = None,
+    profile: bool = True,
 ) -> FitResult:
     """``fit`` with bootstrap errors from ``n`` replicas (``workers`` processes; default: all
     cores). A fit that did not converge is returned unchanged: it has no errors to give.
     ``fixed_samples`` (name -> array) gives a fixed parameter a distribution instead of a value:
-    replica i holds it at the i-th value (cycled), so its uncertainty enters every interval."""
+    replica i holds it at the i-th value (cycled), so its uncertainty enters every interval.
+    ``profile`` (a corrections fit with omega/z free): join each interval with the range along
+    the omega/z profile (:mod:`.profile`), which reaches where the replicas do not."""
     if n < 2:
         raise AnalysisError(f"bootstrap needs at least 2 replicas, got {n}")
     if not fit.converged or fit.spec is None or fit.data is None:
@@ -176,11 +175,12 @@ def bootstrap_fit(
             f"{boot.n_failed} of {n} bootstrap replicas failed to fit: the intervals describe "
             "only the replicas that did, and are too narrow if the failures are the outliers"
         )
-    out = replace(fit, boot=boot, stderr=np.array([boot.error(k) for k in fit.names]),
-                  warnings=tuple(warnings))  # fmt: skip
+    prof = omega_profile(fit) if profile else None
+    out = replace(fit, boot=boot, profile=prof, warnings=tuple(warnings))
+    out = replace(out, stderr=np.array([out.error(k) for k in fit.names]))
     if out.correction_resolved is False:
         msg = unresolved_message(out.value("omega_z"), out.error("omega_z"), "bootstrap")
-        out = replace(out, message=msg, warnings=out.warnings + (UNDERCOVER_WARNING,))
+        out = replace(out, message=msg, warnings=out.warnings + (UNRESOLVED_WARNING,))
     elif out.correction_resolved and fit.correction_resolved is False:
         out = replace(out, message="converged; the correction to scaling is resolved by the "
                       "bootstrap interval though not by the linearised covariance")  # fmt: skip

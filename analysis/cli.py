@@ -13,7 +13,7 @@ from pathlib import Path
 
 from .errors import AnalysisError
 from .exponents import exponents_from_beta_y
-from .fit import fit_scaling
+from .fit import F2_PRIOR, fit_scaling
 from .hardcore import hardcore_analysis
 from .scan import DEFAULT_X_MAX, scan
 from .table import load_table
@@ -98,7 +98,8 @@ def _main_fit(a) -> int:
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
     kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, order=a.order, order2=a.order2,
-              drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed, workers=a.workers)  # fmt: skip
+              drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
+              f2_prior=a.f2_prior)  # fmt: skip
     source = None
     if a.omega_z_from_rate_max is not None:  # omega/z from a broader window, then this one
         if a.model != "corrections":
@@ -120,6 +121,7 @@ def _main_scan(a) -> int:
         rate_max=a.rate_max, x_max=a.x_max, phi_min=lo, phi_max=hi,
         order=a.order, order2=a.order2, drop_invalid=a.drop_invalid, threshold=a.threshold,
         fixed=_pairs(a.fix), bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
+        f2_prior=a.f2_prior,
     )  # fmt: skip
     if a.out:
         out = Path(a.out)
@@ -225,6 +227,9 @@ def _common(sp) -> None:
     sp.add_argument("--order", type=int, help="order of f1 (default 5; 4 with corrections)")
     sp.add_argument("--order2", type=int, help="order of f2 in Eq. (36) (default 3)")
     sp.add_argument("--fix", help="hold parameters, e.g. q=0.4,inv_znu=0.4 or beta=5.7,y=1")
+    sp.add_argument("--f2-prior", type=float, default=F2_PRIOR, metavar="W",
+                    help=f"width of the prior on f2's exponent, b_n x_max^n ~ N(0, W^2) (default "
+                         f"{F2_PRIOR:g}; 0: none)")  # fmt: skip
 
 
 def _add_fit(sub) -> None:

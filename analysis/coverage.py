@@ -8,27 +8,25 @@ fraction scatters by sqrt(0.68 * 0.32 / n) (0.047 for n = 100).
 Two correction strengths (``STRONG``: b_0 = 8 for p, resolved to ~10 % in the broad window;
 ``WEAK``: b_0 = 1.5, omega/z resolved in only part of the replicas) and two windows (``WINDOWS``).
 
-Known limit (issue 13; measured with ``benchmarks/bench_analysis_coverage.py 100 30``): with the
-WEAK correction in the NARROW window omega/z is resolved in 10 % of the replicas and the intervals
-of phi_J, q, 1/z nu and beta cover the truth in only ~20-45 %. The cause is the estimator, not the
-bootstrap's width: on 30 seeded replicas the point estimate of phi_J lies a median 8e-5 below the
-truth (the leading fit's bias; the estimator's own scatter is 5.4e-5 robust sd, so the bias is
-~1.5 of it) because the fit ends at omega/z ~ 0 or omega/z >> 1, where the correction merges with
-or drops out of the leading form. Pulls (estimate - truth)/err: phi_J mean -2.5, sd 2.2.
-Raising the replica's LM cap from 20 to 200 evaluations per parameter changed phi_J's coverage
-from 0.27 to 0.27 (q 0.20 -> 0.23); a multistart in omega/z per replica 0.27 -> 0.30 at 3x the
-cost; basic (pivot) and bias-corrected percentile intervals 0.20 and 0.17. Such a fit carries
-:data:`.bootstrap.UNDERCOVER_WARNING` (``warned`` below counts it). The STRONG correction in the
-narrow window, resolved in only 38 % of the replicas, sits just below the band (0.56-0.61 at
-100 x 30); both broad-window cases are in it.
+Measured with ``benchmarks/bench_analysis_coverage.py 100 30`` (100 replicas x 30 bootstrap
+replicas, fraction of 68 % intervals of phi_J, q, 1/z nu, beta, omega/z containing the truth):
 
-``TWO_STAGE`` ("narrow<-broad"): the narrow fit with omega/z held at the broad window's
-corrections fit, each bootstrap replica at one of that fit's replica values (``omega_z_from``).
-Measured at 100 x 30: strong 0.64-0.73 (in the band), weak 0.29-0.40 (omega/z resolved in the
-broad window in 67 % of the replicas; even at a known omega/z the flexible f2 biases the narrow
-fit). An envelope of the chi^2 profile over omega/z (Delta chi^2 <= 1 at each omega/z, the other
-parameters refitted by continuation from the best fit) covered 0.16-0.24 in the weak/narrow case
-(60 tables): a local minimum near the truth lies ~4 in chi^2 above the degenerate one.
+* strong/broad 0.62-0.73, weak/broad 0.71-0.75, strong/narrow 0.69-0.74 (omega/z resolved in
+  51 %), weak/narrow 0.60-0.73 (resolved in 21 %): all four in the 60-76 % band;
+* ``TWO_STAGE`` strong 0.64-0.73; weak: see the README's table.
+
+What it took (before: strong/narrow 0.56-0.61, weak/narrow 0.18-0.44):
+
+1. the prior on f2's exponent (:data:`.fit.F2_PRIOR`): without it a weak correction's fit fell
+   into minima where f2 collapses onto a few points (b_0 -> 0, |b_n| ~ 10-1000), phi_J biased by
+   1.5-4 of its errors, with errors shrunk to the leading form's;
+2. where the bootstrap does not resolve omega/z, the intervals are joined with the omega/z
+   profile's span (:mod:`.profile`) and the leading fit's interval of the same window, and
+   omega/z's reaches up to :data:`.result.OMEGA_Z_OPEN` (:meth:`.result.FitResult.interval`).
+   Applied to resolved fits as well, the profile's span (the same width as the bootstrap's where
+   the likelihood is Gaussian) only added noise: strong/broad q went from 0.69 to 0.77.
+
+Such a fit carries :data:`.bootstrap.UNRESOLVED_WARNING` (``warned`` below counts it).
 """
 
 from __future__ import annotations
@@ -38,7 +36,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from .bootstrap import UNDERCOVER_WARNING, default_workers
+from .bootstrap import UNRESOLVED_WARNING, default_workers
 from .fit import fit_scaling
 from .synthetic import TruthParameters, synthetic_table
 
@@ -74,7 +72,7 @@ def _one(job) -> dict | None:
     if not fit.converged:
         return None
     out = {"failed_fraction": fit.boot.failed_fraction, "resolved": bool(fit.correction_resolved),
-           "warned": UNDERCOVER_WARNING in fit.warnings}  # fmt: skip
+           "warned": UNRESOLVED_WARNING in fit.warnings}  # fmt: skip
     for k in CHECKED:
         lo, hi = fit.interval(k)
         out[k] = bool(lo <= _truth_value(truth, k) <= hi)

@@ -27,6 +27,15 @@ from .table import load_table, observable_data
 __all__ = ["FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
 
 _OMEGA_STARTS = (0.25, 0.5, 1.0)
+#: width W of the Gaussian prior b_n x_max^n ~ N(0, W^2), n >= 1, on the exponent of f2 in
+#: Eq. (36) (corrections form; x_max 1 where the window has none). Without it the exponential f2
+#: admits minima with b_0 -> 0 or < 0 and |b_n| ~ 10-1000 that localise f2 on a few points.
+#: Measured on synthetic tables with a weak correction (coverage.WEAK, rate_max 1e-5, x_max 0.3,
+#: omega/z held at its true value, 40 tables): the pull (phi_J - truth)/error had mean -1.47 and
+#: sd 2.55 without the prior, -0.01 and 1.12 with W = 1. W = 2 lets f2 vary by e^2 per term
+#: across the window, more than any scaling function of the paper; the fit's chi^2, dof and
+#: p-value count the data only.
+F2_PRIOR = 2.0
 _CORE = ("phi_J", "q", "inv_znu")
 
 
@@ -149,6 +158,7 @@ def fit_scaling(
     seed: int = 0,
     workers: int | None = None,
     omega_z_from: FitResult | None = None,
+    f2_prior: float | None = F2_PRIOR,
 ) -> FitResult:
     """Fit ``observable`` (p or sigma) to Eq. (11)/(35), (18)/(36) or (47) in one data window.
 
@@ -162,11 +172,19 @@ def fit_scaling(
     omega/z this fit holds, with its distribution: each bootstrap replica takes one of that fit's
     bootstrap values of omega/z (or a Gaussian draw from its covariance error), so that the
     uncertainty of omega/z enters every interval (:func:`omega_z_note` says so on the result).
+    ``f2_prior`` (corrections form): the width of the prior on f2's exponent (:data:`F2_PRIOR`;
+    None or 0: none, the plain least squares of the paper).
     Invalid input raises :class:`AnalysisError`; numerical failure gives ``converged=False``.
     """
     table = load_table(table)
     _check_args(observable, rate_max, x_max, phi_min, phi_max, n_starts, bootstrap)
+    if f2_prior is not None and not (np.isfinite(f2_prior) and f2_prior >= 0):
+        raise AnalysisError(
+            f"f2_prior must be a finite width >= 0 (0 or None: off), got {f2_prior}"
+        )
     mdl = make_model(model, order=order, order2=order2)
+    if f2_prior and mdl.key == "corrections":
+        mdl = replace(mdl, prior_width=float(f2_prior), prior_x=float(x_max or 1.0))
     start, fixed = _known(mdl, start), _known(mdl, fixed)
     if omega_z_from is not None:
         fixed = {**fixed, "omega_z": _borrowed_omega_z(mdl, omega_z_from, fixed)}
@@ -184,11 +202,15 @@ def fit_scaling(
         )
         return _failed(msg, **ctx)
     lead_kw = dict(table=table, n_starts=n_starts, drop_invalid=drop_invalid, order=order)
-    starts = _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window, lead_kw)
+    if mdl.key != "leading" and leading is None:
+        leading = _leading_of(mdl, data, start, fixed, window, lead_kw)
+    starts = _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window)
     if isinstance(starts, str):
         return _failed(starts, **ctx)
     best = _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_selection_iter)
     res = _result(best, **ctx)
+    if mdl.key == "corrections" and leading.converged:
+        res = replace(res, leading=leading)  # joined into bootstrap intervals where unresolved
     if omega_z_from is None:
         return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
     # the covariance errors of omega/z (and of what is derived from it) are the source fit's
@@ -236,7 +258,7 @@ def omega_z_note(src: FitResult) -> str:
         "distribution enters the bootstrap intervals (with --bootstrap), not the covariance ones. "
         "Measured on synthetic tables (narrow window rate_max 1e-5, omega/z from rate_max 1e-4): "
         "the 68 % intervals covered the truth in 64-73 % of replicas with a strong correction and "
-        "in only 29-40 % with a weak one (benchmarks/bench_analysis_coverage.py)"
+        "in 65-75 % with a weak one (benchmarks/bench_analysis_coverage.py)"
     )
 
 
@@ -284,18 +306,21 @@ def _leading_starts(mdl, data, ln_r, base, start, fixed, n_starts, x_max):
     return out or "no grid point has enough data for a start"
 
 
-def _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window, lead_kw):
+def _leading_of(mdl, data, start, fixed, window, lead_kw) -> FitResult:
+    """The leading fit of the same window that starts a corrections or log fit."""
+    return fit_scaling(
+        lead_kw["table"], data.observable, "leading", **window,
+        start={k: v for k, v in start.items() if k in _CORE},
+        fixed={k: v for k, v in fixed.items() if k in _CORE},
+        n_starts=lead_kw["n_starts"], drop_invalid=lead_kw["drop_invalid"],
+        order=(lead_kw["order"] if mdl.key == "log" else None),
+    )  # fmt: skip
+
+
+def _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window):
     """Starting vectors, or a string saying why there are none."""
     if mdl.key == "leading":
         return _leading_starts(mdl, data, ln_r, base, start, fixed, n_starts, window["x_max"])
-    if leading is None:
-        leading = fit_scaling(
-            lead_kw["table"], data.observable, "leading", **window,
-            start={k: v for k, v in start.items() if k in _CORE},
-            fixed={k: v for k, v in fixed.items() if k in _CORE},
-            n_starts=lead_kw["n_starts"], drop_invalid=lead_kw["drop_invalid"],
-            order=(lead_kw["order"] if mdl.key == "log" else None),
-        )  # fmt: skip
     if not np.all(np.isfinite(leading.params)):
         return f"the leading fit used as a start failed: {leading.message}"
     if mdl.key == "corrections":

@@ -98,8 +98,9 @@ def covariance(J) -> tuple[np.ndarray | None, str]:
     except np.linalg.LinAlgError as exc:
         return None, f"Jacobian SVD failed: {exc}"
     if s[-1] < SINGULAR_RCOND * s[0]:
+        cond = s[0] / s[-1] if s[-1] > 0 else np.inf
         return None, (
-            f"singular Jacobian (condition {s[0] / s[-1]:.1e}): parameters not determined by the "
+            f"singular Jacobian (condition {cond:.1e}): parameters not determined by the "
             "data in this window"
         )
     # (Jn^T Jn)^-1 = V S^-2 V^T from the SVD itself: inverting Jn^T Jn, whose condition is the

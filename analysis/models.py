@@ -136,6 +136,9 @@ class CorrectionsModel:
     order1: int = 4
     order2: int = 3
     key: str = "corrections"
+    #: Gaussian prior on the exponent of f2: b_n prior_x^n ~ N(0, prior_width^2), n >= 1 (None: off)
+    prior_width: float | None = None
+    prior_x: float = 1.0
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -177,6 +180,18 @@ class CorrectionsModel:
         J[:, 4 + na] = E2
         J[:, 5 + na :] = F2[:, None] * V[:, 1:nb]
         return J
+
+    def prior(self, theta):
+        """Prior residuals b_n prior_x^n / prior_width (n >= 1) and their Jacobian J, or None.
+        Linear: the residuals are J @ theta, and J does not depend on theta."""
+        if self.prior_width is None or self.order2 < 1:
+            return None
+        nb = self.order2 + 1
+        scale = self.prior_x ** np.arange(1, nb) / self.prior_width
+        J = np.zeros((nb - 1, len(theta)))
+        first = 6 + self.order1  # index of b_1
+        J[np.arange(nb - 1), first + np.arange(nb - 1)] = scale
+        return theta[first : first + nb - 1] * scale, J
 
 
 @dataclass(frozen=True)

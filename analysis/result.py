@@ -26,6 +26,10 @@ from .table import ObservableData
 P_ACCEPT = 0.01  # chi2 p-value below this: the form (or the errors) fail in this window
 RESOLVED_SIGMA = 2.0  # omega/z this many errors above 0: the correction to scaling is resolved
 DERIVED = ("beta", "y", "a", "omega_nu", "b")
+_SHARED = ("phi_J", "q", "inv_znu", "beta", "y", "a")  # what both forms mean the same by
+#: the top of the omega/z range the analysis explores (the profile's walk ends there): the upper
+#: end of the interval of an unresolved correction, whose leading-form limit is omega/z -> inf
+OMEGA_Z_OPEN = 5.0
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,8 @@ class FitResult:
     data: ObservableData | None = field(default=None, repr=False)
     spec: object = field(default=None, repr=False)  # the model object of :mod:`.models`
     boot: object = field(default=None, repr=False)  # a :class:`.bootstrap.Bootstrap`
+    profile: object = field(default=None, repr=False)  # a :class:`.profile.Profile` (with boot)
+    leading: object = field(default=None, repr=False)  # the leading fit of the same window
 
     @property
     def dof(self) -> int:
@@ -85,8 +91,19 @@ class FitResult:
         """omega/z > RESOLVED_SIGMA errors above zero (None for forms without omega/z)."""
         if "omega_z" not in self.names:
             return None
-        w, e = self.value("omega_z"), self.error("omega_z")
+        w = self.value("omega_z")  # with a bootstrap: its own interval (interval() asks this)
+        e = self.boot.error("omega_z") if self.boot is not None else self.error("omega_z")
         return bool(self.converged and np.isfinite(e) and w > RESOLVED_SIGMA * e)
+
+    @property
+    def spans_leading(self) -> bool:
+        """Whether the intervals span the leading fit's too (see :meth:`interval`)."""
+        return bool(
+            self.boot is not None
+            and self.leading is not None
+            and self.leading.converged
+            and self.correction_resolved is False
+        )
 
     @property
     def errors(self) -> str:
@@ -98,17 +115,37 @@ class FitResult:
         return self.derived.get(name, (np.nan, np.nan))[0]
 
     def error(self, name: str) -> float:
-        """The symmetric error of a parameter or derived exponent (bootstrap half width if any)."""
+        """The symmetric error of a parameter or derived exponent (the half width of the
+        bootstrap interval, widened by the omega/z profile, if any)."""
         if self.boot is not None:
-            return self.boot.error(name)
+            lo, hi = self.interval(name)
+            return 0.5 * (hi - lo)
         if name in self.names:
             return float(self.stderr[self.names.index(name)])
         return self.derived.get(name, (np.nan, np.nan))[1]
 
     def interval(self, name: str) -> tuple[float, float]:
-        """The 68 % interval: bootstrap percentiles, or value +- covariance error."""
+        """The 68 % interval: value +- covariance error, or the bootstrap percentiles.
+
+        Where the bootstrap does not resolve the correction to scaling (omega/z within
+        ``RESOLVED_SIGMA`` of its errors of 0), chi^2 has a flat valley along omega/z that the
+        replicas, started at the best fit, do not explore, and the data do not tell the
+        corrections form from the leading one. The interval is then joined with the range along
+        the omega/z profile where Delta chi^2 <= 1 (:mod:`.profile`), for phi_J, q, 1/z nu,
+        beta, y and a with the leading fit's interval of the same window, and for omega/z it
+        reaches up to ``OMEGA_Z_OPEN`` (the leading form is omega/z -> inf)."""
         if self.boot is not None:
-            return self.boot.interval(name)
+            lo, hi = self.boot.interval(name)
+            if self.correction_resolved is False:  # the valley the replicas may not reach
+                if self.profile is not None:
+                    plo, phi = self.profile.span(name)
+                    lo, hi = _finite(min, lo, plo), _finite(max, hi, phi)
+                if self.spans_leading and name in _SHARED:
+                    llo, lhi = self.leading.interval(name)
+                    lo, hi = _finite(min, lo, llo), _finite(max, hi, lhi)
+                elif name == "omega_z":  # towards the leading form, omega/z -> inf
+                    hi = _finite(max, hi, OMEGA_Z_OPEN)
+            return float(lo), float(hi)
         v, e = self.value(name), self.error(name)
         return v - e, v + e
 
@@ -157,23 +194,33 @@ class FitResult:
             selection_settled=self.selection_settled,
             selection_iterations=self.selection_iterations, n_dropped=self.n_dropped,
             bootstrap=None if b is None else b.summary(),
+            profile=None if self.profile is None else self.profile.summary(),
+            spans_leading=self.spans_leading,
         )  # fmt: skip
 
 
 def unresolved_message(omega_z: float, err: float, errors: str) -> str:
     """What an unresolved correction to scaling means for the user."""
-    hint = (
-        ""
+    tail = (
+        "the intervals of phi_J, q, 1/z nu and the exponents therefore span the omega/z profile "
+        "and the leading fit too, and omega/z's is open upwards (FitResult.interval)"
         if errors == "bootstrap"
-        else ("; --bootstrap gives intervals that do not rely on a linearised covariance")
+        else "the covariance errors of phi_J, q and 1/z nu are then lower bounds (on synthetic "
+        "tables such fits covered the truth in 20-45 % of cases, not 68 %); --bootstrap gives "
+        "intervals that span the valley (60-73 % there)"
     )
     return (
         f"converged, but the correction to scaling is not resolved in this window: omega/z = "
         f"{omega_z:.3g} +- {err:.2g} ({errors}) is within {RESOLVED_SIGMA:g} errors of 0, so the "
-        "corrections form is nearly degenerate with the leading one here; the fit may sit at the "
-        "leading-form values, and the errors of phi_J, q and 1/z nu are then lower bounds (on "
-        f"synthetic tables such fits covered the truth in 20-45 % of cases, not 68 %){hint}"
+        "corrections form is nearly degenerate with the leading one here and the fit may sit "
+        f"anywhere along the valley between them; {tail}"
     )
+
+
+def _finite(f, *vals) -> float:
+    """f (min or max) over the finite ones of vals, NaN if none is."""
+    vals = [v for v in vals if np.isfinite(v)]
+    return f(vals) if vals else np.nan
 
 
 def _num(v):

@@ -25,7 +25,7 @@ import pandas as pd
 
 from .bootstrap import bootstrap_fit
 from .errors import AnalysisError
-from .fit import FitResult, fit_scaling
+from .fit import F2_PRIOR, FitResult, fit_scaling
 from .table import load_table
 
 DEFAULT_X_MAX = (0.15, 0.2, 0.3, 0.4)
@@ -185,7 +185,7 @@ def summarize(drift: list[dict], agree: list[dict], threshold: float) -> list[st
     return lines
 
 
-def _window_fits(table, obs, models, kw, order, order2, fixed) -> list[FitResult]:
+def _window_fits(table, obs, models, kw, order, order2, fixed, f2_prior) -> list[FitResult]:
     """The fits of one window: the leading fit once, the others started from it."""
     single = len(models) == 1
     lead_order = order if single and models[0] in ("leading", "log") else None
@@ -204,7 +204,7 @@ def _window_fits(table, obs, models, kw, order, order2, fixed) -> list[FitResult
             fit_scaling(
                 table, obs, m, leading=lead_log if m == "log" else lead,
                 fixed=fixed if m == "log" else None, order=order if single else None,
-                order2=order2 if single else None, **kw,
+                order2=order2 if single else None, f2_prior=f2_prior, **kw,
             )
         )  # fmt: skip
     return out
@@ -227,6 +227,7 @@ def scan(
     bootstrap: int = 0,
     seed: int = 0,
     workers: int | None = None,
+    f2_prior: float | None = F2_PRIOR,
 ) -> ScanResult:
     """Fit every (observable, model, rate_max, x_max) and state drift and agreement verdicts.
 
@@ -234,7 +235,7 @@ def scan(
     start from the leading fit of the same window (Sec. V B, App. B), computed once and shared.
     ``order``/``order2`` apply to the model they name only when a single model is scanned.
     ``bootstrap`` > 0 gives every fit bootstrap errors (seed ``seed`` + the fit's index), so the
-    drift and agreement verdicts rest on them.
+    drift and agreement verdicts rest on them. ``f2_prior``: as for :func:`.fit.fit_scaling`.
     """
     table = load_table(table)
     for m in models:
@@ -250,7 +251,7 @@ def scan(
             for rm in sorted(rms, reverse=True):
                 kw = dict(rate_max=rm, x_max=xm, phi_min=phi_min, phi_max=phi_max,
                           drop_invalid=drop_invalid)  # fmt: skip
-                fits += _window_fits(table, obs, models, kw, order, order2, fixed)
+                fits += _window_fits(table, obs, models, kw, order, order2, fixed, f2_prior)
     if bootstrap:
         fits = [bootstrap_fit(f, bootstrap, seed=seed + i, workers=workers)
                 for i, f in enumerate(fits)]  # fmt: skip

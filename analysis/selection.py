@@ -76,12 +76,27 @@ def lm_fit(
     all_free = bool(free.all())  # then no column selection (a copy) per Jacobian
     err_col = err[:, None]
 
-    def resid(t):
+    def data_resid(t):
         return (model.value(full(t), phi, ln_r) - y) / err
 
-    def jac(t):
+    def data_jac(t):
         J = model.jacobian(full(t), phi, ln_r)
         return (J if all_free else J[:, free]) / err_col
+
+    prior = getattr(model, "prior", None)
+    prior = prior(theta) if prior is not None else None
+    if prior is None:
+        resid, jac = data_resid, data_jac
+    else:  # penalised: the prior's residuals join the data's (chi2 below counts the data only)
+        Jp_all = prior[1]  # the prior is linear, r = Jp theta: its Jacobian is one constant
+        Jp = Jp_all if all_free else Jp_all[:, free]
+
+        def resid(t):
+            th = full(t)
+            return np.concatenate([(model.value(th, phi, ln_r) - y) / err, Jp_all @ th])
+
+        def jac(t):
+            return np.vstack([data_jac(t), Jp])
 
     nan_cov = np.full((theta.size, theta.size), np.nan)
     nfev = (_LENIENT_NFEV if lenient else 100) * (int(free.sum()) + 1)
@@ -90,7 +105,8 @@ def lm_fit(
         return theta, np.inf, nan_cov, False, msg
     th = full(res.x)
     with np.errstate(over="ignore"):
-        chi2 = float(res.fun @ res.fun)
+        r = res.fun[: phi.size]
+        chi2 = float(r @ r)
     if not np.isfinite(chi2):
         return th, np.inf, nan_cov, False, msg
     with np.errstate(all="ignore"):

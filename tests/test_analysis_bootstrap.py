@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
 from bagnold_analysis.bootstrap import bootstrap_fit
-from bagnold_analysis.result import DERIVED, P_ACCEPT, RESOLVED_SIGMA
+from bagnold_analysis.result import DERIVED, OMEGA_Z_OPEN, P_ACCEPT, RESOLVED_SIGMA
 from bagnold_analysis.synthetic import TruthParameters, synthetic_table
 
 CORE = ("phi_J", "q", "inv_znu", "omega_z")
@@ -62,24 +62,29 @@ def test_status_fields_mean_one_thing_each(strong):
 
 def test_degenerate_correction_reports_wide_finite_errors():
     """No correction in the data (b = 0): omega/z is undetermined. The fit must still converge
-    and carry errors, finite and wide for omega/z, and covering phi_J."""
+    and carry errors, finite for every parameter, wide for omega/z, and not excluding the truth.
+
+    With the f2 prior the covariance fit of this table settles at omega/z ~ 0.07, where the
+    correction mimics a shift of q and 1/z nu, and its linearised error calls that resolved; the
+    bootstrap does not, and its intervals then span the leading fit's (``spans_leading``)."""
     truth = TruthParameters(b_p=(0.0, 0.0, 0.0, 0.0))
     t = synthetic_table(truth, seed=43)
     lead = fit_scaling(t, "p", "leading", rate_max=1e-4, x_max=0.4)
     r = fit_scaling(t, "p", "corrections", rate_max=1e-4, x_max=0.4, leading=lead)
     assert r.converged, r.message
-    assert r.correction_resolved is False and "not resolved" in r.message
     d = r.to_dict()
     assert all(d[f"{k}_err"] is not None and np.isfinite(d[f"{k}_err"]) for k in CORE)
-    assert r.error("omega_z") > 0.5 * abs(r.value("omega_z")) or r.value("omega_z") <= 0
-    assert r.error("phi_J") >= 0.9 * lead.error("phi_J")  # never narrower than without omega/z
     b = bootstrap_fit(r, N_BOOT, seed=1, workers=1)
     db = b.to_dict()
     assert db["bootstrap"]["failed_fraction"] < 0.1  # a replica needs a minimum, not a covariance
     assert all(db[f"{k}_err"] is not None and np.isfinite(db[f"{k}_err"]) for k in CORE)
+    assert b.correction_resolved is False and "not resolved" in b.message and b.spans_leading
     lo, hi = b.interval("omega_z")
-    assert hi - lo > 0.5  # undetermined: the interval spans a wide range of omega/z
-    assert abs(r.value("phi_J") - truth.phi_J) < 3 * b.error("phi_J")
+    assert hi - lo > 0.5 and hi == OMEGA_Z_OPEN  # undetermined: open towards the leading form
+    for k in ("phi_J", "q", "inv_znu"):
+        lo, hi = b.interval(k)
+        assert lo - 2 * b.error(k) <= getattr(truth, k) <= hi + 2 * b.error(k), k
+        assert b.error(k) >= 0.9 * lead.error(k), k  # never narrower than without omega/z
 
 
 def test_not_converged_fit_is_returned_unchanged_and_has_no_errors():
@@ -99,7 +104,8 @@ def test_omega_z_from_a_broader_window_carries_its_distribution(boot):
     point = fit_scaling(t, "p", "corrections", fixed={"omega_z": boot.value("omega_z")}, **kw)
     assert two.converged and two.fixed == ("omega_z",)
     assert two.value("omega_z") == boot.value("omega_z")
-    assert two.interval("omega_z") == pytest.approx(boot.interval("omega_z"))
+    # its replicas drew the source's bootstrap values (the source's interval also joins its profile)
+    assert two.interval("omega_z") == pytest.approx(boot.boot.interval("omega_z"))
     assert any("omega/z held at" in w for w in two.warnings)
     lo2, hi2 = two.interval("phi_J")
     lo1, hi1 = point.interval("phi_J")

@@ -83,3 +83,23 @@ def test_log_model_recovers_log_corrected_data(seed):
     assert held.converged
     for k in ("phi_J", "c1", "c2"):
         assert abs(held.value(k) - getattr(truth, k)) < 3 * held.error(k), k
+
+
+def test_f2_prior_penalises_the_exponent_of_f2_only():
+    """b_n prior_x^n / W for n >= 1, nothing on b_0, the a_n or the critical parameters; its
+    Jacobian is exact (the prior is linear)."""
+    theta = np.array(THETAS["corrections"][1])
+    assert CorrectionsModel().prior(theta) is None  # off by default: the paper's least squares
+    m = CorrectionsModel(prior_width=2.0, prior_x=0.3)
+    r, J = m.prior(theta)
+    names = m.names
+    b = [theta[names.index(f"b{n}")] for n in (1, 2, 3)]
+    np.testing.assert_allclose(r, [b[0] * 0.3 / 2, b[1] * 0.09 / 2, b[2] * 0.027 / 2])
+    assert J.shape == (3, len(names))
+    for k, name in enumerate(names):
+        tp = theta.copy()
+        tp[k] += 1.0
+        np.testing.assert_allclose(m.prior(tp)[0] - r, J[:, k], atol=1e-15, err_msg=name)
+    np.testing.assert_allclose(J @ theta, r, rtol=1e-15)  # linear, as lm_fit relies on
+    touched = {names[k] for k in np.flatnonzero(np.any(J != 0, axis=0))}
+    assert touched == {"b1", "b2", "b3"}
