@@ -2,7 +2,11 @@
 
 Each replica redraws every row of the table from its value and error, O* = O + dO N(0, 1)
 (the errors are honest Gaussian standard errors, MODEL.md), and is refitted with the same model,
-window and iterated selection, starting from the best fit (warm start). The 68 % interval of a
+window and iterated selection, starting from the best fit (warm start) and from each rival
+minimum its start search found (:attr:`.result.FitResult.rivals`: another omega/z of nearly equal
+chi2_dof, where the correction is weak), keeping the best of these as the fit itself does
+(:func:`.selection.trial_rank`): the replica reruns the estimator's choice between the minima,
+which a warm start alone would not. The 68 % interval of a
 parameter or derived exponent is the central 68 % of its replica values, [X_lo, X_hi] = the
 15.9 and 84.1 percentiles; ``X_err`` is its half width. Replicas are independent given the seed
 (one child of ``numpy.random.SeedSequence(seed)`` each), so the result does not depend on how
@@ -27,8 +31,8 @@ import numpy as np
 from .errors import AnalysisError
 from .exponents import derived_with_gradients
 from .profile import omega_profile
-from .result import DERIVED, FitResult, unresolved_message
-from .selection import fit_with_selection, window_mask
+from .result import DERIVED, FitResult, unneeded_message, unresolved_message
+from .selection import fit_with_selection, trial_rank, window_mask
 
 LEVEL = 0.6827  # the 1-sigma content of a Gaussian
 _MAX_SELECTION_ITER = 6  # a replica starts at the best fit: its selection settles in a few steps
@@ -44,6 +48,15 @@ UNRESOLVED_WARNING = (
     "omega/z's reaches up to its cap (the leading form is omega/z -> inf); on synthetic tables "
     "with a weak correction in a narrow window such intervals covered the truth in 60-73 % of "
     "replicas. Quote the interval, not the point estimate, which sits anywhere along the valley"
+)
+
+#: what a bootstrap fit with a resolved but unneeded correction says (result.correction_needed)
+UNNEEDED_WARNING = (
+    "omega/z is resolved, but the leading form describes this window as well: the iterated "
+    "|x| <= x_max selection may have settled on one branch of the valley between the forms (a "
+    "smaller 1/z nu, more points, a small omega/z), whose bootstrap intervals describe that branch "
+    "only; on synthetic tables with a weak correction in a narrow window such fits (21 of 99) had "
+    "q intervals that covered the truth in 2. Compare with the leading fit of the same window"
 )
 
 
@@ -95,18 +108,20 @@ def _replicas(job) -> np.ndarray:
     """Refit the replicas of one chunk of seeds; a failed replica is a row of NaN. ``fixed_draws``
     (name -> one value per seed, or None) holds a fixed parameter at its own value in each
     replica: a parameter taken from another fit, with that fit's bootstrap distribution."""
-    spec, theta, free, data, base, x_max, seeds, fixed_draws = job
+    spec, starts, free, data, base, x_max, seeds, fixed_draws = job
     ln_r = np.log(data.rate)
-    out = np.full((len(seeds), theta.size), np.nan)
+    out = np.full((len(seeds), starts[0].size), np.nan)
     for i, ss in enumerate(seeds):
         rng = np.random.default_rng(ss)
         drawn = replace(data, value=data.value + data.error * rng.standard_normal(len(data)))
-        start = theta.copy()
-        for k, vals in (fixed_draws or {}).items():
-            start[spec.names.index(k)] = vals[i]
-        t = fit_with_selection(
-            spec, start, free, drawn, ln_r, base, x_max, _MAX_SELECTION_ITER, _TOL, need_cov=False
-        )
+        trials = []
+        for theta in starts:  # the best fit, then its rival minima (FitResult.rivals)
+            start = theta.copy()
+            for k, vals in (fixed_draws or {}).items():
+                start[spec.names.index(k)] = vals[i]
+            trials.append(fit_with_selection(spec, start, free, drawn, ln_r, base, x_max,
+                                             _MAX_SELECTION_ITER, _TOL, need_cov=False))  # fmt: skip
+        t = min(trials, key=lambda t: trial_rank(t, free))
         if t.ok and np.all(np.isfinite(t.theta)):
             out[i] = t.theta
     return out
@@ -162,7 +177,8 @@ def bootstrap_fit(
                 f"fixed_samples: {k!r} must be a fixed parameter with finite samples"
             )
         draws[k] = np.resize(vals, n)
-    jobs = [(fit.spec, fit.params, free, fit.data, base, fit.x_max, [seeds[i] for i in c],
+    starts = [np.asarray(fit.params, float), *fit.rivals]
+    jobs = [(fit.spec, starts, free, fit.data, base, fit.x_max, [seeds[i] for i in c],
              {k: v[c] for k, v in draws.items()} or None)
             for c in chunks]  # fmt: skip
     theta = np.concatenate(run_replicas(jobs, workers))
@@ -181,6 +197,9 @@ def bootstrap_fit(
     if out.correction_resolved is False:
         msg = unresolved_message(out.value("omega_z"), out.error("omega_z"), "bootstrap")
         out = replace(out, message=msg, warnings=out.warnings + (UNRESOLVED_WARNING,))
+    elif out.correction_determined is False:
+        msg = unneeded_message(out.correction_gain, "bootstrap")
+        out = replace(out, message=msg, warnings=out.warnings + (UNNEEDED_WARNING,))
     elif out.correction_resolved and fit.correction_resolved is False:
         out = replace(out, message="converged; the correction to scaling is resolved by the "
                       "bootstrap interval though not by the linearised covariance")  # fmt: skip

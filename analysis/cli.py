@@ -76,7 +76,8 @@ def _fit_text(d: dict) -> str:
     lines.append(
         f"  converged = {d['converged']}  acceptable = {d['acceptable']} (p-value >= "
         f"{d['p_accept']})  correction_resolved = {d['correction_resolved']} (omega/z > "
-        f"{d['resolved_sigma']:g} errors)"
+        f"{d['resolved_sigma']:g} errors)  correction_needed = {d['correction_needed']} (chi2_dof "
+        f"{_gain(d['correction_gain'])} sqrt(2/dof) below the leading fit's; > {d['needed_gain']:g})"
     )
     if d["bootstrap"]:
         bs = d["bootstrap"]
@@ -316,3 +317,7 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _gain(g) -> str:
+    return "n/a" if g is None else f"{g:.2f}"

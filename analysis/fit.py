@@ -20,13 +20,14 @@ from . import lsq
 from .bootstrap import bootstrap_fit
 from .errors import AnalysisError
 from .models import make_model
-from .result import P_ACCEPT, RESOLVED_SIGMA, FitResult, unresolved_message
-from .selection import Trial, fit_with_selection, select, window_mask
+from .result import P_ACCEPT, RESOLVED_SIGMA, FitResult, unneeded_message, unresolved_message
+from .selection import Trial, fit_with_selection, select, trial_rank, window_mask
 from .table import load_table, observable_data
 
 __all__ = ["FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
 
 _OMEGA_STARTS = (0.25, 0.5, 1.0)
+RIVAL_LN_OMEGA = 0.2  #: minima further apart than this in ln omega/z are distinct (see _rivals)
 #: width W of the Gaussian prior b_n x_max^n ~ N(0, W^2), n >= 1, on the exponent of f2 in
 #: Eq. (36) (corrections form; x_max 1 where the window has none). Without it the exponential f2
 #: admits minima with b_0 -> 0 or < 0 and |b_n| ~ 10-1000 that localise f2 on a few points.
@@ -207,10 +208,13 @@ def fit_scaling(
     starts = _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window)
     if isinstance(starts, str):
         return _failed(starts, **ctx)
-    best = _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_selection_iter)
-    res = _result(best, **ctx)
+    best, trials = _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max,
+                               max_selection_iter)  # fmt: skip
+    res = replace(_result(best, **ctx), rivals=_rivals(mdl, best, trials))
     if mdl.key == "corrections" and leading.converged:
         res = replace(res, leading=leading)  # joined into bootstrap intervals where unresolved
+        if res.converged and res.correction_resolved and res.correction_needed is False:
+            res = replace(res, message=unneeded_message(res.correction_gain, "covariance"))
     if omega_z_from is None:
         return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
     # the covariance errors of omega/z (and of what is derived from it) are the source fit's
@@ -262,15 +266,42 @@ def omega_z_note(src: FitResult) -> str:
     )
 
 
-def _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_iter) -> Trial:
-    """The iterated fit from every start; the best converged, settled one by chi2_dof."""
+def _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_iter):
+    """The iterated fit from every start: the best (:func:`trial_rank`) and all of them."""
     trials = []
     for th in starts:
         th = np.array(th, float)
         for k, v in fixed.items():
             th[mdl.names.index(k)] = v
         trials.append(fit_with_selection(mdl, th, free, data, ln_r, base, x_max, max_iter))
-    return min(trials, key=lambda t: (not t.ok, not t.settled, _chi2_dof(t, free)))
+    return min(trials, key=lambda t: trial_rank(t, free)), trials
+
+
+def _rivals(mdl, best: Trial, trials) -> tuple:
+    """End points of the converged, settled trials at another minimum than ``best``: an omega/z
+    more than ``RIVAL_LN_OMEGA`` away in ln omega/z (corrections form with omega/z free).
+
+    Where the correction is weak the start search ends in separate minima along omega/z (the
+    selection |x| <= x_max moves with 1/z nu, so each has its own points), of nearly equal
+    chi2_dof, and noise decides which wins. Replicas warm-started at the winner alone stay in its
+    valley; one of 99 synthetic weak/narrow tables (coverage.py, replica 16) ended at omega/z
+    0.46 with q = -0.06 and a rival at omega/z ~ 0, whose replicas now span q [-0.06, 0.43]
+    (truth 0.42). In 21 others the bootstrap intervals of omega/z, ~ [0.10, 0.20] around a
+    minimum at 0.14, missed the truth 0.45 while fits with omega/z held at 0.2 ... 2 from fresh
+    starts had chi2_dof as good, q near the truth: q covered in 2 of 21.
+    A replica starts from each rival as well and keeps its best, as the whole estimator would.
+    (Where LM slides from every start into one minimum, as in those 21 tables, there are no
+    rivals; starts first fitted with omega/z held, then released, slid back to it as well.)"""
+    if mdl.key != "corrections" or not best.ok:
+        return ()
+    iw = mdl.names.index("omega_z")
+    kept = [best.theta]
+    for t in trials:
+        if not (t.ok and t.settled and np.all(np.isfinite(t.theta)) and t.theta[iw] > 0):
+            continue
+        if all(abs(np.log(t.theta[iw] / k[iw])) > RIVAL_LN_OMEGA for k in kept if k[iw] > 0):
+            kept.append(t.theta.copy())
+    return tuple(kept[1:])
 
 
 def _failed(msg, *, mdl, observable, free, fixed, window, data) -> FitResult:
@@ -280,11 +311,6 @@ def _failed(msg, *, mdl, observable, free, fixed, window, data) -> FitResult:
         0, int(free.sum()), False, msg, (msg,), tuple(fixed), **window,
         n_dropped=data.n_dropped, selected=np.zeros(len(data), bool), data=data, spec=mdl,
     )  # fmt: skip
-
-
-def _chi2_dof(t: Trial, free) -> float:
-    dof = int(t.sel.sum()) - int(free.sum())
-    return t.chi2 / dof if dof > 0 and np.isfinite(t.chi2) else np.inf
 
 
 def _leading_starts(mdl, data, ln_r, base, start, fixed, n_starts, x_max):

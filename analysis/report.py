@@ -114,6 +114,8 @@ def _fit_record(f, names, command) -> dict:
     }  # fmt: skip
     if f.model == "corrections":
         rec["correction_resolved"] = f.correction_resolved
+        rec["correction_needed"] = f.correction_needed
+        rec["correction_determined"] = f.correction_determined
     for n in names:
         v = f.value(n)
         lo, hi = f.interval(n) if f.converged else (np.nan, np.nan)
@@ -388,6 +390,8 @@ def _status(r) -> str:
         s += "; omega/z <= 0 (no decaying correction)"
     elif r.get("correction_resolved") is False:
         s += "; omega/z not resolved"
+    elif r.get("correction_needed") is False:
+        s += "; omega/z resolved but not needed (the leading form fits as well)"
     return s
 
 
@@ -551,14 +555,16 @@ def _fss_markdown(f: dict) -> list[str]:
 
 
 def _narrowest(rows, obs):
-    """The acceptable fit of the smallest rate_max; for the corrections form, one whose omega/z is
-    resolved (a correction indistinguishable from zero, or negative, is the leading fit again)."""
+    """The acceptable fit of the smallest rate_max; for the corrections form, one whose correction
+    is determined: omega/z resolved and the form needed (a correction indistinguishable from zero,
+    or negative, or one the leading form does without, is the leading fit again)."""
     ok = [
         r
         for r in rows
         if r["observable"] == obs
         and r["acceptable"]
         and r.get("correction_resolved", True)
+        and r.get("correction_needed") is not False
         and (r.get("omega_z") or {"value": 1})["value"] > 0
     ]
     return min(ok, key=lambda r: r["rate_max"]) if ok else None
@@ -573,7 +579,9 @@ def render_summary(n: dict) -> str:
             r = _narrowest(rows, obs)
             if r is None:
                 why = "no acceptable window" + (
-                    " resolves omega/z > 0" if model == "corrections" else ""
+                    " determines omega/z (resolved > 0 and needed beside the leading form)"
+                    if model == "corrections"
+                    else ""
                 )
                 L.append(f"| ours, {model}, {obs}: {why} | " + " | ".join(
                     "-" for _ in names) + " |")  # fmt: skip

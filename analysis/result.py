@@ -7,6 +7,20 @@ Status fields, each meaning one thing:
 * ``acceptable``: converged, the chi^2 p-value is at least ``P_ACCEPT``, the selection settled and
   1/z nu > 0: the form describes the data in this window within their errors.
 * ``correction_resolved`` (corrections form only): omega/z > ``RESOLVED_SIGMA`` times its error.
+* ``correction_needed`` (corrections form with the leading fit of the same window): the
+  corrections form describes the window's data better than the leading form, its chi2_dof lower
+  by more than ``NEEDED_GAIN`` times the scatter of a chi2_dof, sqrt(2/dof)
+  (``correction_gain`` is that difference in those units). A correction can be resolved without
+  being needed: with a weak correction the iterated |x| <= x_max selection lets the fit settle on
+  a branch with a smaller 1/z nu, more points and a small omega/z that its bootstrap resolves
+  (omega/z ~ 0.14 +- 0.03 against a truth of 0.45, q 0.37 against 0.42), while the leading fit
+  describes the same window as well (chi2_dof 1.011 against 1.015).
+* ``correction_determined``: resolved and not shown unneeded. The intervals span the valley
+  between the two forms (:meth:`FitResult.interval`) only where the correction is not resolved:
+  joining the leading fit's intervals for every unneeded fit too made them cover the truth in
+  77-91 % of the weak/narrow tables (0.68 wanted; ``benchmarks/bench_analysis_coverage.py``),
+  so an unneeded fit keeps its bootstrap intervals and says what they may miss
+  (:data:`.bootstrap.UNNEEDED_WARNING`).
 
 Errors are ``"covariance"`` ((J^T J)^-1 of the best fit, linear propagation to the exponents) or,
 after :func:`.bootstrap.bootstrap_fit`, ``"bootstrap"``: the central 68 % of the parametric
@@ -25,6 +39,11 @@ from .table import ObservableData
 
 P_ACCEPT = 0.01  # chi2 p-value below this: the form (or the errors) fail in this window
 RESOLVED_SIGMA = 2.0  # omega/z this many errors above 0: the correction to scaling is resolved
+#: the corrections form is needed where its chi2_dof is below the leading fit's by more than this
+#: many sqrt(2/dof). Measured on coverage.py's tables, narrow window: strong correction 1.7-3.6
+#: (the first 8 tables), weak -0.3 ... 0.9 in all 21 of 99 where the bootstrap resolved a wrong
+#: omega/z (~0.14, truth 0.45)
+NEEDED_GAIN = 1.0
 DERIVED = ("beta", "y", "a", "omega_nu", "b")
 _SHARED = ("phi_J", "q", "inv_znu", "beta", "y", "a")  # what both forms mean the same by
 #: the top of the omega/z range the analysis explores (the profile's walk ends there): the upper
@@ -63,6 +82,9 @@ class FitResult:
     boot: object = field(default=None, repr=False)  # a :class:`.bootstrap.Bootstrap`
     profile: object = field(default=None, repr=False)  # a :class:`.profile.Profile` (with boot)
     leading: object = field(default=None, repr=False)  # the leading fit of the same window
+    #: end points of the start search other than the best: distinct minima (corrections form,
+    #: another omega/z) from which every bootstrap replica starts too (:mod:`.bootstrap`)
+    rivals: tuple = field(default=(), repr=False)
 
     @property
     def dof(self) -> int:
@@ -94,6 +116,32 @@ class FitResult:
         w = self.value("omega_z")  # with a bootstrap: its own interval (interval() asks this)
         e = self.boot.error("omega_z") if self.boot is not None else self.error("omega_z")
         return bool(self.converged and np.isfinite(e) and w > RESOLVED_SIGMA * e)
+
+    @property
+    def correction_gain(self) -> float | None:
+        """(chi2_dof of the leading fit - this fit's) / sqrt(2 / dof): how much better the
+        corrections form describes the window (None without a converged leading fit)."""
+        lead = self.leading
+        if "omega_z" not in self.names or lead is None or not lead.converged or self.dof <= 0:
+            return None
+        g = (lead.chi2_dof - self.chi2_dof) / np.sqrt(2.0 / self.dof)
+        return float(g) if np.isfinite(g) else None
+
+    @property
+    def correction_needed(self) -> bool | None:
+        """The corrections form beats the leading one by more than NEEDED_GAIN (None: no
+        comparison; see the module docstring)."""
+        g = self.correction_gain
+        return None if g is None else bool(g > NEEDED_GAIN)
+
+    @property
+    def correction_determined(self) -> bool | None:
+        """Resolved, and not shown unneeded by the leading fit (None for forms without
+        omega/z): False means the fit may sit anywhere along the valley between the forms."""
+        r = self.correction_resolved
+        if r is None:
+            return None
+        return bool(r and self.correction_needed is not False)
 
     @property
     def spans_leading(self) -> bool:
@@ -188,6 +236,8 @@ class FitResult:
             chi2_pvalue=_num(self.chi2_pvalue), p_accept=P_ACCEPT, n_points=self.n_points,
             converged=self.converged, acceptable=self.acceptable,
             correction_resolved=self.correction_resolved, resolved_sigma=RESOLVED_SIGMA,
+            correction_needed=self.correction_needed, correction_gain=_num(self.correction_gain),
+            needed_gain=NEEDED_GAIN, correction_determined=self.correction_determined,
             message=self.message, warnings=list(self.warnings), fixed=list(self.fixed),
             rate_max=_num(self.rate_max), x_max=_num(self.x_max), phi_min=_num(self.phi_min),
             phi_max=_num(self.phi_max), selection_stable=self.selection_stable,
@@ -197,6 +247,16 @@ class FitResult:
             profile=None if self.profile is None else self.profile.summary(),
             spans_leading=self.spans_leading,
         )  # fmt: skip
+
+
+def unneeded_message(gain: float, errors: str) -> str:
+    """What a resolved but unneeded correction to scaling means for the user."""
+    return (
+        f"converged; omega/z is resolved ({errors}) but the leading form describes this window "
+        f"as well (chi2_dof lower by only {gain:.2g} sqrt(2/dof), needed: > {NEEDED_GAIN:g}), so "
+        "the fit may sit on one branch of the valley between the forms, and its intervals, which "
+        "describe that branch, may miss the truth: quote the leading fit of the window beside it"
+    )
 
 
 def unresolved_message(omega_z: float, err: float, errors: str) -> str:

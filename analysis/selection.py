@@ -157,6 +157,13 @@ def _settle_cycle(model, free, data, ln_r, cycle, members, last: Trial, it, opts
     return trial
 
 
+def trial_rank(t: Trial, free) -> tuple:
+    """The order in which a start search prefers its trials: converged, then settled, then the
+    smallest chi2_dof (the fit's start search and each bootstrap replica choose alike)."""
+    dof = int(t.sel.sum()) - int(np.sum(free))
+    return (not t.ok, not t.settled, t.chi2 / dof if dof > 0 and np.isfinite(t.chi2) else np.inf)
+
+
 def fit_with_selection(
     model, theta0, free, data, ln_r, base, x_max, max_iter, tol=1e-12, need_cov=True
 ) -> Trial:
