@@ -46,7 +46,7 @@ UNRESOLVED_WARNING = (
     "data alike, so the 68 % intervals of phi_J, q, 1/z nu, beta, y and a span the bootstrap "
     "replicas, the omega/z profile (Delta chi2 <= 1) and the leading fit of the same window, and "
     "omega/z's reaches up to its cap (the leading form is omega/z -> inf); on synthetic tables "
-    "with a weak correction in a narrow window such intervals covered the truth in 60-73 % of "
+    "with a weak correction in a narrow window such intervals covered the truth in 68-75 % of "
     "replicas. Quote the interval, not the point estimate, which sits anywhere along the valley"
 )
 
@@ -56,7 +56,7 @@ UNNEEDED_WARNING = (
     "|x| <= x_max selection may have settled on one branch of the valley between the forms (a "
     "smaller 1/z nu, more points, a small omega/z), whose bootstrap intervals describe that branch "
     "only; on synthetic tables with a weak correction in a narrow window such fits (21 of 99) had "
-    "q intervals that covered the truth in 2. Compare with the leading fit of the same window"
+    "q intervals that covered the truth in 2 (replicas from the best fit alone). Compare with the leading fit of the same window"
 )
 
 

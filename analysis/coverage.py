@@ -12,8 +12,8 @@ Measured with ``benchmarks/bench_analysis_coverage.py 100 30`` (100 replicas x 3
 replicas, fraction of 68 % intervals of phi_J, q, 1/z nu, beta, omega/z containing the truth):
 
 * strong/broad 0.62-0.73, weak/broad 0.71-0.75, strong/narrow 0.69-0.74 (omega/z resolved in
-  51 %), weak/narrow 0.60-0.73 (resolved in 21 %): all four in the 60-76 % band;
-* ``TWO_STAGE`` strong 0.64-0.73; weak: see the README's table.
+  51 %), weak/narrow 0.68-0.75 (resolved in 20 %): all four in the 60-76 % band;
+* ``TWO_STAGE`` strong 0.64-0.73, weak 0.65-0.75.
 
 What it took (before: strong/narrow 0.56-0.61, weak/narrow 0.18-0.44):
 
@@ -24,7 +24,14 @@ What it took (before: strong/narrow 0.56-0.61, weak/narrow 0.18-0.44):
    profile's span (:mod:`.profile`) and the leading fit's interval of the same window, and
    omega/z's reaches up to :data:`.result.OMEGA_Z_OPEN` (:meth:`.result.FitResult.interval`).
    Applied to resolved fits as well, the profile's span (the same width as the bootstrap's where
-   the likelihood is Gaussian) only added noise: strong/broad q went from 0.69 to 0.77.
+   the likelihood is Gaussian) only added noise: strong/broad q went from 0.69 to 0.77;
+3. every replica starting from the fit's rival minima too (:attr:`.result.FitResult.rivals`),
+   so that it reruns the fit's choice between them: weak/narrow went from 0.60-0.73 (q 0.596)
+   to 0.68-0.75.
+
+Where the bootstrap resolves a weak correction on a wrong branch (omega/z ~ 0.14, truth 0.45)
+``correction_needed`` is False and the fit says so; joining the leading fit's intervals there as
+well over-covered (weak/narrow 0.77-0.90, weak narrow<-broad 0.80-0.91), so it is not done.
 
 Such a fit carries :data:`.bootstrap.UNRESOLVED_WARNING` (``warned`` below counts it).
 """

@@ -267,7 +267,7 @@ def unresolved_message(omega_z: float, err: float, errors: str) -> str:
         if errors == "bootstrap"
         else "the covariance errors of phi_J, q and 1/z nu are then lower bounds (on synthetic "
         "tables such fits covered the truth in 20-45 % of cases, not 68 %); --bootstrap gives "
-        "intervals that span the valley (60-73 % there)"
+        "intervals that span the valley (68-75 % there)"
     )
     return (
         f"converged, but the correction to scaling is not resolved in this window: omega/z = "

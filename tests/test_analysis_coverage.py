@@ -3,8 +3,7 @@
 The full study (slow) fits 100 replicas per (correction strength, window) and requires every
 checked parameter to be covered in 60-76 % of them: that band is +-1.7 binomial sigma around 68 %
 for n = 100. Every case must be in it, the weak correction in the narrow window too (measured
-at 100 x 30: 0.60-0.73, q 0.596 just below: ``KNOWN_LOW``; see :mod:`bagnold_analysis.coverage`
-for what it took), and the fits
+at 100 x 30: 0.68-0.75; see :mod:`bagnold_analysis.coverage` for what it took), and the fits
 whose correction the bootstrap does not resolve must say what that means (the warning).
 
 The default suite runs a small version (strong correction, broad window: the case that must be
@@ -24,9 +23,6 @@ P_SMALL = 0.683 * (BOOT_SMALL - 1) / (BOOT_SMALL + 1)
 SMALL_LOW = binom.ppf(1e-3, N_SMALL, P_SMALL) / N_SMALL  # 2 of 12 for p = 0.60
 N_FULL, BOOT_FULL = 100, 30  # as benchmarks/bench_analysis_coverage.py 100 30 measured
 FULL_LOW, FULL_HIGH = 0.60, 0.76
-# the one cell measured below the band: weak correction, narrow window, q at 0.596 with 100
-# replicas (59 of 99) and again with 200 (118 of 198), the intervals a little too narrow there
-KNOWN_LOW = {("weak", "narrow", "q"): 0.55}
 
 
 def test_small_coverage_strong_broad():
@@ -45,4 +41,4 @@ def test_full_coverage(strength, window):
     # the user is told: every fit with an unresolved correction carries the warning
     assert r["warned"] == pytest.approx(1 - r["resolved"]), r
     for k in CHECKED:
-        assert KNOWN_LOW.get((strength, window, k), FULL_LOW) <= r[k] <= FULL_HIGH, (k, r)
+        assert FULL_LOW <= r[k] <= FULL_HIGH, (k, r)
