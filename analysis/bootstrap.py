@@ -56,7 +56,8 @@ UNNEEDED_WARNING = (
     "|x| <= x_max selection may have settled on one branch of the valley between the forms (a "
     "smaller 1/z nu, more points, a small omega/z), whose bootstrap intervals describe that branch "
     "only; on synthetic tables with a weak correction in a narrow window such fits (21 of 99) had "
-    "q intervals that covered the truth in 2 (replicas from the best fit alone). Compare with the leading fit of the same window"
+    "q intervals that covered the truth in 2 (replicas from the best fit alone). Compare with "
+    "the leading fit of the same window"
 )
 
 

@@ -88,6 +88,10 @@ def _fit_text(d: dict) -> str:
     return "\n".join(lines)
 
 
+def _gain(g) -> str:
+    return "n/a" if g is None else f"{g:.2f}"
+
+
 def _phi_window(a, table) -> tuple:
     """--phi-min/--phi-max if given, else --phi-window (default: the paper's, see windows.py)."""
     if a.phi_min is not None or a.phi_max is not None:
@@ -317,7 +321,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-
-
-def _gain(g) -> str:
-    return "n/a" if g is None else f"{g:.2f}"

@@ -287,12 +287,10 @@ def _rivals(mdl, best: Trial, trials) -> tuple:
     valley. 19 of 100 synthetic weak/narrow tables (coverage.py) have rivals (e.g. table 16:
     omega/z 0.46 with q = -0.06 and a rival at omega/z ~ 0, whose replicas now span q [-0.06,
     0.43], truth 0.42); with them the weak/narrow coverage went from 0.60-0.73 (q 0.596) to
-    0.68-0.75. In 21 others the bootstrap intervals of omega/z, ~ [0.10, 0.20] around a
-    minimum at 0.14, missed the truth 0.45 while fits with omega/z held at 0.2 ... 2 from fresh
-    starts had chi2_dof as good, q near the truth: q covered in 2 of 21.
-    A replica starts from each rival as well and keeps its best, as the whole estimator would.
-    (Where LM slides from every start into one minimum, as in those 21 tables, there are no
-    rivals; starts first fitted with omega/z held, then released, slid back to it as well.)"""
+    0.68-0.75. A replica starts from each rival as well and keeps its best, as the whole
+    estimator would. Where LM slides from every start into one minimum there are no rivals
+    (starts first fitted with omega/z held, then released, slid back to it as well): the
+    wrong-branch fits that :attr:`.result.FitResult.correction_needed` flags."""
     if mdl.key != "corrections" or not best.ok:
         return ()
     iw = mdl.names.index("omega_z")

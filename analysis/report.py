@@ -563,8 +563,7 @@ def _narrowest(rows, obs):
         for r in rows
         if r["observable"] == obs
         and r["acceptable"]
-        and r.get("correction_resolved", True)
-        and r.get("correction_needed") is not False
+        and r.get("correction_determined", True)
         and (r.get("omega_z") or {"value": 1})["value"] > 0
     ]
     return min(ok, key=lambda r: r["rate_max"]) if ok else None
