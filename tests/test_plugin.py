@@ -168,7 +168,7 @@ def test_same_stress_series(dense_config, lib):
 # --- the tuned path against the previous one --------------------------------------------------
 
 
-@pytest.mark.parametrize("kernel", ["blocked", "scalar"])
+@pytest.mark.parametrize("kernel", ["blocked", "scalar", "packed"])
 @pytest.mark.parametrize("alpha,rate", [(2.0, 1e-2), (2.5, 1e-2)])
 def test_tuned_kernel_forces_on_a_plain_step(tmp_path, boundary_config, lib, alpha, rate, kernel):
     """The forces of a step that tallies nothing (the blocked kernel of large systems or the
@@ -189,7 +189,7 @@ def test_tuned_kernel_forces_on_a_plain_step(tmp_path, boundary_config, lib, alp
     assert np.abs(ftot - s["f"]).max() / np.abs(ftot).max() < REL
 
 
-@pytest.mark.parametrize("kernel", ["blocked", "auto"])
+@pytest.mark.parametrize("kernel", ["blocked", "packed", "auto"])
 @pytest.mark.parametrize("alpha", [2.0, 2.5])
 def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib, alpha, kernel):
     """pair bagnold + fix bagnold/nve give the trajectory of pair bagnold/ref + fix nve, to the

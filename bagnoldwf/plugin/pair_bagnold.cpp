@@ -9,6 +9,7 @@
 #include "neigh_list.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #ifdef __SSE2__
 #include <emmintrin.h>
@@ -20,7 +21,7 @@ namespace {
 
 //! pairs per block: a few rows of the neighbour list, small enough for the L1 cache
 constexpr int BLOCK = 256;
-//! below this many atoms (local + ghost) the reference kernel's single pass is faster (its
+//! without SSE2 (kernel auto): below this many atoms (local + ghost) the reference kernel's single pass is faster (its
 //! atoms stay in the caches; measured: 22 against 27 ns per atom-step at N = 1024, equal at
 //! N = 4096, 25 against 31 at N = 16384); it gives the same bits, so the switch shows in no result
 constexpr int NBLOCKED = 4096;
@@ -59,7 +60,7 @@ BAGNOLD_CLONES void contact_forces(int n, double kdamp, const double *__restrict
 }  // namespace
 
 PairBagnold::PairBagnold(LAMMPS *lmp) :
-    PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr)
+    PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr), npacked(0)
 {
   buf = (double *) memory->smalloc(sizeof(double) * NDOUBLE * STRIDE, "pair:buf");  // malloc: 16-byte aligned at least
   ibuf = (int *) memory->smalloc(sizeof(int) * NINT * STRIDE, "pair:ibuf");
@@ -70,11 +71,12 @@ PairBagnold::~PairBagnold()
   memory->sfree(param);
   memory->sfree(buf);
   memory->sfree(ibuf);
+  memory->sfree(packed);
 }
 
 void PairBagnold::settings(int narg, char **arg)
 {
-  // pair_style bagnold alpha k_d [kernel auto|blocked|scalar] [dissipation cdn|cdt]
+  // pair_style bagnold alpha k_d [kernel auto|packed|blocked|scalar] [dissipation cdn|cdt]
   kernel = AUTO;
   int n = narg < 2 ? narg : 2;
   for (int k = 2; k < narg; k++) {
@@ -82,14 +84,15 @@ void PairBagnold::settings(int narg, char **arg)
       if (strcmp(arg[k + 1], "auto") == 0) kernel = AUTO;
       else if (strcmp(arg[k + 1], "blocked") == 0) kernel = BLOCKED;
       else if (strcmp(arg[k + 1], "scalar") == 0) kernel = SCALAR;
-      else error->all(FLERR, "pair_style bagnold: kernel must be auto, blocked or scalar");
+      else if (strcmp(arg[k + 1], "packed") == 0) kernel = PACKED;
+      else error->all(FLERR, "pair_style bagnold: kernel must be auto, blocked, scalar or packed");
       k++;
     } else {
       arg[n++] = arg[k];
     }
   }
   PairBagnoldRef::settings(n, arg);  // alpha k_d [dissipation cdn|cdt]
-  if (cdt && kernel == BLOCKED)
+  if (cdt && (kernel == BLOCKED || kernel == PACKED))
     error->all(FLERR, "pair_style bagnold: dissipation cdt runs the scalar kernel only");
 }
 
@@ -114,6 +117,18 @@ void PairBagnold::compute(int eflag, int vflag)
   for (int i = 1; i < ntp1; i++)
     for (int j = 1; j < ntp1; j++) param[i * ntp1 + j] = {cutsq[i][j], dcut[i][j], kel[i][j], 0.0};
   const int hertz = (alpha == 2.5);
+#ifdef __SSE2__
+  if (kernel == PACKED || kernel == AUTO) {
+    if (force->newton_pair) {
+      if (hertz) eval_packed<1, 1>();
+      else eval_packed<0, 1>();
+    } else {
+      if (hertz) eval_packed<1, 0>();
+      else eval_packed<0, 0>();
+    }
+    return;
+  }
+#endif
   const int blocked = kernel == BLOCKED || (kernel == AUTO && atom->nlocal + atom->nghost >= NBLOCKED);
   if (!blocked) {  // small: the scalar kernel, same bits
     if (hertz) eval<1, 0, 0>();
@@ -237,3 +252,92 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_blocks()
   }
   flush();
 }
+
+#ifdef __SSE2__
+template <int HERTZ, int NEWTON> void PairBagnold::eval_packed()
+{
+  // one pass over the list, as the reference kernel, on a packed copy of x and v: each atom's
+  // (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are two aligned
+  // 16-byte loads from one cache line (atom->x and atom->v are n x 3 rows, 24 bytes apart)
+  const int nall = atom->nlocal + atom->nghost;
+  if (nall > npacked) {
+    npacked = nall + nall / 8 + 64;
+    memory->sfree(packed);
+    packed = (double *) memory->smalloc(sizeof(double) * 4 * npacked + 64, "pair:packed");
+  }
+  double *const P = (double *) (((uintptr_t) packed + 63) & ~(uintptr_t) 63);  // 64-byte aligned
+  const double *const x = atom->x[0];
+  const double *const v = atom->v[0];
+  for (long i = 0; i < nall; i++) {
+    _mm_store_pd(P + 4 * i, _mm_loadu_pd(x + 3 * i));
+    _mm_store_pd(P + 4 * i + 2, _mm_loadu_pd(v + 3 * i));
+  }
+  double *const f = atom->f[0];
+  const int *const type = atom->type;
+  const int nlocal = atom->nlocal;
+  const int inum = list->inum;
+  const int *const ilist = list->ilist;
+  const int *const numneigh = list->numneigh;
+  int *const *const firstneigh = list->firstneigh;
+  const __m128d mkd = _mm_set1_pd(-kd);
+  const Param *const table = param;
+  const int nt = ntp1;
+
+  for (int ii = 0; ii < inum; ii++) {
+    const long i = ilist[ii];
+    const __m128d xi = _mm_load_pd(P + 4 * i), vi = _mm_load_pd(P + 4 * i + 2);
+    const Param *const pi = table + type[i] * nt;
+    const int *const jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    __m128d fi = _mm_setzero_pd();  // (fxi, fyi): the same adds as two scalars
+    int jj = 0;
+    // two neighbours at a time (a, b), branch-free: both lanes' square roots and divisions in one
+    // instruction each, the force masked to +0 out of contact (f - (+-0) and fi + (+-0) leave the
+    // sums as they are), the adds into fi and f[j] in list order as in the reference kernel
+    for (; jj + 1 < jnum; jj += 2) {
+      const long ja = jlist[jj] & NEIGHMASK, jb = jlist[jj + 1] & NEIGHMASK;
+      const __m128d da = _mm_sub_pd(xi, _mm_load_pd(P + 4 * ja));  // (delx, dely) of a
+      const __m128d db = _mm_sub_pd(xi, _mm_load_pd(P + 4 * jb));
+      const __m128d wa = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + 4 * ja + 2)), da);
+      const __m128d wb = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + 4 * jb + 2)), db);
+      const __m128d sa = _mm_mul_pd(da, da), sb = _mm_mul_pd(db, db);
+      const __m128d rsq = _mm_add_pd(_mm_unpacklo_pd(sa, sb), _mm_unpackhi_pd(sa, sb));   // (a, b)
+      const __m128d vdot = _mm_add_pd(_mm_unpacklo_pd(wa, wb), _mm_unpackhi_pd(wa, wb));  // (a, b)
+      const Param &qa = pi[type[ja]], &qb = pi[type[jb]];
+      const __m128d in = _mm_cmplt_pd(rsq, _mm_set_pd(qb.dsq, qa.dsq));
+      const __m128d r = _mm_sqrt_pd(rsq);
+      const __m128d delta = _mm_sub_pd(_mm_set_pd(qb.d, qa.d), r);
+      __m128d fmag = _mm_mul_pd(_mm_set_pd(qb.k, qa.k), delta);
+      if (HERTZ) fmag = _mm_mul_pd(fmag, _mm_sqrt_pd(_mm_max_pd(delta, _mm_setzero_pd())));
+      const __m128d fel = _mm_div_pd(fmag, r);
+      const __m128d fdis = _mm_div_pd(_mm_mul_pd(mkd, vdot), rsq);
+      const __m128d fp = _mm_and_pd(in, _mm_add_pd(fel, fdis));
+      const __m128d dfa = _mm_mul_pd(da, _mm_unpacklo_pd(fp, fp));
+      const __m128d dfb = _mm_mul_pd(db, _mm_unpackhi_pd(fp, fp));
+      fi = _mm_add_pd(_mm_add_pd(fi, dfa), dfb);
+      if (NEWTON || ja < nlocal) _mm_storeu_pd(f + 3 * ja, _mm_sub_pd(_mm_loadu_pd(f + 3 * ja), dfa));
+      if (NEWTON || jb < nlocal) _mm_storeu_pd(f + 3 * jb, _mm_sub_pd(_mm_loadu_pd(f + 3 * jb), dfb));
+    }
+    if (jj < jnum) {  // the last one of an odd row
+      const long j = jlist[jj] & NEIGHMASK;
+      const __m128d del = _mm_sub_pd(xi, _mm_load_pd(P + 4 * j));
+      const __m128d sq = _mm_mul_pd(del, del);
+      const double rsq = _mm_cvtsd_f64(_mm_add_sd(sq, _mm_unpackhi_pd(sq, sq)));
+      const Param &p = pi[type[j]];
+      if (rsq < p.dsq) {
+        const __m128d dv = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + 4 * j + 2)), del);
+        const __m128d vdot = _mm_add_sd(dv, _mm_unpackhi_pd(dv, dv));
+        const double r = std::sqrt(rsq);
+        const double delta = p.d - r;
+        const double fmag = HERTZ ? p.k * delta * std::sqrt(delta) : p.k * delta;
+        const double fel = fmag / r;
+        const double fdis = _mm_cvtsd_f64(_mm_div_sd(_mm_mul_sd(mkd, vdot), _mm_set_sd(rsq)));
+        const __m128d df = _mm_mul_pd(del, _mm_set1_pd(fel + fdis));
+        fi = _mm_add_pd(fi, df);
+        if (NEWTON || j < nlocal) _mm_storeu_pd(f + 3 * j, _mm_sub_pd(_mm_loadu_pd(f + 3 * j), df));
+      }
+    }
+    _mm_storeu_pd(f + 3 * i, _mm_add_pd(_mm_loadu_pd(f + 3 * i), fi));
+  }
+}
+#endif

@@ -1,7 +1,7 @@
 /* pair_style bagnold: the contact forces of Vagberg, Olsson, Teitel, PRE 93, 052902 (2016),
    Eqs. (2) and (3), for 2D disks, in one pass over the half neighbour list; the tuned kernel.
 
-     pair_style bagnold alpha k_d [kernel auto|blocked|scalar] [dissipation cdn|cdt]
+     pair_style bagnold alpha k_d [kernel auto|packed|blocked|scalar] [dissipation cdn|cdt]
      pair_coeff I J d_IJ K_IJ        (every type pair explicitly: no mixing)
 
    The model, the syntax and the tallies are those of pair_style bagnold/ref (pair_bagnold_ref.h,
@@ -9,18 +9,21 @@
    elastic parts only (Eqs. 8, 1), pvector[0..5] the dissipative virial, pvector[6] the number of
    contacts, all filled on the steps that tally the energy or the virial.
 
-   On the other steps (99 of 100 at the default sampling) the kernel runs in three passes over a
-   block of rows of the neighbour list:
-     gather  per pair: separation, relative velocity . separation and the type pair's constants
-             from one flat table; pairs in contact (r < d_IJ) are kept, branch-free;
-     compute per kept pair, one loop the compiler vectorises (the square root and the divisions
-             only for pairs in contact, several at once);
-     scatter the forces, in the order of the reference kernel.
+   On the other steps (99 of 100 at the default sampling) one of three kernels runs:
+     packed  (the default on x86-64) one pass over the list on a packed copy of x and v (each
+             atom's x, y, vx, vy in one 32-byte record), neighbours two at a time without
+             branches: both square roots and divisions in one SSE2 instruction each, the force
+             masked to zero out of contact;
+     blocked gather the pairs in contact of a block of rows (branch-free), compute them in one
+             loop the compiler vectorises, scatter the forces;
+     scalar  the reference kernel's own loop.
    Each force is the same expression as in bagnold/ref, evaluated in the same order, and each
    atom's force is summed in the same order, so the forces are bit-for-bit those of bagnold/ref
-   (built without floating-point contraction). The tally steps run the reference kernel itself,
-   and so do all steps of a rank with fewer than 4096 atoms (local + ghost), where its single
-   pass is faster (pair_bagnold.cpp: NBLOCKED; `kernel blocked` or `kernel scalar` forces one).
+   (built without floating-point contraction). The tally steps run the reference kernel itself.
+   `kernel auto` takes packed where the build has SSE2, else blocked from 4096 atoms (local +
+   ghost) on and scalar below (pair_bagnold.cpp: NBLOCKED); `kernel packed|blocked|scalar`
+   forces one. Measured on an AMD EPYC (AVX2, benchmarks/throughput.py): packed 1.3-1.5x the
+   scalar kernel at N = 1024 ... 16384, blocked 1.0-1.1x.
    `dissipation cdt` (pair_bagnold_ref.h) always runs the reference kernel (no blocked variant). */
 
 #ifdef PAIR_CLASS
@@ -53,11 +56,14 @@ class PairBagnold : public PairBagnoldRef {
  protected:
   Param *param;
   int ntp1;     // ntypes + 1
-  enum { AUTO, BLOCKED, SCALAR } kernel;
+  enum { AUTO, BLOCKED, SCALAR, PACKED } kernel;
   double *buf;  // the block of pairs in contact: 7 arrays of BLOCK doubles
   int *ibuf;    // ... their atoms j, the rows' atoms i and ends
+  double *packed;  // the packed kernel's (x, y, vx, vy) records, local + ghost
+  int npacked;     // ... how many fit
 
   template <int HERTZ, int NEWTON> void eval_blocks();
+  template <int HERTZ, int NEWTON> void eval_packed();
 };
 
 }  // namespace LAMMPS_NS
