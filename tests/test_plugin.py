@@ -4,7 +4,6 @@ and stress series as the stock formulation, the fallback without a compiler, the
 from __future__ import annotations
 
 import os
-import re
 import shutil
 from contextlib import contextmanager
 
@@ -215,7 +214,7 @@ def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib
         if kind == "previous":
             text = plugin.previous_path(text)
         else:
-            assert 'integrate_style index "bagnold/nve check yes"' in text
+            assert "integrate_style index bagnold/nve" in text
             old = "pair_style      bagnold ${alpha} ${k_d}\n"
             assert text.count(old) == 1
             text = text.replace(old, old[:-1] + f" kernel {kernel}\n")
@@ -229,67 +228,6 @@ def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib
     (xa, va, sa), (xb, vb, sb) = out["tuned"], out["previous"]
     assert p.nsteps == 300 and len(sa.splitlines()) > 10
     assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
-
-
-def _builds(log: str) -> tuple[int, int]:
-    """(neighbour-list builds, dangerous builds) of the last run in a LAMMPS log text."""
-    builds = [int(x) for x in re.findall(r"Neighbor list builds = (\d+)", log)]
-    danger = [int(x) for x in re.findall(r"Dangerous builds = (\d+)", log)]
-    return builds[-1], danger[-1]
-
-
-def test_fused_distance_check_builds_when_lammps_would(tmp_path, dense_config, lib):
-    """fix bagnold/nve check yes decides the list builds in its position update: the same build
-    steps as LAMMPS' own check (the same count, the same trajectory to the last bit), LAMMPS'
-    check off during the run and on again after it, and wrong settings refused."""
-    from lammps import lammps
-
-    cfg = dense_config
-    p = Params(N=cfg.N, phi=0.84, rate=3e-2, strain=0.6, sample_strain=1e-2)
-    (tmp_path / "start.data").write_text(write_data(cfg))
-    start = deck.DataStart(str(tmp_path / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    d = deck.render(
-        p,
-        start,
-        samples_file=str(tmp_path / "s.txt"),
-        final_data=str(tmp_path / "f.data"),
-        pair="plugin",
-        extra_vars={"plugin_lib": str(lib)},
-    )
-    fused = 'variable        integrate_style index "bagnold/nve check yes"\n'
-    assert d.setup.count(fused) == 1
-    out = {}
-    for kind in ("fused", "lammps"):
-        text = (
-            d.setup if kind == "fused" else d.setup.replace(fused, fused.replace(" check yes", ""))
-        )
-        log = tmp_path / f"{kind}.log"
-        lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite"])
-        try:
-            lmp.commands_string(text)
-            lmp.command(f"run {p.nsteps}")
-            snap = runner.snapshot(lmp)
-            builds = _builds(log.read_text())
-            # LAMMPS' own check is on again after the run: fix nve alone still gets its builds
-            lmp.command("unfix integrate")
-            lmp.command("fix integrate all nve")
-            lmp.command(f"run {p.nsteps}")
-            out[kind] = (snap["x"], snap["v"], builds, _builds(log.read_text()))
-        finally:
-            lmp.close()
-    (xa, va, ba, oa), (xb, vb, bb, ob) = out["fused"], out["lammps"]
-    assert ba == bb and ba[0] > 5, (ba, bb)  # the box corners move: builds every few steps
-    assert np.array_equal(xa, xb) and np.array_equal(va, vb)
-    assert oa == ob and oa[0] > 5
-
-    lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-    try:
-        lmp.commands_string(d.setup)
-        lmp.command("neigh_modify every 2")
-        with pytest.raises(Exception, match="delay 0 every 1 check yes"):
-            lmp.command("run 10")
-    finally:
-        lmp.close()
 
 
 def test_previous_path_refuses_a_stock_deck():
