@@ -8,10 +8,9 @@ shared machine hit every variant alike; the table gives the median and the best 
 M atom-steps/s (wall, 1 core) and their ratios to the first variant, the previous path's kernel
 and integrator (pair bagnold/ref is the scalar kernel, fix nve LAMMPS' own):
 
-    scalar + fix nve                    the previous plugin path's step
-    blocked + fix bagnold/nve           before this change: the blocked kernel
-    packed + fix bagnold/nve            the packed kernel, LAMMPS' distance check
-    packed + fix bagnold/nve check yes  today's deck: the check in the position update
+    scalar + fix nve                    the previous plugin path's step (at today's skin)
+    blocked + fix bagnold/nve           the blocked kernel (the default before the packed one)
+    packed + fix bagnold/nve            today's deck: the packed kernel
 
     python benchmarks/kernels.py --N 4096 --rate 1e-4 --rounds 8
 """
@@ -36,7 +35,6 @@ VARIANTS = {
     "scalar + fix nve": ("scalar", "nve"),
     "blocked + fix bagnold/nve": ("blocked", "bagnold/nve"),
     "packed + fix bagnold/nve": ("packed", "bagnold/nve"),
-    "packed + fix bagnold/nve check yes": ("packed", "bagnold/nve check yes"),
 }
 
 
@@ -78,10 +76,10 @@ def main() -> None:
     load = open("/proc/loadavg").read().split()[:3]
     print(f"N={a.N} phi={throughput.PHI} rate={a.rate:g} skin={p.skin}: {a.rounds} rounds of")
     print(f"{steps} steps per variant, 1 core; M atom-steps/s; load average at the end {load}")
-    print(f"{'variant':36s} {'median':>7s} {'best':>7s} {'median/first':>13s} {'best/first':>11s}")
+    print(f"{'variant':26s} {'median':>7s} {'best':>7s} {'median/first':>13s} {'best/first':>11s}")
     for name, xs in res.items():
         med, best = statistics.median(xs), max(xs)
-        print(f"{name:36s} {med:7.2f} {best:7.2f} {med / med0:13.2f} {best / best0:11.2f}")
+        print(f"{name:26s} {med:7.2f} {best:7.2f} {med / med0:13.2f} {best / best0:11.2f}")
 
 
 if __name__ == "__main__":

@@ -8,8 +8,9 @@ One invocation runs, side by side and interleaved, at N = 1024, 4096, 16384 and 
 - previous : the plugin path before issue 14: the deck `bagnoldwf run` renders for the plugin, with
              the first scalar kernel (pair bagnold/ref), LAMMPS' fix nve and skin 0.3
              (plugin.previous_path);
-- tuned    : the deck `bagnoldwf run` renders today: pair bagnold (blocked, vectorised),
-             fix bagnold/nve, the skin of neighbor.skin_for(rate, L, dt);
+- tuned    : the deck `bagnoldwf run` renders today: pair bagnold (kernel auto: the packed
+             kernel, two neighbours at a time), fix bagnold/nve, the skin of
+             neighbor.skin_for(rate, L, dt);
 
 all three under the plain `lmp` executable of the lammps wheel, on 1 MPI rank, and at N = 16384
 also on 2 ranks (mpich wheel's mpiexec). Every run of one N starts from the same sheared state
