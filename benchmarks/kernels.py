@@ -5,12 +5,13 @@ in turn for a few thousand steps each, round after round, on the deck that `bagn
 renders; what changes between them is only the contact kernel (`pair_style bagnold ... kernel K`,
 the coefficients kept) and the integrator fix. Interleaving at this grain makes a drift of a
 shared machine hit every variant alike; the table gives the median and the best round in
-M atom-steps/s (wall, 1 core) and their ratios to the first variant, the previous path's kernel
-and integrator (pair bagnold/ref is the scalar kernel, fix nve LAMMPS' own):
+M atom-steps/s (wall, 1 core) and their ratios to the first variant, the previous path (pair
+bagnold/ref is the scalar kernel: the same loop; fix nve is LAMMPS' own):
 
-    scalar + fix nve                    the previous plugin path's step (at today's skin)
-    blocked + fix bagnold/nve           the blocked kernel (the default before the packed one)
-    packed + fix bagnold/nve            today's deck: the packed kernel
+    previous path, skin 0.3    the plugin path before issue 14: scalar kernel, fix nve, skin 0.3
+    scalar + fix nve           the same at today's skin (neighbor.skin_for)
+    blocked + fix bagnold/nve  the blocked kernel (the default before the packed one)
+    packed + fix bagnold/nve   today's deck: the packed kernel
 
     python benchmarks/kernels.py --N 4096 --rate 1e-4 --rounds 8
 """
@@ -31,10 +32,11 @@ from bagnoldwf.model import Params
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import throughput  # noqa: E402  (the same prepared state as the throughput table)
 
-VARIANTS = {
-    "scalar + fix nve": ("scalar", "nve"),
-    "blocked + fix bagnold/nve": ("blocked", "bagnold/nve"),
-    "packed + fix bagnold/nve": ("packed", "bagnold/nve"),
+VARIANTS = {  # name: (kernel, integrator, skin; None: the deck's)
+    "previous path, skin 0.3": ("scalar", "nve", throughput.PREVIOUS_SKIN),
+    "scalar + fix nve": ("scalar", "nve", None),
+    "blocked + fix bagnold/nve": ("blocked", "bagnold/nve", None),
+    "packed + fix bagnold/nve": ("packed", "bagnold/nve", None),
 }
 
 
@@ -60,7 +62,8 @@ def main() -> None:
             lmp.command("run 200 post no")
             res: dict[str, list[float]] = {k: [] for k in VARIANTS}
             for _ in range(a.rounds):
-                for name, (kernel, fix) in VARIANTS.items():
+                for name, (kernel, fix, skin) in VARIANTS.items():
+                    lmp.command(f"neighbor {p.skin if skin is None else skin} bin")
                     lmp.command(f"pair_style bagnold {p.alpha} {p.k_d} kernel {kernel}")
                     lmp.command("unfix integrate")
                     lmp.command(f"fix integrate all {fix}")
