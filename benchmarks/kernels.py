@@ -55,7 +55,14 @@ def main() -> None:
         p = Params(N=a.N, phi=throughput.PHI, rate=a.rate, strain=1.0, seed=1)
         start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
         lib = str(plugin.library_path())
-        d = deck.render(p, start, pair="plugin", extra_vars={"plugin_lib": lib})
+        d = deck.render(
+            p,
+            start,
+            samples_file=str(Path(tmp) / "samples.txt"),
+            final_data=str(Path(tmp) / "final.data"),
+            pair="plugin",
+            extra_vars={"plugin_lib": lib},
+        )
         lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         try:
             lmp.commands_string(d.setup)

@@ -22,8 +22,8 @@
    (built without floating-point contraction). The tally steps run the reference kernel itself.
    `kernel auto` takes packed where the build has SSE2, else blocked from 4096 atoms (local +
    ghost) on and scalar below (pair_bagnold.cpp: NBLOCKED); `kernel packed|blocked|scalar`
-   forces one. Measured on an AMD EPYC (AVX2, benchmarks/throughput.py): packed 1.3-1.5x the
-   scalar kernel at N = 1024 ... 16384, blocked 1.0-1.1x.
+   forces one. Measured on an AMD EPYC (AVX2; benchmarks/kernels.py, with fix bagnold/nve, against
+   the scalar kernel with fix nve): packed 1.3-1.5x at N = 1024 ... 16384, blocked 0.9-1.1x.
    `dissipation cdt` (pair_bagnold_ref.h) always runs the reference kernel (no blocked variant). */
 
 #ifdef PAIR_CLASS
