@@ -109,7 +109,17 @@ void PairBagnold::init_style()
 void PairBagnold::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
-  if (evflag || cdt) {  // a tallying step, or CD_t (scalar only): the reference kernel
+#ifdef __SSE2__
+  const int packed_kernel = kernel == PACKED || kernel == AUTO;
+#else
+  const int packed_kernel = 0;
+#endif
+  // the packed kernel also tallies the global sums (energy, elastic virial, pvector: the
+  // minimisation of a random start, the sampling steps) with newton on; per-atom tallies, newton
+  // off, CD_t and the other kernels' tallying steps run the reference kernel
+  const int global_tally =
+      evflag && (eflag_global || vflag_global) && !eflag_atom && !vflag_atom && !cvflag_atom;
+  if (cdt || (evflag && !(packed_kernel && global_tally && force->newton_pair))) {
     PairBagnoldRef::compute(eflag, vflag);
     return;
   }
@@ -118,13 +128,16 @@ void PairBagnold::compute(int eflag, int vflag)
     for (int j = 1; j < ntp1; j++) param[i * ntp1 + j] = {cutsq[i][j], dcut[i][j], kel[i][j], 0.0};
   const int hertz = (alpha == 2.5);
 #ifdef __SSE2__
-  if (kernel == PACKED || kernel == AUTO) {
-    if (force->newton_pair) {
-      if (hertz) eval_packed<1, 1>();
-      else eval_packed<0, 1>();
+  if (packed_kernel) {
+    if (evflag) {  // global tallies, newton on (checked above)
+      if (hertz) eval_packed<1, 1, 1>();
+      else eval_packed<0, 1, 1>();
+    } else if (force->newton_pair) {
+      if (hertz) eval_packed<1, 1, 0>();
+      else eval_packed<0, 1, 0>();
     } else {
-      if (hertz) eval_packed<1, 0>();
-      else eval_packed<0, 0>();
+      if (hertz) eval_packed<1, 0, 0>();
+      else eval_packed<0, 0, 0>();
     }
     return;
   }
@@ -254,7 +267,7 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_blocks()
 }
 
 #ifdef __SSE2__
-template <int HERTZ, int NEWTON> void PairBagnold::eval_packed()
+template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
 {
   // one pass over the list, as the reference kernel, on a packed copy of x and v: each atom's
   // (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are two aligned
@@ -282,6 +295,16 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_packed()
   const __m128d mkd = _mm_set1_pd(-kd);
   const Param *const table = param;
   const int nt = ntp1;
+  // TALLY: the sums of the reference kernel's ev_tally (newton on: whole pairs) and of its
+  // dissipative virial, term by term, in list order; lanes out of contact add +0
+  const int etally = TALLY && eflag_global, vtally = TALLY && vflag_global;
+  const __m128d inva = _mm_set1_pd(1.0 / alpha);
+  double eng = 0.0, vir0 = 0.0, vir1 = 0.0, vir3 = 0.0;
+  double vd0 = 0.0, vd1 = 0.0, vd3 = 0.0, ncontact = 0.0;
+  auto add2 = [](double &acc, __m128d lanes) {  // lane a, then lane b
+    acc += _mm_cvtsd_f64(lanes);
+    acc += _mm_cvtsd_f64(_mm_unpackhi_pd(lanes, lanes));
+  };
 
   for (int ii = 0; ii < inum; ii++) {
     const long i = ilist[ii];
@@ -312,6 +335,20 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_packed()
       const __m128d fel = _mm_div_pd(fmag, r);
       const __m128d fdis = _mm_div_pd(_mm_mul_pd(mkd, vdot), rsq);
       const __m128d fp = _mm_and_pd(in, _mm_add_pd(fel, fdis));
+      if (TALLY) {
+        const __m128d dx = _mm_unpacklo_pd(da, db), dy = _mm_unpackhi_pd(da, db);  // (a, b)
+        if (etally) add2(eng, _mm_and_pd(in, _mm_mul_pd(_mm_mul_pd(inva, fmag), delta)));
+        if (vtally) {
+          add2(vir0, _mm_and_pd(in, _mm_mul_pd(_mm_mul_pd(dx, dx), fel)));
+          add2(vir1, _mm_and_pd(in, _mm_mul_pd(_mm_mul_pd(dy, dy), fel)));
+          add2(vir3, _mm_and_pd(in, _mm_mul_pd(_mm_mul_pd(dx, dy), fel)));
+        }
+        const __m128d w = _mm_and_pd(in, fdis);  // half = 1 (newton on)
+        add2(vd0, _mm_mul_pd(_mm_mul_pd(w, dx), dx));
+        add2(vd1, _mm_mul_pd(_mm_mul_pd(w, dy), dy));
+        add2(vd3, _mm_mul_pd(_mm_mul_pd(w, dx), dy));
+        add2(ncontact, _mm_and_pd(in, _mm_set1_pd(1.0)));
+      }
       const __m128d dfa = _mm_mul_pd(da, _mm_unpacklo_pd(fp, fp));
       const __m128d dfb = _mm_mul_pd(db, _mm_unpackhi_pd(fp, fp));
       fi = _mm_add_pd(_mm_add_pd(fi, dfa), dfb);
@@ -335,9 +372,33 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_packed()
         const __m128d df = _mm_mul_pd(del, _mm_set1_pd(fel + fdis));
         fi = _mm_add_pd(fi, df);
         if (NEWTON || j < nlocal) _mm_storeu_pd(f + 3 * j, _mm_sub_pd(_mm_loadu_pd(f + 3 * j), df));
+        if (TALLY) {
+          const double delx = _mm_cvtsd_f64(del), dely = _mm_cvtsd_f64(_mm_unpackhi_pd(del, del));
+          if (etally) eng += 1.0 / alpha * fmag * delta;
+          if (vtally) {
+            vir0 += delx * delx * fel;
+            vir1 += dely * dely * fel;
+            vir3 += delx * dely * fel;
+          }
+          vd0 += fdis * delx * delx;
+          vd1 += fdis * dely * dely;
+          vd3 += fdis * delx * dely;
+          ncontact += 1.0;
+        }
       }
     }
     _mm_storeu_pd(f + 3 * i, _mm_add_pd(_mm_loadu_pd(f + 3 * i), fi));
+  }
+  if (TALLY) {  // as ev_tally and PairBagnoldRef::eval leave them
+    eng_vdwl += eng;
+    virial[0] += vir0;
+    virial[1] += vir1;
+    virial[3] += vir3;
+    for (int k = 0; k < nextra; k++) pvector[k] = 0.0;
+    pvector[0] += vd0;
+    pvector[1] += vd1;
+    pvector[3] += vd3;
+    pvector[6] += ncontact;
   }
 }
 #endif

@@ -19,7 +19,12 @@
      scalar  the reference kernel's own loop.
    Each force is the same expression as in bagnold/ref, evaluated in the same order, and each
    atom's force is summed in the same order, so the forces are bit-for-bit those of bagnold/ref
-   (built without floating-point contraction). The tally steps run the reference kernel itself.
+   (built without floating-point contraction). The steps that tally only global sums (the
+   energy, the elastic virial, pvector: every force evaluation of a random start's FIRE
+   relaxation, the sampling steps) run the packed kernel's tallying variant with newton on: the
+   sums of ev_tally and of the reference kernel's dissipative virial, term by term in list order
+   (a 4096-disk relaxation 1.58x faster); per-atom tallies, newton off and the other kernels'
+   tallying steps run the reference kernel itself.
    `kernel auto` takes packed where the build has SSE2, else blocked from 4096 atoms (local +
    ghost) on and scalar below (pair_bagnold.cpp: NBLOCKED); `kernel packed|blocked|scalar`
    forces one. Measured on an AMD EPYC (AVX2; benchmarks/kernels.py, with fix bagnold/nve, against
@@ -63,7 +68,7 @@ class PairBagnold : public PairBagnoldRef {
   int npacked;     // ... how many fit
 
   template <int HERTZ, int NEWTON> void eval_blocks();
-  template <int HERTZ, int NEWTON> void eval_packed();
+  template <int HERTZ, int NEWTON, int TALLY> void eval_packed();
 };
 
 }  // namespace LAMMPS_NS
