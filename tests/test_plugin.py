@@ -194,13 +194,32 @@ def test_tuned_kernel_forces_on_a_plain_step(tmp_path, boundary_config, lib, alp
 def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib, alpha, kernel):
     """pair bagnold + fix bagnold/nve give the trajectory of pair bagnold/ref + fix nve, to the
     last bit: the same expressions in the same order (samples, positions, velocities)."""
-    from lammps import lammps
-
     cfg = dense_config
     p = Params(N=cfg.N, phi=0.84, rate=1e-2, strain=0.3, sample_strain=1e-2, alpha=alpha)
     (tmp_path / "start.data").write_text(write_data(cfg))
     start = deck.DataStart(str(tmp_path / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    out = {}
+    (xa, va, sa), (xb, vb, sb) = _tuned_and_previous(tmp_path, lib, p, start, kernel)
+    assert p.nsteps == 300 and len(sa.splitlines()) > 10
+    assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
+
+
+def test_tuned_path_relaxes_a_random_start_as_the_previous_path(tmp_path, lib):
+    """A random start's FIRE relaxation tallies the energy at every force evaluation: the packed
+    kernel's tallying variant there, and on the sampling steps after it, gives the previous
+    path's end state and samples to the last bit."""
+    p = Params(N=64, phi=0.84, rate=1e-2, strain=0.1, sample_strain=1e-2, seed=5)
+    start = deck.RandomStart(relax_iter=300)
+    (xa, va, sa), (xb, vb, sb) = _tuned_and_previous(tmp_path, lib, p, start, "auto")
+    assert len(sa.splitlines()) > 5 and "pxy_dis" in sa.splitlines()[0]
+    assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
+
+
+def _tuned_and_previous(tmp_path, lib, p: Params, start, kernel: str):
+    """(x, v, samples text) after the deck's setup and runs, on the tuned path with the given
+    kernel and on plugin.previous_path; samples with every tally (virial, energy, pvector)."""
+    from lammps import lammps
+
+    out = []
     for kind in ("tuned", "previous"):
         d = deck.render(
             p,
@@ -223,46 +242,10 @@ def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib
         try:
             lmp.commands_string(text)
             snap = runner.snapshot(lmp)
-            out[kind] = (snap["x"], snap["v"], (tmp_path / f"{kind}.txt").read_text())
+            out.append((snap["x"], snap["v"], (tmp_path / f"{kind}.txt").read_text()))
         finally:
             lmp.close()
-    (xa, va, sa), (xb, vb, sb) = out["tuned"], out["previous"]
-    assert p.nsteps == 300 and len(sa.splitlines()) > 10
-    assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
-
-
-def test_tuned_path_relaxes_a_random_start_as_the_previous_path(tmp_path, lib):
-    """A random start's FIRE relaxation tallies the energy at every force evaluation: the packed
-    kernel's tallying variant there, and on the sampling steps after it, gives the previous
-    path's end state and samples to the last bit."""
-    from lammps import lammps
-
-    p = Params(N=64, phi=0.84, rate=1e-2, strain=0.1, sample_strain=1e-2, seed=5)
-    out = {}
-    for kind in ("tuned", "previous"):
-        d = deck.render(
-            p,
-            deck.RandomStart(relax_iter=300),
-            samples_file=str(tmp_path / f"{kind}.txt"),
-            final_data=str(tmp_path / f"{kind}.data"),
-            pair="plugin",
-            extra_vars={"plugin_lib": str(lib)},
-            outputs=("contacts", "dissipative"),  # every tally: virial, energy, pvector
-        )
-        text = d.setup + d.runs
-        assert "minimize" in text
-        if kind == "previous":
-            text = plugin.previous_path(text)
-        lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
-        try:
-            lmp.commands_string(text)
-            snap = runner.snapshot(lmp)
-            out[kind] = (snap["x"], snap["v"], (tmp_path / f"{kind}.txt").read_text())
-        finally:
-            lmp.close()
-    (xa, va, sa), (xb, vb, sb) = out["tuned"], out["previous"]
-    assert len(sa.splitlines()) > 5 and "pxy_dis" in sa.splitlines()[0]
-    assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
+    return out
 
 
 def test_previous_path_refuses_a_stock_deck():
