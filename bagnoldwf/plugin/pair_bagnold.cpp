@@ -21,9 +21,10 @@ namespace {
 
 //! pairs per block: a few rows of the neighbour list, small enough for the L1 cache
 constexpr int BLOCK = 256;
-//! without SSE2 (kernel auto): below this many atoms (local + ghost) the reference kernel's single pass is faster (its
-//! atoms stay in the caches; measured: 22 against 27 ns per atom-step at N = 1024, equal at
-//! N = 4096, 25 against 31 at N = 16384); it gives the same bits, so the switch shows in no result
+//! kernel auto without SSE2: below this many atoms (local + ghost) the reference kernel's single
+//! pass is faster than the blocked one (its atoms stay in the caches; measured: 22 against 27 ns
+//! per atom-step at N = 1024, equal at N = 4096, 25 against 31 at N = 16384); it gives the same
+//! bits, so the switch shows in no result
 constexpr int NBLOCKED = 4096;
 //! the block's arrays (offsets in units of STRIDE): (delx, dely) interleaved, r^2, dv . del, d_IJ,
 //! K_IJ, the pair force over r; and the ints: atom j, each row's atom i and end
@@ -92,6 +93,9 @@ void PairBagnold::settings(int narg, char **arg)
     }
   }
   PairBagnoldRef::settings(n, arg);  // alpha k_d [dissipation cdn|cdt]
+#ifndef __SSE2__
+  if (kernel == PACKED) error->all(FLERR, "pair_style bagnold: kernel packed needs an SSE2 build");
+#endif
   if (cdt && (kernel == BLOCKED || kernel == PACKED))
     error->all(FLERR, "pair_style bagnold: dissipation cdt runs the scalar kernel only");
 }
@@ -355,7 +359,9 @@ template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
       if (NEWTON || ja < nlocal) _mm_storeu_pd(f + 3 * ja, _mm_sub_pd(_mm_loadu_pd(f + 3 * ja), dfa));
       if (NEWTON || jb < nlocal) _mm_storeu_pd(f + 3 * jb, _mm_sub_pd(_mm_loadu_pd(f + 3 * jb), dfb));
     }
-    if (jj < jnum) {  // the last one of an odd row
+    // the last one of an odd row, scalar and with a branch: as lane a of the pair loop with a
+    // masked lane b it measured 1.26 against 1.36x the previous path (benchmarks/kernels.py)
+    if (jj < jnum) {
       const long j = jlist[jj] & NEIGHMASK;
       const __m128d del = _mm_sub_pd(xi, _mm_load_pd(P + 4 * j));
       const __m128d sq = _mm_mul_pd(del, del);
