@@ -171,9 +171,8 @@ def test_same_stress_series(dense_config, lib):
 @pytest.mark.parametrize("kernel", ["blocked", "scalar", "packed"])
 @pytest.mark.parametrize("alpha,rate", [(2.0, 1e-2), (2.5, 1e-2)])
 def test_tuned_kernel_forces_on_a_plain_step(tmp_path, boundary_config, lib, alpha, rate, kernel):
-    """The forces of a step that tallies nothing (the blocked kernel of large systems or the
-    scalar one of small ones, not the reference kernel that tallying steps run) against Eqs. (2),
-    (3) from numpy."""
+    """The forces of a step that tallies nothing (each kernel on its plain-step path, not the
+    code that tallying steps run) against Eqs. (2), (3) from numpy."""
     cfg = boundary_config
     p = Params(N=cfg.N, phi=0.5, rate=rate, strain=1.0, dt=0.1, sample_strain=0.01, alpha=alpha)
     with engine(p, cfg, tmp_path, "plugin") as lmp:
