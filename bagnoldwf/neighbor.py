@@ -14,6 +14,11 @@ beta steps' worth of pair work), smallest at ``s = (-beta g + sqrt((beta g)^2 + 
 rate 1e-3, N = 4096; flat between 0.15 and 0.3 at 1e-5). The result is clipped to
 [SKIN_MIN, SKIN_MAX] (below SKIN_MIN the non-affine motion of a dense packing, which this
 estimate leaves out, makes the builds frequent) and rounded to 0.05.
+
+The plugin deck's ``fix bagnold/nve rebuild affine`` builds from the motion relative to the
+box's affine deformation instead, where the tilt costs ``cut / L`` of what it costs above, so
+its builds come mostly from the non-affine motion; measured at N = 4096, rate 1e-4
+(``benchmarks/kernels.py`` variants), skins 0.12-0.3 are within +-2 % there, so the rule stays.
 """
 
 from __future__ import annotations

@@ -48,6 +48,9 @@ COLUMNS: tuple[Column, ...] = (
     Column("strain", "$(v_strain:%.17g)", "1 (accumulated shear strain)"),
     *_tensor("el", "c_pel[{i}]", None),
     Column("U_el", "$(c_uel:%.17g)", "k_e (elastic energy, Eq. 1, total)"),
+    # the lab frame's: a disk past the sheared y boundary counts with the velocity of the image
+    # it is stored as until the next list build wraps it (Lees-Edwards shift), so KE depends on
+    # the build steps at the 1e-3 level; the kinetic pressure (output "kinetic") does not
     Column("KE", "$(ke:%.17g)", "k_e (kinetic energy, lab frame, total)"),
     Column("xy", "$(xy:%.17g)", "d_s (box tilt after the step)"),
     Column("ncontact", "$(v_ncontact)", "contacts", "contacts"),

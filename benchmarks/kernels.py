@@ -11,7 +11,9 @@ bagnold/ref is the scalar kernel: the same loop; fix nve is LAMMPS' own):
     previous path, skin 0.3    the plugin path before issue 14: scalar kernel, fix nve, skin 0.3
     scalar + fix nve           the same at today's skin (neighbor.skin_for)
     blocked + fix bagnold/nve  the blocked kernel (the default before the packed one)
-    packed + fix bagnold/nve   today's deck: the packed kernel
+    packed + fix bagnold/nve   the packed kernel, LAMMPS' list trigger (rebuild lammps)
+    packed + rebuild affine    today's deck: the packed kernel, the list rebuilt from the motion
+                               relative to the box's affine deformation (fix bagnold/nve)
 
     python benchmarks/kernels.py --N 4096 --rate 1e-4 --rounds 8
 """
@@ -37,6 +39,7 @@ VARIANTS = {  # name: (kernel, integrator, skin; None: the deck's)
     "scalar + fix nve": ("scalar", "nve", None),
     "blocked + fix bagnold/nve": ("blocked", "bagnold/nve", None),
     "packed + fix bagnold/nve": ("packed", "bagnold/nve", None),
+    "packed + rebuild affine": ("packed", "bagnold/nve rebuild affine", None),
 }
 
 

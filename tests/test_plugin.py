@@ -156,10 +156,15 @@ def test_same_stress_series(dense_config, lib):
     cfg = dense_config
     rate = 1e-2
     p = Params(N=cfg.N, phi=0.84, rate=rate, strain=SERIES_STEPS * rate * 0.1, sample_strain=1e-3)
-    a = runner.run(p, cfg, pair="harmonic").columns
-    b = runner.run(p, cfg, pair="plugin").columns
+    outputs = ("contacts", "kinetic")
+    a = runner.run(p, cfg, pair="harmonic", outputs=outputs).columns
+    b = runner.run(p, cfg, pair="plugin", outputs=outputs).columns
     assert len(a["step"]) == len(b["step"]) == SERIES_STEPS // p.sample_every
-    for c in ("pxx_el", "pyy_el", "pxy_el", "U_el", "KE"):
+    # not the lab frame's KE: it depends on when a disk past the sheared boundary is wrapped
+    # (with its Lees-Edwards velocity shift), i.e. on the list build steps, which the plugin
+    # deck's trigger (fix bagnold/nve rebuild affine) sets apart from LAMMPS' check; the kinetic
+    # pressure, relative to the affine flow at the disk's position, does not
+    for c in ("pxx_el", "pyy_el", "pxy_el", "U_el", "pxx_kin", "pyy_kin", "pxy_kin"):
         scale = np.abs(a[c]).max()
         assert np.abs(a[c] - b[c]).max() / scale < SERIES_REL, c
     assert np.array_equal(a["ncontact"], b["ncontact"])
@@ -215,7 +220,8 @@ def test_tuned_path_relaxes_a_random_start_as_the_previous_path(tmp_path, lib):
 
 def _tuned_and_previous(tmp_path, lib, p: Params, start, kernel: str):
     """(x, v, samples text) after the deck's setup and runs, on the tuned path with the given
-    kernel and on plugin.previous_path; samples with every tally (virial, energy, pvector)."""
+    kernel (and LAMMPS' list trigger) and on plugin.previous_path; samples with every tally
+    (virial, energy, pvector)."""
     from lammps import lammps
 
     out = []
@@ -233,7 +239,10 @@ def _tuned_and_previous(tmp_path, lib, p: Params, start, kernel: str):
         if kind == "previous":
             text = plugin.previous_path(text)
         else:
-            assert "integrate_style index bagnold/nve" in text
+            # LAMMPS' own list trigger: the same build steps, so the same sums in the same order
+            affine = '"bagnold/nve rebuild affine"'
+            assert text.count(affine) == 1
+            text = text.replace(affine, '"bagnold/nve rebuild lammps"')
             old = "pair_style      bagnold ${alpha} ${k_d}\n"
             assert text.count(old) == 1
             text = text.replace(old, old[:-1] + f" kernel {kernel}\n")
@@ -245,6 +254,177 @@ def _tuned_and_previous(tmp_path, lib, p: Params, start, kernel: str):
         finally:
             lmp.close()
     return out
+
+
+# --- the affine rebuild trigger of fix bagnold/nve ----------------------------------------------
+
+
+def _plain_steps(lmp) -> None:
+    """Nothing tallies on the steps after this (no sampling, watchdogs or thermo quantities)."""
+    for fix in ("sample", "watch_nan", "watch_ke", "watch_overlap"):
+        lmp.command(f"unfix {fix}")
+    lmp.command("thermo_style custom step")
+    lmp.command("thermo 1000000")
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        dict(N=64, phi=0.84, rate=1e-2, skin=0.1),  # fast affine motion: most builds from the tilt
+        dict(N=256, phi=0.6, rate=3e-2, skin=0.3),  # looser, a larger box
+        dict(
+            N=128,
+            phi=0.88,
+            rate=1e-2,
+            skin=0.1,
+            dissipation="RD",
+            ensemble="pressure",
+            pressure=2e-3,
+        ),
+    ],
+    ids=["dense", "loose", "pressure-RD"],
+)
+def test_affine_rebuild_misses_no_contact(tmp_path, lib, case):
+    """The deck's fix bagnold/nve rebuild affine: at every step the forces from the list it keeps
+    are those of bagnold.reference from all pairs (1e-12), over several builds and long gaps
+    between them; under the constant-pressure barostat the box height moves too (the general
+    branch of the bound). A trigger that let a pair come into contact unlisted fails here: the
+    missed contact's force is its overlap, far above 1e-12 (checked by loosening the bound)."""
+    p = Params(strain=1.0, sample_strain=0.01, seed=3, **case)
+    with runner.engine(p, None, tmp_path, pair="plugin", outputs=()) as lmp:
+        lo, hi, *_ = lmp.extract_box()  # the random start is at rest: the mean flow instead
+        v = 0.5 * p.rate * (hi[1] - lo[1])
+        lmp.command(f"velocity all ramp vx {-v} {v} y {lo[1]} {hi[1]} sum no units box")
+        errors, builds, ly, _ = _forces_every_step(lmp, p, 300)
+    steps = np.flatnonzero(np.diff(builds)) + 1  # the steps with a build
+    assert len(errors) == 301 and max(errors) < REL  # the setup and 300 steps
+    assert len(steps) >= 3 and np.diff(steps).max() >= 5  # several builds, lists kept for long
+    if p.ensemble == "pressure":
+        assert abs(ly[-1] / ly[0] - 1) > 1e-4  # the barostat moved the box height
+
+
+def test_affine_rebuild_lists_the_pairs_that_the_shear_brings_in(tmp_path, lib):
+    """Two pairs of big disks out of each other's list (1.72 apart, cut + skin = 1.7) that the
+    affine flow alone brings into contact: one in the bulk, one across the sheared y boundary
+    (an image). Nothing else moves them, so only the bound's affine term |I - h0 h^-1| (cut + D)
+    can trigger the builds that list them before they touch (without it: no build, both contacts
+    missed, checked). The forces stay the reference's at every step, and both contacts form."""
+    from bagnoldwf.config import Config
+
+    L, rate, dy = 10.0, 1e-2, (1.0, 0.7)
+    dx = [np.sqrt(1.72**2 - h**2) for h in dy]  # the x gap: 1.72 apart
+    pairs = [[6.0, 4.0], [6.0 - dx[0], 4.0 + dy[0]], [3.0, 9.6], [3.0 - dx[1] + 4.5, 0.3]]
+    # the fourth sits at the bottom; its image above (+ xy = -4.5, + L) is dy[1] above the third.
+    # Two rows of small disks 1.67 apart (out of every list) that nothing brings closer
+    rows = [[(k + 0.5) * L / 6, y] for y in (2.0, 7.2) for k in range(6)]
+    pos = np.array(pairs + rows)
+    vel = np.column_stack([rate * (pos[:, 1] - 0.5 * L), np.zeros(16)])
+    types = np.array([2] * 4 + [1] * 12)
+    cfg = Config(
+        ids=np.arange(1, 17),
+        types=types,
+        diameters=np.where(types == 1, 1.0, 1.4),
+        masses=np.where(types == 1, 1.0, 1.96),
+        pos=pos,
+        vel=vel,
+        Lx=L,
+        Ly=L,
+        xy=-4.5,
+    )
+    p = Params(N=16, phi=0.15, rate=rate, strain=1.0, dt=0.1, sample_strain=0.01, skin=0.3)
+    with engine(p, cfg, tmp_path, "plugin") as lmp:
+        errors, builds, _, contacts = _forces_every_step(lmp, p, 550)
+    assert max(errors) < REL
+    assert not contacts[0] and set().union(*contacts) == {(0, 1), (2, 3)}  # both came in
+    assert builds[-1] >= 2
+
+
+def _forces_every_step(lmp, p: Params, steps: int):
+    """Run `steps` plain steps (nothing tallies), comparing at each (and at the setup) the pair
+    forces with bagnold.reference from all pairs: (errors, the fix's builds so far, Ly, the
+    pairs in contact as (i, j) in id order), one entry per force evaluation. The error is relative to the largest force, but
+    not below 1e-12 k_e/d_s absolute (round-off of the positions)."""
+    from running import ref_params
+
+    from bagnoldwf import reference as R
+
+    errors, builds, ly, contacts = [], [], [], []
+
+    def check():  # at post_force (fix external): this step's x, v(n+1/2), pair forces and box
+        s = runner.snapshot(lmp)
+        Lx, Ly, xy, xlo, ylo = s["box"]
+        box = R.Box(Lx, Ly, xy)
+        f = R.compute_forces(s["x"] - [xlo, ylo], s["v"], 2 * s["radius"], box, ref_params(p))
+        errors.append(np.abs(f.total - s["f"]).max() / max(np.abs(f.total).max(), 1.0))
+        builds.append(int(lmp.extract_fix("integrate", 0, 0)))  # 0 unless the trigger is here
+        ly.append(Ly)
+        c = R.contacts(s["x"] - [xlo, ylo], 2 * s["radius"], box)
+        contacts.append(set(zip(c.i.tolist(), c.j.tolist(), strict=True)))
+
+    _plain_steps(lmp)
+    lmp.command("fix check all external pf/callback 1 1")
+    lmp.set_fix_external_callback("check", lambda *_: check())
+    lmp.command(f"run {steps}")
+    return errors, builds, ly, contacts
+
+
+def test_affine_rebuild_builds_less_and_keeps_the_physics(tmp_path, lib):
+    """At N = 1024, rate 1e-3, the affine trigger builds the list a fraction of the times that
+    LAMMPS' check does (whose box term spends the skin on the tilt), and the two runs, whose sums
+    differ only in order, keep the same stress series to the round-off that the chaotic dynamics
+    amplifies (SERIES_REL over SERIES_STEPS steps)."""
+    from lammps import lammps
+
+    p = Params(
+        N=1024, phi=0.84, rate=1e-3, strain=SERIES_STEPS * 1e-3 * 0.1, sample_strain=1e-4, seed=2
+    )
+    prep = runner.run(p.replace(strain=0.05), out=tmp_path / "prep", pair="plugin").final
+    (tmp_path / "start.data").write_text(write_data(prep))  # a sheared state
+    start = deck.DataStart(str(tmp_path / "start.data"), prep.Lx, prep.Ly, prep.xy, prep.strain)
+    out = {}
+    for rebuild in ("affine", "lammps"):
+        d = deck.render(
+            p,
+            start,
+            samples_file=str(tmp_path / f"{rebuild}.txt"),
+            final_data=str(tmp_path / f"{rebuild}.data"),
+            pair="plugin",
+            extra_vars={"plugin_lib": str(lib)},
+        )
+        text = (d.setup + d.runs).replace(
+            '"bagnold/nve rebuild affine"', f'"bagnold/nve rebuild {rebuild}"'
+        )
+        log = tmp_path / f"{rebuild}.log"
+        lmp = lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite"])
+        try:
+            lmp.commands_string(text)
+        finally:
+            lmp.close()
+        builds = sum(
+            int(ln.split("=")[1])
+            for ln in log.read_text().splitlines()
+            if ln.startswith("Neighbor list builds")
+        )
+        out[rebuild] = (builds, np.loadtxt(tmp_path / f"{rebuild}.txt"))
+    (na, a), (nb, b) = out["affine"], out["lammps"]
+    assert len(a) == len(b) >= SERIES_STEPS  # a sample every step
+    # step strain pxx_el pyy_el pxy_el U_el KE xy ncontact: the stresses and the energy; KE is
+    # the lab frame's, which depends on when a disk past the y boundary is wrapped (with its
+    # Lees-Edwards velocity shift), i.e. on the build steps: it differs at 1e-3
+    stress = slice(2, 6)
+    assert np.abs(a[:, stress] - b[:, stress]).max() / np.abs(b[:, stress]).max() < SERIES_REL
+    assert np.array_equal(a[:, 8], b[:, 8]) and np.array_equal(a[:, :2], b[:, :2])
+    assert 0 < na < 0.6 * nb, (na, nb)
+
+
+def test_rebuild_option_errors(tmp_path, boundary_config, lib):
+    p = Params(N=boundary_config.N, phi=0.5, rate=1e-2, strain=1.0, dt=0.1, sample_strain=0.01)
+    with engine(p, boundary_config, tmp_path, "plugin") as lmp:
+        with pytest.raises(Exception, match="rebuild must be lammps or affine, not sometimes"):
+            lmp.command("fix again all bagnold/nve rebuild sometimes")
+        lmp.command("neigh_modify every 2")
+        with pytest.raises(Exception, match="needs neigh_modify delay 0 every 1 check yes"):
+            lmp.command("run 1")
 
 
 def test_previous_path_refuses_a_stock_deck():

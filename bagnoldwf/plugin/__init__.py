@@ -235,7 +235,7 @@ _PREVIOUS = (
     ("pair_style      bagnold ", "pair_style      bagnold/ref "),
     ("compute         uel all pair bagnold\n", "compute         uel all pair bagnold/ref\n"),
     (
-        "variable        integrate_style index bagnold/nve\n",
+        'variable        integrate_style index "bagnold/nve rebuild affine"\n',
         "variable        integrate_style index nve\n",
     ),
 )

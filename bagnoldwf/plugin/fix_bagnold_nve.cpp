@@ -6,10 +6,16 @@
 #include "domain.h"
 #include "error.h"
 #include "force.h"
+#include "comm.h"
 #include "group.h"
+#include "memory.h"
+#include "neighbor.h"
+#include "pair.h"
 #include "update.h"
 
+#include <cmath>
 #include <cstring>
+#include <limits>
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
@@ -24,46 +30,93 @@ namespace {
 // same bits. (The compiler's own vectorisation of these stride-3 loops shuffled and stalled on
 // partial stores: 11 ns per atom against 3 on an AMD EPYC, /tmp microbenchmark of issue 14.)
 #ifdef __SSE2__
-void kick_drift(int n, double dtf, double dtv, double *__restrict x, double *__restrict v,
-                const double *__restrict f, const double *__restrict rmass)
+// AFFINE (1: the box changes by its tilt alone; 2: any 2D change): also, from x after the drift,
+// the bounding box of the non-affine displacements na = (x - xh) - B (xh - c), B = aff[0..2] as
+// (B00, B01, B11), c = aff[3..4]; out: -min na_x, -min na_y, max na_x, max na_y
+template <int AFFINE>
+void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
+                const double *__restrict f, const double *__restrict dtfm,
+                const double *__restrict xhold, const double *aff, double *out)
 {
   const __m128d tv = _mm_set1_pd(dtv);
+  const double inf = std::numeric_limits<double>::infinity();
+  __m128d mn = _mm_set1_pd(inf), mx = _mm_set1_pd(-inf);
+  __m128d col0 = _mm_setzero_pd(), col1 = col0, c = col0;
+  if (AFFINE) {
+    col0 = _mm_set_pd(0.0, aff[0]);
+    col1 = _mm_set_pd(aff[2], aff[1]);
+    c = _mm_set_pd(aff[4], aff[3]);
+  }
   for (int i = 0; i < n; i++) {
-    const __m128d dtfm = _mm_set1_pd(dtf / rmass[i]);
-    const __m128d vi = _mm_add_pd(_mm_loadu_pd(v + 3 * i), _mm_mul_pd(dtfm, _mm_loadu_pd(f + 3 * i)));
+    const __m128d vi = _mm_add_pd(_mm_loadu_pd(v + 3 * i), _mm_mul_pd(_mm_load1_pd(dtfm + i), _mm_loadu_pd(f + 3 * i)));
     _mm_storeu_pd(v + 3 * i, vi);
-    _mm_storeu_pd(x + 3 * i, _mm_add_pd(_mm_loadu_pd(x + 3 * i), _mm_mul_pd(tv, vi)));
+    const __m128d xi = _mm_add_pd(_mm_loadu_pd(x + 3 * i), _mm_mul_pd(tv, vi));
+    _mm_storeu_pd(x + 3 * i, xi);
+    if (AFFINE) {
+      const __m128d xh = _mm_loadu_pd(xhold + 2 * i);
+      const __m128d p = _mm_sub_pd(xh, c);
+      __m128d u = _mm_mul_pd(col1, _mm_unpackhi_pd(p, p));
+      if (AFFINE == 2) u = _mm_add_pd(_mm_mul_pd(col0, _mm_unpacklo_pd(p, p)), u);
+      const __m128d na = _mm_sub_pd(_mm_sub_pd(xi, xh), u);
+      mn = _mm_min_pd(mn, na);
+      mx = _mm_max_pd(mx, na);
+    }
+  }
+  if (AFFINE) {
+    double a[2], b[2];
+    _mm_storeu_pd(a, mn);
+    _mm_storeu_pd(b, mx);
+    out[0] = -a[0];
+    out[1] = -a[1];
+    out[2] = b[0];
+    out[3] = b[1];
   }
 }
 
-void kick(int n, double dtf, double *__restrict v, const double *__restrict f,
-          const double *__restrict rmass)
+void kick(int n, double *__restrict v, const double *__restrict f,
+          const double *__restrict dtfm)
 {
   for (int i = 0; i < n; i++) {
-    const __m128d dtfm = _mm_set1_pd(dtf / rmass[i]);
-    _mm_storeu_pd(v + 3 * i, _mm_add_pd(_mm_loadu_pd(v + 3 * i), _mm_mul_pd(dtfm, _mm_loadu_pd(f + 3 * i))));
+    _mm_storeu_pd(v + 3 * i, _mm_add_pd(_mm_loadu_pd(v + 3 * i), _mm_mul_pd(_mm_load1_pd(dtfm + i), _mm_loadu_pd(f + 3 * i))));
   }
 }
 #else
-void kick_drift(int n, double dtf, double dtv, double *__restrict x, double *__restrict v,
-                const double *__restrict f, const double *__restrict rmass)
+template <int AFFINE>
+void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
+                const double *__restrict f, const double *__restrict dtfm,
+                const double *__restrict xhold, const double *aff, double *out)
 {
+  const double inf = std::numeric_limits<double>::infinity();
+  double mnx = inf, mny = inf, mxx = -inf, mxy = -inf;
   for (int i = 0; i < n; i++) {
-    const double dtfm = dtf / rmass[i];
-    v[3 * i] += dtfm * f[3 * i];
-    v[3 * i + 1] += dtfm * f[3 * i + 1];
+    v[3 * i] += dtfm[i] * f[3 * i];
+    v[3 * i + 1] += dtfm[i] * f[3 * i + 1];
     x[3 * i] += dtv * v[3 * i];
     x[3 * i + 1] += dtv * v[3 * i + 1];
+    if (AFFINE) {
+      const double px = xhold[2 * i] - aff[3], py = xhold[2 * i + 1] - aff[4];
+      const double nx = (x[3 * i] - xhold[2 * i]) - (aff[0] * px + aff[1] * py);
+      const double ny = (x[3 * i + 1] - xhold[2 * i + 1]) - aff[2] * py;
+      mnx = nx < mnx ? nx : mnx;
+      mny = ny < mny ? ny : mny;
+      mxx = nx > mxx ? nx : mxx;
+      mxy = ny > mxy ? ny : mxy;
+    }
+  }
+  if (AFFINE) {
+    out[0] = -mnx;
+    out[1] = -mny;
+    out[2] = mxx;
+    out[3] = mxy;
   }
 }
 
-void kick(int n, double dtf, double *__restrict v, const double *__restrict f,
-          const double *__restrict rmass)
+void kick(int n, double *__restrict v, const double *__restrict f,
+          const double *__restrict dtfm)
 {
   for (int i = 0; i < n; i++) {
-    const double dtfm = dtf / rmass[i];
-    v[3 * i] += dtfm * f[3 * i];
-    v[3 * i + 1] += dtfm * f[3 * i + 1];
+    v[3 * i] += dtfm[i] * f[3 * i];
+    v[3 * i + 1] += dtfm[i] * f[3 * i + 1];
   }
 }
 #endif
@@ -71,41 +124,163 @@ void kick(int n, double dtf, double *__restrict v, const double *__restrict f,
 }  // namespace
 
 FixBagnoldNVE::FixBagnoldNVE(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), dtv(0.0), dtf(0.0)
+    Fix(lmp, narg, arg), dtv(0.0), dtf(0.0), affine(0), dtfm(nullptr), xhold(nullptr), maxhold(0), lastbuild(-1),
+    nbuilds(0), saved_once(-1)
 {
-  if (narg != 3) error->all(FLERR, "Illegal fix bagnold/nve command: expected fix ID all bagnold/nve");
+  if (narg != 3 && !(narg == 5 && strcmp(arg[3], "rebuild") == 0))
+    error->all(FLERR, "Illegal fix bagnold/nve command: expected fix ID all bagnold/nve [rebuild lammps|affine]");
+  if (narg == 5) {
+    if (strcmp(arg[4], "affine") == 0) affine = 1;
+    else if (strcmp(arg[4], "lammps") != 0)
+      error->all(FLERR, "fix bagnold/nve: rebuild must be lammps or affine, not {}", arg[4]);
+  }
   if (igroup != 0) error->all(FLERR, "fix bagnold/nve is for group all only");
   if (domain->dimension != 2) error->all(FLERR, "fix bagnold/nve is for 2D systems only");
   if (!atom->rmass_flag) error->all(FLERR, "fix bagnold/nve needs per-atom masses (atom_style sphere)");
   time_integrate = 1;
+  scalar_flag = 1;  // f_ID: the builds this fix asked for
+  global_freq = 1;
+  extscalar = 0;
+  if (affine) {
+    force_reneighbor = 1;
+    next_reneighbor = -1;
+  }
+  h0[0] = h0[1] = h0[2] = c0[0] = c0[1] = 0.0;
+}
+
+FixBagnoldNVE::~FixBagnoldNVE()
+{
+  // LAMMPS checks again without this fix (at LAMMPS' end the neighbor class goes first)
+  if (neighbor && saved_once >= 0) neighbor->build_once = saved_once;
+  memory->destroy(dtfm);
+  memory->destroy(xhold);
 }
 
 int FixBagnoldNVE::setmask()
 {
-  return INITIAL_INTEGRATE | FINAL_INTEGRATE;
+  return INITIAL_INTEGRATE | FINAL_INTEGRATE | POST_NEIGHBOR;
 }
 
 void FixBagnoldNVE::init()
 {
   dtv = update->dt;
   dtf = 0.5 * update->dt * force->ftm2v;  // as fix nve
+  if (!affine) return;
+  // a run: LAMMPS' own distance check off (its builds come from next_reneighbor here), also in
+  // a later `run N pre no` (no init); a minimisation (no position update here): LAMMPS checks
+  // as it was told; the setting comes back when the fix goes
+  if (saved_once < 0) saved_once = neighbor->build_once;  // init() may come more than once
+  neighbor->build_once = update->whichflag == 1 ? 1 : saved_once;
+  if (update->whichflag == 1 && (!neighbor->dist_check || neighbor->every != 1 || neighbor->delay != 0))
+    error->all(FLERR, "fix bagnold/nve rebuild affine needs neigh_modify delay 0 every 1 check yes");
+  if (update->whichflag == 1 && !force->pair)
+    error->all(FLERR, "fix bagnold/nve rebuild affine needs a pair style (its cutoff)");
 }
 
 void FixBagnoldNVE::reset_dt()
 {
   init();
+  fill_dtfm();
+}
+
+void FixBagnoldNVE::fill_dtfm()
+{
+  // dtf / m_i of each local atom, fix nve's expression: the same bits as computing it in each
+  // half step; the atoms change order (sort, exchange) only at a build, so it is redone there
+  const int n = atom->nlocal;
+  if (atom->nmax > maxhold) {
+    maxhold = atom->nmax;
+    memory->destroy(dtfm);
+    memory->destroy(xhold);
+    memory->create(dtfm, maxhold, "bagnold/nve:dtfm");
+    memory->create(xhold, 2 * maxhold, "bagnold/nve:xhold");
+  }
+  const double *const rmass = atom->rmass;
+  for (int i = 0; i < n; i++) dtfm[i] = dtf / rmass[i];
+}
+
+void FixBagnoldNVE::setup_post_neighbor()
+{
+  post_neighbor();
+}
+
+void FixBagnoldNVE::post_neighbor()
+{
+  fill_dtfm();
+  if (!affine) return;
+  // the positions and the box of this build
+  const int n = atom->nlocal;
+  const double *const x = atom->x[0];
+  for (int i = 0; i < n; i++) {
+    xhold[2 * i] = x[3 * i];
+    xhold[2 * i + 1] = x[3 * i + 1];
+  }
+  h0[0] = domain->xprd;
+  h0[1] = domain->yprd;
+  h0[2] = domain->xy;
+  c0[0] = 0.5 * (domain->boxlo[0] + domain->boxhi[0] + domain->xy);  // the box centre
+  c0[1] = 0.5 * (domain->boxlo[1] + domain->boxhi[1]);
+  lastbuild = update->ntimestep;
+}
+
+double FixBagnoldNVE::compute_scalar()
+{
+  return static_cast<double>(nbuilds);
 }
 
 void FixBagnoldNVE::initial_integrate(int /*vflag*/)
 {
   const int n = atom->nlocal;
-  if (n == 0) return;
-  kick_drift(n, dtf, dtv, atom->x[0], atom->v[0], atom->f[0], atom->rmass);
+  if (!affine) {
+    if (n) kick_drift<0>(n, dtv, atom->x[0], atom->v[0], atom->f[0], dtfm, nullptr, nullptr, nullptr);
+    return;
+  }
+  // B = (h - h0) h0^-1, the affine displacement per unit position since the build (2D, upper
+  // triangular): columns (B00, 0) and (B01, B11)
+  const double lx = domain->xprd, ly = domain->yprd, xy = domain->xy;
+  double aff[5];
+  aff[0] = (lx - h0[0]) / h0[0];
+  aff[1] = ((xy - h0[2]) - (lx - h0[0]) * h0[2] / h0[0]) / h0[1];
+  aff[2] = (ly - h0[1]) / h0[1];
+  aff[3] = c0[0];
+  aff[4] = c0[1];
+  const double inf = std::numeric_limits<double>::infinity();
+  double loc[4] = {-inf, -inf, -inf, -inf}, all[4];
+  if (n) {
+    double *x = atom->x[0], *v = atom->v[0];
+    const double *f = atom->f[0];
+    if (aff[0] == 0.0 && aff[2] == 0.0) kick_drift<1>(n, dtv, x, v, f, dtfm, xhold, aff, loc);
+    else kick_drift<2>(n, dtv, x, v, f, dtfm, xhold, aff, loc);
+  }
+  MPI_Allreduce(loc, all, 4, MPI_DOUBLE, MPI_MAX, world);
+  // D: the diagonal of the bounding box of the non-affine displacements
+  const double wx = all[2] + all[0], wy = all[3] + all[1];
+  const double D = sqrt(wx * wx + wy * wy);
+  // |I - h0 h^-1| (Frobenius): entries 1 - lx0/lx, (lx0 xy / lx - xy0) / ly, 1 - ly0/ly
+  const double a00 = 1.0 - h0[0] / lx, a01 = (h0[0] * xy / lx - h0[2]) / ly, a11 = 1.0 - h0[1] / ly;
+  const double a = sqrt(a00 * a00 + a01 * a01 + a11 * a11);
+  const double cut = force->pair->cutforce, skin = neighbor->skin;
+  // no atom may have moved more than half the narrowest subdomain (its perpendicular widths, as
+  // Comm::setup measures them): |d| <= |na| + |B| |xh - c|, |xh - c| at most the half diagonal
+  // of the box at the build (the atoms were in it)
+  const double *hi = domain->h_inv;
+  const double wxs = 1.0 / (sqrt(hi[0] * hi[0] + hi[5] * hi[5] + hi[4] * hi[4]) * comm->procgrid[0]);
+  const double wys = 1.0 / (sqrt(hi[1] * hi[1] + hi[3] * hi[3]) * comm->procgrid[1]);
+  const double half = 0.5 * (wxs < wys ? wxs : wys);
+  const double nax = all[0] > all[2] ? all[0] : all[2], nay = all[1] > all[3] ? all[1] : all[3];
+  const double px = 0.5 * (h0[0] + fabs(h0[2])), py = 0.5 * h0[1];
+  const double b = sqrt(aff[0] * aff[0] + aff[1] * aff[1] + aff[2] * aff[2]);
+  const double dmax = sqrt(nax * nax + nay * nay) + b * sqrt(px * px + py * py);
+  if (D + a * (cut + D) >= skin || dmax >= half) {
+    next_reneighbor = update->ntimestep;  // Neighbor::decide() builds on this step
+    nbuilds++;
+    if (update->ntimestep - lastbuild == 1) neighbor->ndanger++;  // as LAMMPS counts them
+  }
 }
 
 void FixBagnoldNVE::final_integrate()
 {
   const int n = atom->nlocal;
   if (n == 0) return;
-  kick(n, dtf, atom->v[0], atom->f[0], atom->rmass);
+  kick(n, atom->v[0], atom->f[0], dtfm);
 }
