@@ -9,7 +9,8 @@ One invocation runs, side by side and interleaved, at N = 1024, 4096, 16384 and 
              the first scalar kernel (pair bagnold/ref), LAMMPS' fix nve and skin 0.3
              (plugin.previous_path);
 - tuned    : the deck `bagnoldwf run` renders today: pair bagnold (kernel auto: the packed
-             kernel, two neighbours at a time), fix bagnold/nve, the skin of
+             kernel, two neighbours at a time), fix bagnold/nve rebuild affine (the list
+             rebuilt from the motion relative to the box's affine deformation), the skin of
              neighbor.skin_for(rate, L, dt);
 
 all three under the plain `lmp` executable of the lammps wheel, on 1 MPI rank, and at N = 16384
