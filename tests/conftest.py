@@ -48,13 +48,20 @@ def boundary_config():
     rng = np.random.default_rng(1)
     vel = rng.normal(scale=0.05, size=(16, 2))
     pos, vel = wrap(pos, vel, L, L, xy, 0.0)
+    return disks(types, pos, vel, L, xy)
+
+
+def disks(types, pos, vel, L: float, xy: float) -> Config:
+    """Hand-placed disks of the model's two kinds (1 small: d 1, m 1; 2 big: d 1.4, m 1.96) in an
+    L x L box with tilt xy."""
+    types = np.asarray(types)
     return Config(
-        ids=np.arange(1, 17),
+        ids=np.arange(1, len(types) + 1),
         types=types,
         diameters=np.where(types == 1, 1.0, 1.4),
         masses=np.where(types == 1, 1.0, 1.96),
-        pos=pos,
-        vel=vel,
+        pos=np.asarray(pos, dtype=float),
+        vel=np.asarray(vel, dtype=float),
         Lx=L,
         Ly=L,
         xy=xy,

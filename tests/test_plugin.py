@@ -226,16 +226,7 @@ def _tuned_and_previous(tmp_path, lib, p: Params, start, kernel: str):
 
     out = []
     for kind in ("tuned", "previous"):
-        d = deck.render(
-            p,
-            start,
-            samples_file=str(tmp_path / f"{kind}.txt"),
-            final_data=str(tmp_path / f"{kind}.data"),
-            pair="plugin",
-            extra_vars={"plugin_lib": str(lib)},
-            outputs=("contacts", "dissipative"),
-        )
-        text = d.setup + d.runs
+        text = _plugin_deck(tmp_path, lib, p, start, kind, outputs=("contacts", "dissipative"))
         if kind == "previous":
             text = plugin.previous_path(text)
         else:
@@ -309,7 +300,7 @@ def test_affine_rebuild_lists_the_pairs_that_the_shear_brings_in(tmp_path, lib):
     (an image). Nothing else moves them, so only the bound's affine term |I - h0 h^-1| (cut + D)
     can trigger the builds that list them before they touch (without it: no build, both contacts
     missed, checked). The forces stay the reference's at every step, and both contacts form."""
-    from bagnoldwf.config import Config
+    from conftest import disks
 
     L, rate, dy = 10.0, 1e-2, (1.0, 0.7)
     dx = [np.sqrt(1.72**2 - h**2) for h in dy]  # the x gap: 1.72 apart
@@ -319,18 +310,7 @@ def test_affine_rebuild_lists_the_pairs_that_the_shear_brings_in(tmp_path, lib):
     rows = [[(k + 0.5) * L / 6, y] for y in (2.0, 7.2) for k in range(6)]
     pos = np.array(pairs + rows)
     vel = np.column_stack([rate * (pos[:, 1] - 0.5 * L), np.zeros(16)])
-    types = np.array([2] * 4 + [1] * 12)
-    cfg = Config(
-        ids=np.arange(1, 17),
-        types=types,
-        diameters=np.where(types == 1, 1.0, 1.4),
-        masses=np.where(types == 1, 1.0, 1.96),
-        pos=pos,
-        vel=vel,
-        Lx=L,
-        Ly=L,
-        xy=-4.5,
-    )
+    cfg = disks([2] * 4 + [1] * 12, pos, vel, L, xy=-4.5)
     p = Params(N=16, phi=0.15, rate=rate, strain=1.0, dt=0.1, sample_strain=0.01, skin=0.3)
     with engine(p, cfg, tmp_path, "plugin") as lmp:
         errors, builds, _, contacts = _forces_every_step(lmp, p, 550)
@@ -383,15 +363,7 @@ def test_affine_rebuild_builds_less_and_keeps_the_physics(tmp_path, lib):
     start = deck.DataStart(str(tmp_path / "start.data"), prep.Lx, prep.Ly, prep.xy, prep.strain)
     out = {}
     for rebuild in ("affine", "lammps"):
-        d = deck.render(
-            p,
-            start,
-            samples_file=str(tmp_path / f"{rebuild}.txt"),
-            final_data=str(tmp_path / f"{rebuild}.data"),
-            pair="plugin",
-            extra_vars={"plugin_lib": str(lib)},
-        )
-        text = (d.setup + d.runs).replace(
+        text = _plugin_deck(tmp_path, lib, p, start, rebuild).replace(
             '"bagnold/nve rebuild affine"', f'"bagnold/nve rebuild {rebuild}"'
         )
         log = tmp_path / f"{rebuild}.log"
@@ -425,6 +397,20 @@ def test_rebuild_option_errors(tmp_path, boundary_config, lib):
         lmp.command("neigh_modify every 2")
         with pytest.raises(Exception, match="needs neigh_modify delay 0 every 1 check yes"):
             lmp.command("run 1")
+
+
+def _plugin_deck(tmp_path, lib, p: Params, start, name: str, outputs=deck.DEFAULT_OUTPUTS) -> str:
+    """The plugin deck (setup and runs) of p from start, writing tmp_path/name.txt (samples)."""
+    d = deck.render(
+        p,
+        start,
+        samples_file=str(tmp_path / f"{name}.txt"),
+        final_data=str(tmp_path / f"{name}.data"),
+        pair="plugin",
+        extra_vars={"plugin_lib": str(lib)},
+        outputs=outputs,
+    )
+    return d.setup + d.runs
 
 
 def test_previous_path_refuses_a_stock_deck():
