@@ -12,8 +12,12 @@ bagnold/ref is the scalar kernel: the same loop; fix nve is LAMMPS' own):
     scalar + fix nve           the same at today's skin (neighbor.skin_for)
     blocked + fix bagnold/nve  the blocked kernel (the default before the packed one)
     packed + fix bagnold/nve   the packed kernel, LAMMPS' list trigger (rebuild lammps)
-    packed + rebuild affine    today's deck: the packed kernel, the list rebuilt from the motion
-                               relative to the box's affine deformation (fix bagnold/nve)
+    packed + rebuild affine    the packed kernel, the list rebuilt from the motion relative to
+                               the box's affine deformation (fix bagnold/nve)
+    + own ghost velocities     today's deck: that, with comm_modify vel no (LAMMPS sends the
+                               ghosts' positions, pair bagnold their vx, vy)
+
+all but the last with comm_modify vel yes (LAMMPS sends x, v and omega of the ghosts).
 
     python benchmarks/kernels.py --N 4096 --rate 1e-4 --rounds 8
 """
@@ -34,12 +38,13 @@ from bagnoldwf.model import Params
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import throughput  # noqa: E402  (the same prepared state as the throughput table)
 
-VARIANTS = {  # name: (kernel, integrator, skin; None: the deck's)
-    "previous path, skin 0.3": ("scalar", "nve", throughput.PREVIOUS_SKIN),
-    "scalar + fix nve": ("scalar", "nve", None),
-    "blocked + fix bagnold/nve": ("blocked", "bagnold/nve", None),
-    "packed + fix bagnold/nve": ("packed", "bagnold/nve", None),
-    "packed + rebuild affine": ("packed", "bagnold/nve rebuild affine", None),
+VARIANTS = {  # name: (kernel, integrator, skin (None: the deck's), ghost velocities from LAMMPS)
+    "previous path, skin 0.3": ("scalar", "nve", throughput.PREVIOUS_SKIN, "yes"),
+    "scalar + fix nve": ("scalar", "nve", None, "yes"),
+    "blocked + fix bagnold/nve": ("blocked", "bagnold/nve", None, "yes"),
+    "packed + fix bagnold/nve": ("packed", "bagnold/nve", None, "yes"),
+    "packed + rebuild affine": ("packed", "bagnold/nve rebuild affine", None, "yes"),
+    "+ own ghost velocities": ("packed", "bagnold/nve rebuild affine", None, "no"),
 }
 
 
@@ -72,8 +77,9 @@ def main() -> None:
             lmp.command("run 200 post no")
             res: dict[str, list[float]] = {k: [] for k in VARIANTS}
             for _ in range(a.rounds):
-                for name, (kernel, fix, skin) in VARIANTS.items():
+                for name, (kernel, fix, skin, vel) in VARIANTS.items():
                     lmp.command(f"neighbor {p.skin if skin is None else skin} bin")
+                    lmp.command(f"comm_modify vel {vel}")
                     lmp.command(f"pair_style bagnold {p.alpha} {p.k_d} kernel {kernel}")
                     lmp.command("unfix integrate")
                     lmp.command(f"fix integrate all {fix}")

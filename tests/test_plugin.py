@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import shutil
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -399,8 +400,42 @@ def test_rebuild_option_errors(tmp_path, boundary_config, lib):
             lmp.command("run 1")
 
 
-def _plugin_deck(tmp_path, lib, p: Params, start, name: str, outputs=deck.DEFAULT_OUTPUTS) -> str:
-    """The plugin deck (setup and runs) of p from start, writing tmp_path/name.txt (samples)."""
+def test_own_ghost_velocities_are_lammps_own_on_two_ranks(tmp_path, lib):
+    """The plugin decks' comm_modify vel no: pair bagnold sends the ghosts' vx, vy itself. On 2
+    ranks (ghosts from the other rank and across the sheared boundary, with its Lees-Edwards
+    velocity shift) the run is bit for bit the one where LAMMPS sends them (vel yes): samples
+    with the dissipative virial, and the end state."""
+    import subprocess
+    import sys
+
+    from bagnoldwf._mpiload import env_for_mpiexec, mpich_bin
+
+    lmp_exe = Path(sys.executable).parent / "lmp"
+    if mpich_bin() is None or not lmp_exe.exists():
+        pytest.skip("needs the mpich wheel's mpiexec and the lammps wheel's lmp")
+    p = Params(N=256, phi=0.85, rate=1e-2, strain=0.1, sample_strain=2e-3, seed=3)
+    start = deck.RandomStart(relax_iter=200)
+    out = []
+    for vel in ("no", "yes"):
+        outputs = ("contacts", "dissipative")
+        text = _plugin_deck(tmp_path, lib, p, start, vel, outputs=outputs, final=True)
+        assert text.count("comm_modify     vel no\n") == 1
+        text = text.replace("comm_modify     vel no\n", f"comm_modify     vel {vel}\n")
+        (tmp_path / f"{vel}.lmp").write_text(text)
+        cmd = [str(mpich_bin() / "mpiexec"), "-n", "2", str(lmp_exe), "-in", f"{vel}.lmp"]
+        cmd += ["-log", f"{vel}.log", "-screen", "none", "-nocite"]
+        r = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=env_for_mpiexec())
+        assert r.returncode == 0, r.stderr[-2000:]
+        out.append(((tmp_path / f"{vel}.txt").read_text(), (tmp_path / f"{vel}.data").read_text()))
+    assert len(out[0][0].splitlines()) > 40 and "pxy_dis" in out[0][0].splitlines()[0]
+    assert out[0] == out[1]
+
+
+def _plugin_deck(
+    tmp_path, lib, p: Params, start, name: str, outputs=deck.DEFAULT_OUTPUTS, final: bool = False
+) -> str:
+    """The plugin deck (setup and runs; final: and the end state's data file) of p from start,
+    writing tmp_path/name.txt (samples) and with final tmp_path/name.data."""
     d = deck.render(
         p,
         start,
@@ -410,7 +445,7 @@ def _plugin_deck(tmp_path, lib, p: Params, start, name: str, outputs=deck.DEFAUL
         extra_vars={"plugin_lib": str(lib)},
         outputs=outputs,
     )
-    return d.setup + d.runs
+    return d.text if final else d.setup + d.runs
 
 
 def test_previous_path_refuses_a_stock_deck():

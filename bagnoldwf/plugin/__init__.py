@@ -232,6 +232,7 @@ def choose() -> tuple[str, dict]:
 
 #: deck lines of the tuned plugin path and their counterparts on the previous one
 _PREVIOUS = (
+    ("comm_modify     vel no\n", "comm_modify     vel yes\n"),
     ("pair_style      bagnold ", "pair_style      bagnold/ref "),
     ("compute         uel all pair bagnold\n", "compute         uel all pair bagnold/ref\n"),
     (

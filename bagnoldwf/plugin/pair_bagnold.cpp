@@ -127,6 +127,7 @@ void PairBagnold::compute(int eflag, int vflag)
     PairBagnoldRef::compute(eflag, vflag);
     return;
   }
+  forward_velocities();
   // the flat table, from the tables init_one() filled (9 entries for 2 types: refilled each call)
   for (int i = 1; i < ntp1; i++)
     for (int j = 1; j < ntp1; j++) param[i * ntp1 + j] = {cutsq[i][j], dcut[i][j], kel[i][j], 0.0};

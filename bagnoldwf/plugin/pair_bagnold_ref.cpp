@@ -20,8 +20,9 @@ static constexpr int NDIS = 6;    // dissipative virial components in pvector[0.
 static constexpr int NEXTRA = 7;  // ... and the number of contacts in pvector[6]
 
 PairBagnoldRef::PairBagnoldRef(LAMMPS *lmp) :
-    Pair(lmp), alpha(2.0), kd(0.0), cdt(0), dcut(nullptr), kel(nullptr)
+    Pair(lmp), alpha(2.0), kd(0.0), cdt(0), own_vcomm(0), dcut(nullptr), kel(nullptr)
 {
+  comm_forward = 2;  // the ghost velocities (vx, vy) when this style sends them itself
   writedata = 0;
   restartinfo = 0;
   single_enable = 1;
@@ -111,8 +112,9 @@ void PairBagnoldRef::coeff(int narg, char **arg)
 void PairBagnoldRef::init_style()
 {
   if (domain->dimension != 2) error->all(FLERR, "pair_style bagnold is for 2D systems only");
-  if (!comm->ghost_velocity)
-    error->all(FLERR, "pair_style bagnold needs ghost velocities: use comm_modify vel yes");
+  // comm_modify vel yes: LAMMPS sends x, v (and omega) of the ghosts in one message; vel no: x
+  // alone, and this style sends vx, vy before each force evaluation (forward_velocities)
+  own_vcomm = !comm->ghost_velocity;
   Pair::init_style();  // a standard half neighbour list
 }
 
@@ -126,8 +128,56 @@ double PairBagnoldRef::init_one(int i, int j)
   return dcut[i][j];
 }
 
+void PairBagnoldRef::forward_velocities()
+{
+  if (own_vcomm) comm->forward_comm(this);
+}
+
+int PairBagnoldRef::pack_forward_comm(int n, int *list, double *buf, int pbc_flag, int *pbc)
+{
+  // AtomVec::pack_comm_vel's velocities, term by term: across a periodic boundary of a box that
+  // fix deform changes with remap v, the image moves with the box (h_rate), so the same bits
+  double **v = atom->v;
+  const int *mask = atom->mask;
+  int m = 0;
+  if (pbc_flag == 0 || !domain->deform_vremap) {
+    for (int i = 0; i < n; i++) {
+      const int j = list[i];
+      buf[m++] = v[j][0];
+      buf[m++] = v[j][1];
+    }
+  } else {
+    const double *h_rate = domain->h_rate;
+    const double dvx = pbc[0] * h_rate[0] + pbc[5] * h_rate[5] + pbc[4] * h_rate[4];
+    const double dvy = pbc[1] * h_rate[1] + pbc[3] * h_rate[3];
+    const int groupbit = domain->deform_groupbit;
+    for (int i = 0; i < n; i++) {
+      const int j = list[i];
+      if (mask[j] & groupbit) {
+        buf[m++] = v[j][0] + dvx;
+        buf[m++] = v[j][1] + dvy;
+      } else {
+        buf[m++] = v[j][0];
+        buf[m++] = v[j][1];
+      }
+    }
+  }
+  return m;
+}
+
+void PairBagnoldRef::unpack_forward_comm(int n, int first, double *buf)
+{
+  double **v = atom->v;
+  int m = 0;
+  for (int i = first; i < first + n; i++) {
+    v[i][0] = buf[m++];
+    v[i][1] = buf[m++];
+  }
+}
+
 void PairBagnoldRef::compute(int eflag, int vflag)
 {
+  forward_velocities();
   ev_init(eflag, vflag);
   const int dis = eflag_global || vflag_global;
   if (dis)

@@ -21,7 +21,11 @@
    pvector[0..5] (xx, yy, zz, xy, xz, yz; energy units, divide by the area for a pressure), read
    through `compute ID all pair bagnold` as c_ID[1..6]; pvector[6] (c_ID[7]) is the number of
    contacts (pairs with r < d_IJ), which spares the sampling a compute contact/atom and its own
-   neighbour-list build. pvector is filled on steps where the energy or the virial is tallied. Needs `comm_modify vel yes` (ghost velocities). */
+   neighbour-list build. pvector is filled on steps where the energy or the virial is tallied. The damping needs the
+   ghosts' velocities: with `comm_modify vel yes` LAMMPS sends them with the positions (and the
+   omega of atom style sphere, which frictionless disks never use); with `comm_modify vel no`
+   (the plugin decks) this style sends vx, vy itself before each force evaluation, as LAMMPS
+   would (the Lees-Edwards shift of fix deform remap v included, the same bits). */
 
 #ifdef PAIR_CLASS
 // clang-format off
@@ -48,14 +52,18 @@ class PairBagnoldRef : public Pair {
   double init_one(int, int) override;
   double single(int, int, int, int, double, double, double, double &) override;
   void *extract(const char *, int &) override;
+  int pack_forward_comm(int, int *, double *, int, int *) override;
+  void unpack_forward_comm(int, int, double *) override;
 
  protected:
   double alpha, kd;
   int cdt;        // 1: dissipation cdt (full relative velocity), 0: cdn (Eq. 3)
+  int own_vcomm;  // 1: comm_modify vel no, this style sends the ghost velocities
   double **dcut;  // contact distance d_IJ
   double **kel;   // elastic stiffness K_IJ = k_e / d_IJ^alpha
 
   void allocate();
+  void forward_velocities();  // the ghosts' vx, vy from their owners (own_vcomm only)
   int parse_dissipation(int narg, char **arg);  // strips `dissipation cdn|cdt`, returns narg
   template <int HERTZ, int EVFLAG, int DISFLAG, int CDT = 0> void eval();
 };
