@@ -188,12 +188,12 @@ void FixBagnoldNVE::fill_dtfm()
   // dtf / m_i of each local atom, fix nve's expression: the same bits as computing it in each
   // half step; the atoms change order (sort, exchange) only at a build, so it is redone there
   const int n = atom->nlocal;
-  if (atom->nmax > maxhold) {
+  if (atom->nmax > maxhold) {  // xhold: the positions of the last build (rebuild affine only)
     maxhold = atom->nmax;
     memory->destroy(dtfm);
     memory->destroy(xhold);
     memory->create(dtfm, maxhold, "bagnold/nve:dtfm");
-    memory->create(xhold, 2 * maxhold, "bagnold/nve:xhold");
+    if (affine) memory->create(xhold, 2 * maxhold, "bagnold/nve:xhold");
   }
   const double *const rmass = atom->rmass;
   for (int i = 0; i < n; i++) dtfm[i] = dtf / rmass[i];
