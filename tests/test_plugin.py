@@ -6,7 +6,6 @@ from __future__ import annotations
 import os
 import shutil
 from contextlib import contextmanager
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -262,7 +261,7 @@ def _plain_steps(lmp) -> None:
 @pytest.mark.parametrize(
     "case",
     [
-        dict(N=64, phi=0.84, rate=1e-2, skin=0.1),  # fast affine motion: most builds from the tilt
+        dict(N=64, phi=0.84, rate=1e-2, skin=0.1),  # dense: builds from the non-affine motion
         dict(N=256, phi=0.6, rate=3e-2, skin=0.3),  # looser, a larger box
         dict(
             N=128,
@@ -322,9 +321,9 @@ def test_affine_rebuild_lists_the_pairs_that_the_shear_brings_in(tmp_path, lib):
 
 def _forces_every_step(lmp, p: Params, steps: int):
     """Run `steps` plain steps (nothing tallies), comparing at each (and at the setup) the pair
-    forces with bagnold.reference from all pairs: (errors, the fix's builds so far, Ly, the
-    pairs in contact as (i, j) in id order), one entry per force evaluation. The error is relative to the largest force, but
-    not below 1e-12 k_e/d_s absolute (round-off of the positions)."""
+    forces with bagnold.reference from all pairs: (errors, the fix's builds so far, Ly, the pairs
+    in contact as (i, j) in id order), one entry per force evaluation. The error is relative to
+    the largest force, but not below 1e-12 k_e/d_s absolute (round-off of the positions)."""
     from running import ref_params
 
     from bagnoldwf import reference as R
@@ -405,14 +404,6 @@ def test_own_ghost_velocities_are_lammps_own_on_two_ranks(tmp_path, lib):
     ranks (ghosts from the other rank and across the sheared boundary, with its Lees-Edwards
     velocity shift) the run is bit for bit the one where LAMMPS sends them (vel yes): samples
     with the dissipative virial, and the end state."""
-    import subprocess
-    import sys
-
-    from bagnoldwf._mpiload import env_for_mpiexec, mpich_bin
-
-    lmp_exe = Path(sys.executable).parent / "lmp"
-    if mpich_bin() is None or not lmp_exe.exists():
-        pytest.skip("needs the mpich wheel's mpiexec and the lammps wheel's lmp")
     p = Params(N=256, phi=0.85, rate=1e-2, strain=0.1, sample_strain=2e-3, seed=3)
     start = deck.RandomStart(relax_iter=200)
     out = []
@@ -420,12 +411,12 @@ def test_own_ghost_velocities_are_lammps_own_on_two_ranks(tmp_path, lib):
         outputs = ("contacts", "dissipative")
         text = _plugin_deck(tmp_path, lib, p, start, vel, outputs=outputs, final=True)
         assert text.count("comm_modify     vel no\n") == 1
-        text = text.replace("comm_modify     vel no\n", f"comm_modify     vel {vel}\n")
-        (tmp_path / f"{vel}.lmp").write_text(text)
-        cmd = [str(mpich_bin() / "mpiexec"), "-n", "2", str(lmp_exe), "-in", f"{vel}.lmp"]
-        cmd += ["-log", f"{vel}.log", "-screen", "none", "-nocite"]
-        r = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, env=env_for_mpiexec())
-        assert r.returncode == 0, r.stderr[-2000:]
+        wd = tmp_path / vel
+        wd.mkdir()
+        wd.joinpath("deck.lmp").write_text(
+            text.replace("comm_modify     vel no\n", f"comm_modify     vel {vel}\n")
+        )
+        runner._execute_mpi(wd, 2, ())  # as bagnoldwf.run(..., ranks=2) runs a deck
         out.append(((tmp_path / f"{vel}.txt").read_text(), (tmp_path / f"{vel}.data").read_text()))
     assert len(out[0][0].splitlines()) > 40 and "pxy_dis" in out[0][0].splitlines()[0]
     assert out[0] == out[1]
