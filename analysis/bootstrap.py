@@ -29,9 +29,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .errors import AnalysisError
-from .exponents import derived_with_gradients
 from .profile import omega_profile
-from .result import DERIVED, FitResult, unneeded_message, unresolved_message
+from .result import DERIVED, FitResult, unneeded_message, unresolved_message, with_derived
 from .selection import fit_with_selection, trial_rank, window_mask
 
 LEVEL = 0.6827  # the 1-sigma content of a Gaussian
@@ -92,17 +91,6 @@ class Bootstrap:
     def summary(self) -> dict:
         return {"n": self.n, "seed": self.seed, "failed_fraction": self.failed_fraction,
                 "n_failed": self.n_failed, "level": LEVEL}  # fmt: skip
-
-
-def _with_derived(theta: np.ndarray, names: tuple) -> np.ndarray:
-    """theta followed by beta, y, a, omega_nu, b (NaN where undefined)."""
-    q, s = theta[1], theta[2]
-    w = theta[names.index("omega_z")] if "omega_z" in names else None
-    extra = np.full(len(DERIVED), np.nan)
-    if np.isfinite(q) and np.isfinite(s) and s != 0 and q != 2:
-        d = derived_with_gradients(q, s, w)
-        extra = np.array([d[k][0] if k in d else np.nan for k in DERIVED])
-    return np.concatenate([theta, extra])
 
 
 def _replicas(job) -> np.ndarray:
@@ -169,22 +157,14 @@ def bootstrap_fit(
     base = window_mask(fit.data, fit.rate_max, fit.phi_min, fit.phi_max)
     seeds = np.random.SeedSequence(seed).spawn(n)
     chunks = np.array_split(np.arange(n), workers)
-    draws = {}
-    for k, vals in (fixed_samples or {}).items():
-        vals = np.asarray(vals, float)
-        vals = vals[np.isfinite(vals)]
-        if k not in fit.fixed or vals.size == 0:
-            raise AnalysisError(
-                f"fixed_samples: {k!r} must be a fixed parameter with finite samples"
-            )
-        draws[k] = np.resize(vals, n)
+    draws = _fixed_draws(fit, fixed_samples, n)
     starts = [np.asarray(fit.params, float), *fit.rivals]
     jobs = [(fit.spec, starts, free, fit.data, base, fit.x_max, [seeds[i] for i in c],
              {k: v[c] for k, v in draws.items()} or None)
             for c in chunks]  # fmt: skip
     theta = np.concatenate(run_replicas(jobs, workers))
     ok = np.all(np.isfinite(theta), axis=1)
-    samples = np.array([_with_derived(t, fit.names) for t in theta[ok]]).reshape(ok.sum(), -1)
+    samples = np.array([with_derived(t, fit.names) for t in theta[ok]]).reshape(ok.sum(), -1)
     boot = Bootstrap(n, seed, fit.names + DERIVED, samples, int((~ok).sum()))
     warnings = list(fit.warnings)
     if boot.failed_fraction > 0.1:
@@ -195,6 +175,27 @@ def bootstrap_fit(
     prof = omega_profile(fit) if profile else None
     out = replace(fit, boot=boot, profile=prof, warnings=tuple(warnings))
     out = replace(out, stderr=np.array([out.error(k) for k in fit.names]))
+    return _with_bootstrap_message(out, fit)
+
+
+def _fixed_draws(fit: FitResult, fixed_samples: dict | None, n: int) -> dict:
+    """name -> n values (``fixed_samples`` cycled, non-finite ones dropped) for each fixed
+    parameter that has a distribution."""
+    draws = {}
+    for k, vals in (fixed_samples or {}).items():
+        vals = np.asarray(vals, float)
+        vals = vals[np.isfinite(vals)]
+        if k not in fit.fixed or vals.size == 0:
+            raise AnalysisError(
+                f"fixed_samples: {k!r} must be a fixed parameter with finite samples"
+            )
+        draws[k] = np.resize(vals, n)
+    return draws
+
+
+def _with_bootstrap_message(out: FitResult, fit: FitResult) -> FitResult:
+    """``out`` (``fit`` with its bootstrap) with the message and warning of its correction's
+    status by the bootstrap intervals."""
     if out.correction_resolved is False:
         msg = unresolved_message(out.value("omega_z"), out.error("omega_z"), "bootstrap")
         out = replace(out, message=msg, warnings=out.warnings + (UNRESOLVED_WARNING,))

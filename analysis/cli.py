@@ -9,17 +9,24 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
+
+from . import paper
 from .errors import AnalysisError
 from .exponents import exponents_from_beta_y
 from .fit import F2_PRIOR, fit_scaling
-from .hardcore import hardcore_analysis
+from .hardcore import I_MAX, hardcore_analysis
+from .report import README_BEGIN, README_END, write_report
+from .report_markdown import render_markdown
+from .report_numbers import DEFAULT_BOOTSTRAP
 from .scan import DEFAULT_X_MAX, scan
 from .table import load_table
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
-DEFAULT_FIT_X_MAX = 0.4  # the paper's working window (Sec. V A)
+DEFAULT_FIT_X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
 
 
 def _float_or_none(s: str):
@@ -133,7 +140,7 @@ def _main_scan(a) -> int:
         out.mkdir(parents=True, exist_ok=True)
         res.to_frame().to_csv(out / "scan.csv", index=False)
         (out / "verdict.json").write_text(json.dumps(res.verdict, indent=1, allow_nan=False))
-        from .figures import fig_scan
+        from .figures import fig_scan  # matplotlib-heavy: only where plots are asked for
 
         for m in {f.model for f in res.fits}:
             for which in ("params", "exponents") + (("omega",) if m == "corrections" else ()):
@@ -190,7 +197,7 @@ def _scaling_fits(table, a, lo, hi) -> tuple[dict, dict]:
 
 
 def _main_figures(a) -> int:
-    from .figures import make_all
+    from .figures import make_all  # matplotlib-heavy: imported here to keep start-up fast
 
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
@@ -274,7 +281,7 @@ def _add_hardcore(sub) -> None:
     h.add_argument("--phi-mu", type=float, help="phi for mu(rate), Eq. (38)")
     h.add_argument("--phi-J", type=float, help="fix phi_J in Eq. (32) and use it to choose phi-mu")
     h.add_argument("--tol-sigma", type=float, default=2.0)
-    h.add_argument("--I-max", type=float, default=1e-2)
+    h.add_argument("--I-max", type=float, default=I_MAX)
     h.set_defaults(func=_main_hardcore)
 
 
@@ -296,10 +303,34 @@ def _add_figures(sub) -> None:
     g.set_defaults(func=_main_figures)
 
 
-def _add_report(sub) -> None:
-    from .report import add_parser  # report.py owns its arguments and its _main
+def _main_report(a) -> int:
+    t0 = time.perf_counter()
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # LM probes far out
+        nums = write_report(a.table, a.out, bootstrap=a.bootstrap, seed=a.seed,
+                            workers=a.workers, report=a.report, readme=a.readme,
+                            fss=a.fss)  # fmt: skip
+    print(render_markdown(nums))
+    note = "refreshed" if nums["report_updated"] else "absent, not written (its prose is by hand)"
+    print(f"numbers.json, numbers.md and {len(nums['figures'])} figures in {a.out}; REPORT.md "
+          f"{note}; {time.perf_counter() - t0:.0f} s", file=sys.stderr)  # fmt: skip
+    return 0
 
-    add_parser(sub)
+
+def _add_report(sub) -> None:
+    r = sub.add_parser("report", help="a campaign's figures, numbers.json and REPORT.md's numbers")
+    r.add_argument("table", help="the shipped table.csv (quoted as given in every command)")
+    r.add_argument("--out", required=True, help="folder for figures, numbers.json, numbers.md")
+    r.add_argument("--report", help="REPORT.md whose generated block to refresh (default: "
+                   "OUT/REPORT.md, if it exists)")  # fmt: skip
+    r.add_argument("--bootstrap", type=int, default=DEFAULT_BOOTSTRAP, metavar="N",
+                   help=f"bootstrap replicas per fit (default {DEFAULT_BOOTSTRAP})")  # fmt: skip
+    r.add_argument("--seed", type=int, default=0, help="seed of every fit's bootstrap")
+    r.add_argument("--readme", help=f"also refresh the Results table between {README_BEGIN} and "
+                   f"{README_END} in this file (the repository's README.md)")  # fmt: skip
+    r.add_argument("--workers", type=int, help="bootstrap processes (default: all cores)")
+    r.add_argument("--fss", metavar="TABLE", help="a companion table at another N on some of the "
+                   "same state points: the finite-size check and Fig. 17")  # fmt: skip
+    r.set_defaults(func=_main_report)
 
 
 def _parser() -> argparse.ArgumentParser:

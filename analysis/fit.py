@@ -179,6 +179,29 @@ def fit_scaling(
     """
     table = load_table(table)
     _check_args(observable, rate_max, x_max, phi_min, phi_max, n_starts, bootstrap)
+    mdl = _model(model, order, order2, f2_prior, x_max)
+    start, fixed = _known(mdl, start), _known(mdl, fixed)
+    if omega_z_from is not None:
+        fixed = {**fixed, "omega_z": _borrowed_omega_z(mdl, omega_z_from, fixed)}
+    data = _observable_data(table, observable, mdl, drop_invalid)
+    window = dict(rate_max=rate_max, x_max=x_max, phi_min=phi_min, phi_max=phi_max)
+    free = np.array([n not in fixed for n in mdl.names])
+    ctx = dict(mdl=mdl, observable=observable, free=free, fixed=fixed, window=window, data=data)
+    lead_kw = dict(table=table, n_starts=n_starts, drop_invalid=drop_invalid, order=order)
+    res = _best_fit(ctx, start, leading, lead_kw, max_selection_iter)
+    if isinstance(res, str):
+        return _failed(res, **ctx)
+    if omega_z_from is None:
+        return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
+    res = _with_borrowed_errors(res, mdl, omega_z_from)
+    if not bootstrap:
+        return res
+    return bootstrap_fit(res, bootstrap, seed=seed, workers=workers,
+                         fixed_samples={"omega_z": _omega_z_samples(omega_z_from, bootstrap, seed)})  # fmt: skip
+
+
+def _model(model: str, order, order2, f2_prior, x_max):
+    """The model object of ``model``, with the f2 prior (corrections form) if ``f2_prior``."""
     if f2_prior is not None and not (np.isfinite(f2_prior) and f2_prior >= 0):
         raise AnalysisError(
             f"f2_prior must be a finite width >= 0 (0 or None: off), got {f2_prior}"
@@ -186,50 +209,51 @@ def fit_scaling(
     mdl = make_model(model, order=order, order2=order2)
     if f2_prior and mdl.key == "corrections":
         mdl = replace(mdl, prior_width=float(f2_prior), prior_x=float(x_max or 1.0))
-    start, fixed = _known(mdl, start), _known(mdl, fixed)
-    if omega_z_from is not None:
-        fixed = {**fixed, "omega_z": _borrowed_omega_z(mdl, omega_z_from, fixed)}
+    return mdl
+
+
+def _observable_data(table, observable: str, mdl, drop_invalid: bool):
     data = observable_data(table, observable, drop_invalid=drop_invalid)
-    if model == "log" and np.any(data.rate >= 1):
+    if mdl.key == "log" and np.any(data.rate >= 1):
         raise AnalysisError("the log form Eq. (47) needs rate < 1 (|ln rate| > 0)")
+    return data
+
+
+def _best_fit(ctx: dict, start, leading, lead_kw, max_iter) -> FitResult | str:
+    """The best fit of the window (``ctx``: what :func:`_result` takes) with its rivals and, for
+    the corrections form, the leading fit of the same window; or a string saying why none."""
+    mdl, data, free, fixed, window = (ctx[k] for k in ("mdl", "data", "free", "fixed", "window"))
     ln_r = np.log(data.rate)
-    window = dict(rate_max=rate_max, x_max=x_max, phi_min=phi_min, phi_max=phi_max)
-    base = window_mask(data, rate_max, phi_min, phi_max)
-    free = np.array([n not in fixed for n in mdl.names])
-    ctx = dict(mdl=mdl, observable=observable, free=free, fixed=fixed, window=window, data=data)
+    base = window_mask(data, window["rate_max"], window["phi_min"], window["phi_max"])
     if base.sum() <= free.sum():
-        msg = (
+        return (
             f"too few points in the window: {int(base.sum())} for {int(free.sum())} free parameters"
         )
-        return _failed(msg, **ctx)
-    lead_kw = dict(table=table, n_starts=n_starts, drop_invalid=drop_invalid, order=order)
     if mdl.key != "leading" and leading is None:
         leading = _leading_of(mdl, data, start, fixed, window, lead_kw)
-    starts = _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window)
+    starts = _starts(mdl, data, ln_r, base, start, fixed, lead_kw["n_starts"], leading, window)
     if isinstance(starts, str):
-        return _failed(starts, **ctx)
-    best, trials = _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max,
-                               max_selection_iter)  # fmt: skip
+        return starts
+    best, trials = _best_trial(starts, mdl, fixed, free, data, ln_r, base, window["x_max"],
+                               max_iter)  # fmt: skip
     res = replace(_result(best, **ctx), rivals=_rivals(mdl, best, trials))
     if mdl.key == "corrections" and leading.converged:
         res = replace(res, leading=leading)  # joined into bootstrap intervals where unresolved
         if res.converged and res.correction_resolved and res.correction_needed is False:
             res = replace(res, message=unneeded_message(res.correction_gain, "covariance"))
-    if omega_z_from is None:
-        return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
-    # the covariance errors of omega/z (and of what is derived from it) are the source fit's
-    iw, ew = mdl.names.index("omega_z"), omega_z_from.error("omega_z")
+    return res
+
+
+def _with_borrowed_errors(res: FitResult, mdl, src: FitResult) -> FitResult:
+    """``res`` with omega/z held at ``src``'s: the covariance errors of omega/z (and of what is
+    derived from it) are the source fit's, and a note says so."""
+    iw, ew = mdl.names.index("omega_z"), src.error("omega_z")
     stderr, cov = res.stderr.copy(), res.cov.copy()
     stderr[iw], cov[iw, iw] = ew, ew**2
-    res = replace(
-        res, stderr=stderr, cov=cov, warnings=res.warnings + (omega_z_note(omega_z_from),)
-    )
+    res = replace(res, stderr=stderr, cov=cov, warnings=res.warnings + (omega_z_note(src),))
     if res.converged and res.correction_resolved is False:
         res = replace(res, message=unresolved_message(res.value("omega_z"), ew, "covariance"))
-    if not bootstrap:
-        return res
-    return bootstrap_fit(res, bootstrap, seed=seed, workers=workers,
-                         fixed_samples={"omega_z": _omega_z_samples(omega_z_from, bootstrap, seed)})  # fmt: skip
+    return res
 
 
 def _borrowed_omega_z(mdl, src: FitResult, fixed: dict) -> float:

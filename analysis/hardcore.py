@@ -19,12 +19,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pandas as pd
 
-from . import lsq
+from . import lsq, paper
 from .errors import AnalysisError
 from .table import load_table
 
 TOL_SIGMA = 2.0
-I_MAX = 1e-2
+I_MAX = paper.HARDCORE_I_MAX
 
 
 @dataclass(frozen=True)
@@ -262,11 +262,14 @@ def fit_friction_rate(table, phi: float, *, rate_max: float | None = None) -> La
                   rule=f"rows at phi = {phi}")  # fmt: skip
 
 
+_A, _BETA = paper.HARDCORE["a"][0], paper.TABLE_I["beta"]
 DILATANCY_BIAS = (
     "known bias (Sec. V D): the hard-core points are not close enough to phi_J to do without the "
     "correction to scaling, so this fit gives a too large a and a too small beta = 2/a (the paper: "
-    "a = 0.526, beta = 3.8 against 5.0 +- 0.4 from the scaling fit) and a phi_J slightly below the "
-    "scaling one (0.84314 against 0.84335); quote beta and phi_J from the corrections fit"
+    f"a = {_A:g}, beta = {2 / _A:.1f} against {_BETA[0]:.1f} +- {_BETA[1]:g} from the scaling fit) "
+    "and a phi_J slightly below the scaling one "
+    f"({paper.HARDCORE['dilatancy_phi_J'][0]:g} against {paper.TABLE_I['phi_J'][0]:g}); quote beta "
+    "and phi_J from the corrections fit"
 )
 
 

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import AnalysisError
+
 _EXP_CLIP = 700.0  # exp(700) ~ 1e304: far outside any physical stress, still finite in float64
 
 
@@ -233,8 +235,6 @@ def make_model(kind: str, *, order: int | None = None, order2: int | None = None
 
     Defaults follow the paper: 5 for Eq. (35) and (47), (4, 3) for Eq. (36).
     """
-    from .errors import AnalysisError
-
     if kind == "leading":
         return LeadingModel(order=5 if order is None else order)
     if kind == "corrections":

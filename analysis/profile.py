@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .result import DERIVED, OMEGA_Z_OPEN
+from .result import DERIVED, OMEGA_Z_OPEN, with_derived
 from .selection import fit_with_selection
 
 STEP = 0.15  # ln omega/z per profile step (below OMEGA_Z_LINEAR: steps of that size, linear)
@@ -106,8 +106,6 @@ def _next(w: float, direction: int) -> float:
 
 def omega_profile(fit) -> Profile | None:
     """The profile of ``fit`` (a converged corrections fit with omega/z free), or None."""
-    from .bootstrap import _with_derived  # the same derived exponents as the replicas
-
     if (fit.model != "corrections" or not fit.converged or "omega_z" in fit.fixed
             or fit.spec is None or fit.data is None):  # fmt: skip
         return None
@@ -139,7 +137,7 @@ def omega_profile(fit) -> Profile | None:
     omega = np.array([r[0] for r in rows])
     chi2 = np.array([r[1] for r in rows])
     delta = chi2 - chi2.min()  # the walk may find a lower valley than the best fit's
-    samples = np.array([_with_derived(r[2], fit.names) for r in rows])
+    samples = np.array([with_derived(r[2], fit.names) for r in rows])  # as the replicas'
     return Profile(fit.names + DERIVED, omega, delta, samples)
 
 

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
-from .exponents import derived_exponents
+from .exponents import derived_exponents, derived_with_gradients
 from .table import ObservableData
 
 P_ACCEPT = 0.01  # chi2 p-value below this: the form (or the errors) fail in this window
@@ -247,6 +247,18 @@ class FitResult:
             profile=None if self.profile is None else self.profile.summary(),
             spans_leading=self.spans_leading,
         )  # fmt: skip
+
+
+def with_derived(theta: np.ndarray, names: tuple) -> np.ndarray:
+    """theta followed by the DERIVED exponents beta, y, a, omega_nu, b (NaN where undefined):
+    one row of a bootstrap replica's or an omega/z profile point's samples."""
+    q, s = theta[1], theta[2]
+    w = theta[names.index("omega_z")] if "omega_z" in names else None
+    extra = np.full(len(DERIVED), np.nan)
+    if np.isfinite(q) and np.isfinite(s) and s != 0 and q != 2:
+        d = derived_with_gradients(q, s, w)
+        extra = np.array([d[k][0] if k in d else np.nan for k in DERIVED])
+    return np.concatenate([theta, extra])
 
 
 def unneeded_message(gain: float, errors: str) -> str:

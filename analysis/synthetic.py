@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from . import paper
 from .models import corrections_form, log_form, scaling_variable
 
 RATES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8)
@@ -142,6 +143,6 @@ def synthetic_table(
     df = pd.DataFrame(cols)
     df["mu"] = df["sigma"] / df["p"]
     df["mu_err"] = np.abs(df["mu"]) * np.hypot(rel, rel)
-    df["N"] = 262144
+    df["N"] = paper.N
     df["strain"] = np.clip(10.0 * (rate / 1e-5) ** 0.3, 0.5, 30.0)
     return df.sort_values(["phi", "rate"]).reset_index(drop=True)

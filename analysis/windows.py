@@ -1,9 +1,9 @@
 """Default data windows that follow the paper (Sec. V A, Figs. 4, 5), each overridable.
 
 * phi window: the paper fits only 0.838 <= phi <= 0.846 around its phi_J = 0.84335, i.e. from
-  phi_J - 0.00535 to phi_J + 0.00265 (``PAPER_PHI_WINDOW``). For another table the same offsets
-  are taken around a first estimate of phi_J: the leading fit of p over all rates with |x| <= 0.4
-  (``default_phi_window``), clipped to the table's phi range.
+  phi_J - 0.00535 to phi_J + 0.00265 (:data:`.paper.PHI_WINDOW`). For another table the same
+  offsets are taken around a first estimate of phi_J: the leading fit of p over all rates with
+  |x| <= 0.4 (``default_phi_window``), clipped to the table's phi range.
 * collapse window (Fig. 5): the paper draws the collapse from its narrowest good window,
   rate_max = 5e-6 and x_max = 0.4; ``collapse_rate_max`` takes the smallest rate_max of the table
   that still leaves ``MIN_POINTS_PER_PARAM`` points per parameter of the leading fit in the
@@ -14,15 +14,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import paper
+from .errors import AnalysisError
 from .fit import fit_scaling
 from .selection import select
 from .table import load_table, observable_data
 
-PAPER_PHI_J = 0.84335
-PAPER_PHI_WINDOW = (0.838, 0.846)
-PHI_BELOW = PAPER_PHI_J - PAPER_PHI_WINDOW[0]  # 0.00535
-PHI_ABOVE = PAPER_PHI_WINDOW[1] - PAPER_PHI_J  # 0.00265
-COLLAPSE_X_MAX = 0.4
+PHI_BELOW = paper.PHI_J - paper.PHI_WINDOW[0]  # 0.00535
+PHI_ABOVE = paper.PHI_WINDOW[1] - paper.PHI_J  # 0.00265
+COLLAPSE_X_MAX = paper.X_MAX  # Fig. 5's x_max
 MIN_POINTS_PER_PARAM = 5
 MIN_RATES = 4
 
@@ -45,13 +45,11 @@ def default_phi_window(table, observable: str = "p") -> tuple[float | None, floa
 
 def parse_phi_window(spec: str | None, table) -> tuple[float | None, float | None]:
     """'auto' (default_phi_window), 'paper' (0.838-0.846), 'all' or 'lo,hi'."""
-    from .errors import AnalysisError
-
     spec = (spec or "auto").strip().lower()
     if spec == "auto":
         return default_phi_window(table)
     if spec == "paper":
-        return PAPER_PHI_WINDOW
+        return paper.PHI_WINDOW
     if spec in ("all", "none"):
         return None, None
     try:

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import effects, samples
+from . import samples, scene
 from .model import D_SMALL, K_E, M_SMALL, Params
+from .options import OUTPUTS, PAIR_BLOCKS, RunOptions
 
 # lammps_inputs/ at the top of the repository; bagnoldwf/lammps_inputs links to it, so a wheel
 # install carries the templates as package data
@@ -28,31 +29,7 @@ SAFE_PATH = re.compile(r"^[A-Za-z0-9_./+-]+$")  #: the file paths a deck takes (
 #: disk that corresponds to an overlap of ~half a diameter on every contact, is a blow-up.
 KE_FACTOR, KE_FLOOR = 100.0, 1.0
 UEL_MAX = 0.5
-
-
-#: optional outputs a scene switches on by name: name -> one line of help (the sample columns
-#: each adds are declared in samples.COLUMNS)
-OUTPUTS: dict[str, str] = {
-    "contacts": "number of contacts per sample (contact-number statistics)",
-    "dissipative": "damping part of the pressure tensor, Eq. (3) forces (pxx_dis, pyy_dis, pxy_dis)",
-    "kinetic": "kinetic pressure tensor relative to the affine flow (pxx_kin, pyy_kin, pxy_kin)",
-    "movie": "configuration dumps (id type x y) every movie_strain, for a movie",
-}
-DEFAULT_OUTPUTS = ("contacts",)
-#: physical effects a scene can change, for `bagnoldwf scenes`
-EFFECTS = {
-    "alpha": "elastic exponent, Eq. (1): 2 harmonic (default), 2.5 Hertzian (plugin pair style)",
-    "Q": "elasticity parameter Q = sqrt(m_s k_e)/(k_d d_s), Eq. (6): damping k_d = 1/Q (default 1)",
-    "size_ratio": "big/small diameter ratio (default 1.4); masses stay proportional to area",
-    "dissipation": "CDn (default): normal contact damping, Eq. (3), Bagnoldian; CDt: damping of "
-    "the full relative velocity at contact, Bagnoldian for nearly elastic collisions (large Q), "
-    "Newtonian at Q = 1; RD: reservoir damping relative to the affine flow, no contact damping, "
-    "Newtonian (CDt, RD: stock deck)",
-    "ensemble": "volume (default): fixed box at phi; pressure: the box height holds the elastic "
-    "normal pressure p_yy at --pressure (phi measured, its mean and error in the table)",
-    "pressure": "target elastic normal pressure p_yy of --ensemble pressure (k_e/d_s^2)",
-    "barostat_strain": "coupling time tau_b = barostat_strain/rate of --ensemble pressure (default 1)",
-}
+MOVIE_STRAIN = 0.05  #: strain between the frames of the "movie" output
 
 
 def _sample_fix(outputs) -> str:
@@ -63,12 +40,6 @@ def _sample_fix(outputs) -> str:
         f'fix             sample all print ${{sample_every}} "{body}" ${{samples_mode}} '
         f'${{samples_file}} screen no title "{title}"\n'
     )
-
-
-PAIR_BLOCKS = {
-    "harmonic",
-    "plugin",
-}  #: contact-force blocks known to reproduce Eqs. (2), (3) exactly
 
 
 def plugin_values(p: Params) -> dict[str, str]:
@@ -130,6 +101,20 @@ class RestartStart:
 
 
 @dataclass(frozen=True)
+class Files:
+    """The files a deck names, relative to the folder LAMMPS runs in (or absolute; SAFE_PATH),
+    and what the engine offers: ``plugin_lib``, the compiled pair-style library (None: the stock
+    deck only); ``checkpoints``: write a checkpoint every RunOptions.checkpoint_strain."""
+
+    samples: str = "samples.txt"
+    final: str = "final.data"
+    ckpt_prefix: str = "ckpt"
+    movie: str = "movie.dump"
+    plugin_lib: str | None = None
+    checkpoints: bool = False
+
+
+@dataclass(frozen=True)
 class Deck:
     """A rendered deck: ``setup`` (everything before the first run), ``runs`` and ``final``."""
 
@@ -138,6 +123,7 @@ class Deck:
     final: str
     segments: tuple[int, ...]
     schedule: tuple[Segment, ...] = ()
+    pair: str = "harmonic"  #: the contact-force block the deck uses (resolve_pair)
 
     @property
     def text(self) -> str:
@@ -314,7 +300,7 @@ def render_runs(
     checked: bool = False,
 ) -> str:
     """The run section: segments[first:] with their flips and checkpoints. checked (the pressure
-    ensemble): a flip is tested after every segment instead of scheduled (effects.py)."""
+    ensemble): a flip is tested after every segment instead of scheduled (scene.py)."""
     out = [
         "# --- run: segments between tilt flips (tilt -> tilt - Lx after the velocity shift) and checkpoints"
     ]
@@ -339,9 +325,9 @@ def render_runs(
 def pressure_schedule(
     Lx: float, Ly: float, p: Params, checkpoint_every: int | None = None
 ) -> tuple[bool, list[Segment]]:
-    """The pressure ensemble's segments (effects.check_segments) cut at the checkpoints; flips are
+    """The pressure ensemble's segments (scene.check_segments) cut at the checkpoints; flips are
     tested after each segment, none is scheduled. Returns (False, segments) like :func:`schedule`."""
-    segs = effects.check_segments(Lx, Ly, p.rate, p.dt, p.nsteps)
+    segs = scene.check_segments(Lx, Ly, p.rate, p.dt, p.nsteps)
     cut = set(np.cumsum(segs)[:-1].tolist())
     ckpt = set(range(checkpoint_every, p.nsteps, checkpoint_every)) if checkpoint_every else set()
     out, prev = [], 0
@@ -361,9 +347,9 @@ def _pair_block(p: Params, pair: str, outputs: tuple[str, ...]) -> str:
     if p.alpha != 2 and pair == "harmonic":
         raise DeckError("alpha=2.5 (Hertzian) needs pair='plugin'; the stock deck is harmonic only")
     try:  # the effects (dissipation, ensemble): their blocks, and what they cannot do
-        effects.check_outputs(p, outputs)
-        return effects.pair_block(p, pair)
-    except effects.EffectError as e:
+        scene.check_outputs(p, outputs)
+        return scene.pair_block(p, pair)
+    except scene.EffectError as e:
         raise DeckError(str(e)) from None
 
 
@@ -386,7 +372,7 @@ def _blocks(p: Params, start, pair: str, pair_block: str, outputs) -> list[str]:
     blocks = ["header", kind[type(start)], pair_block]
     if isinstance(start, RandomStart):
         blocks.append("relax")
-    blocks += [*effects.extra_blocks(p, pair), effects.shear_block(p)]  # after relax: shear forces
+    blocks += [*scene.extra_blocks(p, pair), scene.shear_block(p)]  # after relax: shear forces
     for o in outputs:
         name = f"out_{o}" if (TEMPLATE_DIR / f"out_{o}.lmp").is_file() else f"out_{o}_{pair}"
         if not (TEMPLATE_DIR / f"{name}.lmp").is_file():
@@ -397,47 +383,63 @@ def _blocks(p: Params, start, pair: str, pair_block: str, outputs) -> list[str]:
     return [*blocks, "sample", "watch"]
 
 
+def resolve_pair(pair: str, p: Params | None = None, plugin_lib: str | None = None) -> str:
+    """The contact-force block of a formulation name (options.PAIRS): "auto" takes the plugin
+    where the engine offers its library and the scene can use it (scene.stock_only), else the
+    stock block; "plugin" needs the library."""
+    if pair == "auto":
+        usable = plugin_lib is not None and not (p is not None and scene.stock_only(p))
+        return "plugin" if usable else "harmonic"
+    if pair not in PAIR_BLOCKS:
+        raise DeckError(f"pair={pair!r} unknown: allowed 'auto' or one of {sorted(PAIR_BLOCKS)}")
+    if pair == "plugin" and plugin_lib is None:
+        raise DeckError("pair='plugin' needs the compiled plugin library (Files.plugin_lib)")
+    return pair
+
+
+def checkpoint_every(p: Params, options: RunOptions) -> int:
+    """Steps between checkpoints: options.checkpoint_strain as a multiple of the sampling
+    interval, so that the samples of a resumed run line up."""
+    k = max(1, round(options.checkpoint_strain / (p.rate * p.dt) / p.sample_every))
+    return k * p.sample_every
+
+
 def render(
     p: Params,
+    options: RunOptions | None = None,
     start: RandomStart | DataStart | RestartStart | None = None,
-    *,
-    samples_file: str = "samples.txt",
-    final_data: str = "final.data",
-    pair: str = "harmonic",
-    extra_vars: dict[str, str] | None = None,
-    checkpoint_every: int | None = None,
-    ckpt_prefix: str = "ckpt",
-    outputs=DEFAULT_OUTPUTS,
-    movie_file: str = "movie.dump",
-    movie_strain: float = 0.05,
+    files: Files | None = None,
 ) -> Deck:
-    """The complete deck for one state point. Pure: reads templates, writes nothing.
+    """The complete deck for one state point: the one entry to a deck. Pure: reads templates,
+    writes nothing.
 
-    pair: the contact-force block ``lammps_inputs/pair_<pair>.lmp``; it must define the pair
-    style, ``compute pel`` (the elastic pressure tensor, Eq. 8) and ``compute uel`` (the elastic
-    energy). extra_vars: further numeric LAMMPS variables such a block needs (checked numbers).
-    checkpoint_every: steps between checkpoints (binary restarts ``<ckpt_prefix>.<k>.restart``,
-    listed in ``<ckpt_prefix>.log`` once complete); a RestartStart resumes after one.
+    options: the pair formulation (resolved here, :func:`resolve_pair`) and the outputs; start:
+    a random start (None), an end state's data file, or a checkpoint to resume after; files: the
+    names the deck writes and reads (:class:`Files`). The pair block
+    ``lammps_inputs/pair_<pair>.lmp`` defines the pair style, ``compute pel`` (the elastic
+    pressure tensor, Eq. 8) and ``compute uel`` (the elastic energy). With
+    ``files.checkpoints``, binary restarts ``<ckpt_prefix>.<k>.restart`` every
+    :func:`checkpoint_every` steps, listed in ``<ckpt_prefix>.log`` once complete.
     """
-    outputs = tuple(sorted(set(outputs)))
-    pair_block = _pair_block(p, pair, outputs)
+    options = options or RunOptions(pair="harmonic")
+    files = files or Files()
     start = start or RandomStart()
-    files = {"samples_file": samples_file, "final_data": final_data}
-    if checkpoint_every or isinstance(start, RestartStart):
-        files.update(ckpt_prefix=ckpt_prefix, ckpt_log=f"{ckpt_prefix}.log")
+    pair = resolve_pair(options.pair, p, files.plugin_lib)
+    outputs = options.outputs
+    pair_block = _pair_block(p, pair, outputs)
+    every = checkpoint_every(p, options) if files.checkpoints else None
+    names = {"samples_file": files.samples, "final_data": files.final}
+    if every or isinstance(start, RestartStart):
+        names.update(ckpt_prefix=files.ckpt_prefix, ckpt_log=f"{files.ckpt_prefix}.log")
     if "movie" in outputs:
-        files["movie_file"] = movie_file
-    v = values(p, start, files)
+        names["movie_file"] = files.movie
+    v = values(p, start, names)
     if "movie" in outputs:
-        v["movie_every"] = _num(max(1, round(movie_strain / (p.rate * p.dt))))
+        v["movie_every"] = _num(max(1, round(MOVIE_STRAIN / (p.rate * p.dt))))
     if pair == "plugin":
-        v.update(plugin_values(p))
-    v.update({k: _num(x) for k, x in effects.values(p).items()})
-    for k, val in (extra_vars or {}).items():
-        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", k):
-            raise DeckError(f"deck variable name {k!r} is not an identifier")
-        v[k] = _path(val, k) if isinstance(val, (str, Path)) else _num(val)
-    flip_first, sched, first = _segments(p, start, checkpoint_every)
+        v.update(plugin_values(p), plugin_lib=_path(files.plugin_lib, "plugin_lib"))
+    v.update({k: _num(x) for k, x in scene.values(p).items()})
+    flip_first, sched, first = _segments(p, start, every)
     head = [
         "# bagnoldwf deck: sheared bidisperse soft disks, Vagberg, Olsson, Teitel, PRE 93, 052902 (2016)",
         f"# state point {p.name}: {p.nsteps} steps in {len(sched)} segment(s)",
@@ -447,7 +449,7 @@ def render(
     ]
     blocks = _blocks(p, start, pair, pair_block, outputs)
     texts = [template(b) for b in blocks]
-    texts.insert(blocks.index("sample") + 1, _sample_fix(outputs + effects.sample_tags(p)))
+    texts.insert(blocks.index("sample") + 1, _sample_fix(outputs + scene.sample_tags(p)))
     setup = "\n".join(head) + "\n" + "\n".join(texts)
     runs = render_runs(sched, flip_first, first, checked=p.ensemble == "pressure")
-    return Deck(setup, runs, template("final"), tuple(s.n for s in sched), tuple(sched))
+    return Deck(setup, runs, template("final"), tuple(s.n for s in sched), tuple(sched), pair)

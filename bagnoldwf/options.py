@@ -16,10 +16,20 @@ import types
 import typing
 from dataclasses import dataclass
 
-from . import deck
 from .model import ParameterError, Params
 
-PAIR_BLOCKS = tuple(sorted(deck.PAIR_BLOCKS))  #: the deck's contact-force formulations
+#: optional outputs a scene switches on by name: name -> one line of help (the sample columns
+#: each adds are declared in samples.COLUMNS)
+OUTPUTS: dict[str, str] = {
+    "contacts": "number of contacts per sample (contact-number statistics)",
+    "dissipative": "damping part of the pressure tensor, Eq. (3) forces (pxx_dis, pyy_dis, pxy_dis)",
+    "kinetic": "kinetic pressure tensor relative to the affine flow (pxx_kin, pyy_kin, pxy_kin)",
+    "movie": "configuration dumps (id type x y) every movie_strain, for a movie",
+}
+DEFAULT_OUTPUTS = ("contacts",)
+#: the deck's contact-force blocks (lammps_inputs/pair_<name>.lmp), each known to reproduce
+#: Eqs. (2), (3) exactly
+PAIR_BLOCKS = ("harmonic", "plugin")
 PAIRS = ("auto", *PAIR_BLOCKS)  #: "auto": the compiled plugin if available, else stock
 RANKS_MAX = 4096
 #: "scaled": a run that starts from an end state sheared at rate r0 multiplies its velocities by
@@ -29,12 +39,12 @@ START_VELOCITIES = ("scaled", "kept")
 
 @dataclass(frozen=True)
 class RunOptions:
-    """pair: contact-force formulation (PAIRS); outputs: optional outputs (deck.OUTPUTS), sorted;
+    """pair: contact-force formulation (PAIRS); outputs: optional outputs (OUTPUTS), sorted;
     checkpoint_strain: strain between checkpoints of a resumable run; ranks: MPI ranks per run;
     start_velocities: START_VELOCITIES, for a start sheared at another rate."""
 
     pair: str = "auto"
-    outputs: tuple[str, ...] = deck.DEFAULT_OUTPUTS
+    outputs: tuple[str, ...] = DEFAULT_OUTPUTS
     checkpoint_strain: float = 1.0
     ranks: int = 1
     start_velocities: str = "scaled"
@@ -42,10 +52,8 @@ class RunOptions:
     def __post_init__(self):
         if self.pair not in PAIRS:
             raise ParameterError("pair", self.pair, f"one of {list(PAIRS)}")
-        if isinstance(self.outputs, str) or not all(o in deck.OUTPUTS for o in self.outputs):
-            raise ParameterError(
-                "outputs", self.outputs, f"a list of names from {sorted(deck.OUTPUTS)}"
-            )
+        if isinstance(self.outputs, str) or not all(o in OUTPUTS for o in self.outputs):
+            raise ParameterError("outputs", self.outputs, f"a list of names from {sorted(OUTPUTS)}")
         object.__setattr__(self, "outputs", tuple(sorted(set(self.outputs))))
         cs = self.checkpoint_strain
         if isinstance(cs, bool) or not isinstance(cs, (int, float)) or not cs > 0:

@@ -171,17 +171,10 @@ def refusal(
     )
 
 
-def check(
-    N: int,
-    ranks: int = 1,
-    at_once: int = 1,
-    key: str = "N",
-    *,
-    area: float = 0.0,
-    phi: float | None = None,
-) -> None:
-    """Refuse (ParameterError naming ``key``) an N whose runs would not fit in memory."""
-    err = refusal(N, ranks, at_once, key, area=area, phi=phi)
+def check(N: int, *args, **kw) -> None:
+    """Refuse (ParameterError naming ``key``) an N whose runs would not fit in memory; the
+    arguments are :func:`refusal`'s."""
+    err = refusal(N, *args, **kw)
     if err is not None:
         raise err
 
@@ -208,3 +201,12 @@ def runs_at_once(workers: int = 1, dask_local: int | None = None, cores=None, ra
     workers, or the runs its ``cores`` take at ``ranks`` each ("auto": one rank, the most runs)."""
     r = ranks if isinstance(ranks, int) and ranks > 0 else 1
     return max(1, workers or 1, dask_local or 1, (cores or 0) // r)
+
+
+def sweep_refusal(plan, workers: int = 1, dask_local=None, cores=None, ranks=None) -> str | None:
+    """The one memory check of a sweep and of its ``--pretend``: why this machine cannot hold
+    the runs that ``workers`` local processes, ``dask_local`` loopback Dask workers or ``cores``
+    cores would run at once (None: it can). ranks: an integer, None (the plan's) or "auto"."""
+    r = ranks if isinstance(ranks, int) else (plan.options.ranks if ranks is None else 1)
+    at_once = runs_at_once(workers, dask_local, cores, r)
+    return plan_refusal(plan, at_once, ranks if isinstance(ranks, int) else None)

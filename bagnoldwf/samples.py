@@ -182,6 +182,16 @@ def check_complete(series: dict[str, np.ndarray], p: Params, strain0: float) -> 
         )
 
 
+#: the summary keys that make the analysis table (campaign/table.py): MODEL.md's columns first
+TABLE_COLUMNS = """
+phi rate p p_err sigma sigma_err N strain mu mu_err
+n_samples tau_p tau_sigma seed B_p B_p_err z z_err errors_converged
+""".split()
+#: the constant-pressure ensemble's columns (_ensemble), in a table only when a run has them:
+#: phi is then the measured mean, phi_err its error (analysis.pressure_route reads them)
+PRESSURE_COLUMNS = ["phi_err", "phi_start", "pressure_target", "p_yy", "p_yy_err"]
+
+
 def steady(series: dict[str, np.ndarray], discard: float) -> np.ndarray:
     """The mask of the samples after the discarded fraction of the strain window."""
     strain = series["strain"]

@@ -6,7 +6,7 @@ Two designs over the same rates (1e-3 ... 1e-6, factors of about 3) measure a sy
 * **uniform**: the broad grid of the shipped campaign, phi = 0.830 ... 0.855 in steps of 0.0025,
   at every rate, every run with the strain that gives the target relative error;
 * **closed loop**: the same grid at the two largest rates, then at each smaller rate the points
-  that ``bagnoldwf.propose`` places from a leading fit of the data so far (|x| <= 0.5, dx = 0.1,
+  that ``bagnoldwf.campaign.propose`` places from a leading fit of the data so far (|x| <= 0.5, dx = 0.1,
   the same target error), with the ancestors that new phi values need.
 
 A "run" of N disks over strain s at rate r returns the truth with Gaussian noise of relative size
@@ -32,7 +32,7 @@ import pandas as pd
 from bagnold_analysis.fit import fit_scaling
 from bagnold_analysis.synthetic import TruthParameters, _true_values
 
-from bagnoldwf import propose as P
+from bagnoldwf.campaign import propose as P
 from bagnoldwf.model import Params
 
 RATES = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6]
@@ -69,7 +69,7 @@ def closed_loop(effort: float, rng) -> pd.DataFrame:
     rows = [measure(phi, r, s, rng) for r in RATES[:2] for phi in GRID]
     base = Params(N=N)
     settings = P.Settings(x_max=X_MAX, dx=0.1, target_err=TARGET / math.sqrt(effort),
-                          strain_bounds=(1e-3, 1e3))  # fmt: skip
+                          strain_min=1e-3, strain_max=1e3)  # fmt: skip
     for rate in RATES[2:]:
         table = pd.DataFrame(rows)
         fit = P.fit_from_table(table, X_MAX)

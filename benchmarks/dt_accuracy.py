@@ -35,9 +35,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bagnoldwf import crosscheck, runner  # noqa: E402
 from bagnoldwf import reference as R  # noqa: E402
+from bagnoldwf.engine import runner
 from bagnoldwf.model import Params, pair_oscillator_dt_limit  # noqa: E402
+from bagnoldwf.studies import crosscheck  # noqa: E402
 
 DTS = (0.4, 0.2, 0.1, 0.05, 0.025)
 SAMPLE_DT = 0.4  # tau_e between stress samples: a multiple of every dt
@@ -120,7 +121,7 @@ def lammps_cost(s0: R.State, dt: float, rate: float, steps: int = 4000) -> float
 
 
 def steady_state(s0: R.State, dts, rate: float, strain: float) -> list[dict]:
-    """LAMMPS production runs (bagnoldwf.runner.run, harmonic deck) from s0 for each dt."""
+    """LAMMPS production runs (bagnoldwf.engine.runner.run, harmonic deck) from s0 for each dt."""
     N = len(s0.pos)
     phi = math.pi * N / 2 * (0.25 + 0.49) / s0.box.area
     cfg = crosscheck.Config(

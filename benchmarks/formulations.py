@@ -70,7 +70,7 @@ def pair_blocks(p: Params) -> dict[str, tuple[str, bool]]:
 
 
 def variant_setup(p: Params, wd: str, block: str) -> str:
-    d = deck.render(p, samples_file=f"{wd}/samples.txt", final_data=f"{wd}/final.data")
+    d = deck.render(p, files=deck.Files(samples=f"{wd}/samples.txt", final=f"{wd}/final.data"))
     s = d.setup
     a = s.index("pair_style      hybrid/overlay")
     b = s.index("compute         uel all pair harmonic/cut") + len(

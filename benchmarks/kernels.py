@@ -32,8 +32,10 @@ import time
 from pathlib import Path
 
 import bagnoldwf  # noqa: F401  (makes libmpi loadable)
-from bagnoldwf import deck, plugin
+from bagnoldwf import deck
+from bagnoldwf.engine import plugin
 from bagnoldwf.model import Params
+from bagnoldwf.options import RunOptions
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import throughput  # noqa: E402  (the same prepared state as the throughput table)
@@ -63,14 +65,12 @@ def main() -> None:
         p = Params(N=a.N, phi=throughput.PHI, rate=a.rate, strain=1.0, seed=1)
         start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
         lib = str(plugin.library_path())
-        d = deck.render(
-            p,
-            start,
-            samples_file=str(Path(tmp) / "samples.txt"),
-            final_data=str(Path(tmp) / "final.data"),
-            pair="plugin",
-            extra_vars={"plugin_lib": lib},
+        files = deck.Files(
+            samples=str(Path(tmp) / "samples.txt"),
+            final=str(Path(tmp) / "final.data"),
+            plugin_lib=lib,
         )
+        d = deck.render(p, RunOptions(pair="plugin"), start, files)
         lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
         try:
             lmp.commands_string(d.setup)

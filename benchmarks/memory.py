@@ -70,7 +70,7 @@ def python_side(N: int) -> float:
     fresh process: synthetic N disks, no LAMMPS, so N can be large."""
     code = f"""
 import resource, numpy as np
-from bagnoldwf.config import Config, read_data, write_data
+from bagnoldwf.configuration import Config, read_data, write_data
 N = {N}; L = (1.5 * N) ** 0.5; rng = np.random.default_rng(1)
 cfg = Config(ids=np.arange(1, N + 1), types=np.repeat([1, 2], N // 2),
              diameters=np.repeat([1.0, 1.4], N // 2), masses=np.repeat([1.0, 1.96], N // 2),

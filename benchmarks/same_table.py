@@ -19,8 +19,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from bagnoldwf import plan as P
-from bagnoldwf import sweep
+from bagnoldwf.campaign import plan as P
+from bagnoldwf.campaign import sweep
+from bagnoldwf.campaign import table as campaign_table
 
 REFERENCE = Path(__file__).with_name("same_table_reference.csv")
 PLAN = """
@@ -52,7 +53,7 @@ def fresh_table() -> pd.DataFrame:
         bad = [r for r in recs if r["state"] != "done"]
         if bad:
             raise SystemExit(f"sweep did not finish: {bad}")
-        return sweep.table(Path(d) / "store")
+        return campaign_table.table(Path(d) / "store")
 
 
 def _cells(df: pd.DataFrame) -> list[list[str]]:

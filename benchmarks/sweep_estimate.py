@@ -23,8 +23,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from bagnoldwf import costmodel, sweep  # noqa: E402
-from bagnoldwf import plan as P  # noqa: E402
+from bagnoldwf.campaign import (
+    costmodel,  # noqa: E402
+    pretend,
+)
+from bagnoldwf.campaign import plan as P  # noqa: E402
+from bagnoldwf.studies import calibration
 
 PLAN = """[campaign]
 out = "{out}"
@@ -48,7 +52,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="sweep-estimate-") as tmp:
         if a.calibrate:
             os.environ["BAGNOLDWF_COSTMODEL"] = str(Path(tmp) / "costmodel.json")
-            costmodel.measure(pairs=("auto",))
+            calibration.measure(pairs=("auto",))
         m = costmodel.load()
         if m is None:
             print("no stored cost model: run `bagnoldwf costmodel` or pass --calibrate")
@@ -56,7 +60,7 @@ def main() -> int:
         plan = Path(tmp) / "plan.toml"
         plan.write_text(PLAN.format(out=Path(tmp) / "store", N=a.N))
         buf = io.StringIO()
-        est = sweep.pretend(P.load(plan), workers=a.workers, stream=buf)
+        est = pretend.pretend(P.load(plan), workers=a.workers, stream=buf)
         print(buf.getvalue().rstrip())
         t0 = time.perf_counter()
         cmd = [sys.executable, "-m", "bagnoldwf.cli", "sweep", str(plan), "--no-progress"]

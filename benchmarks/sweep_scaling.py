@@ -11,8 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from bagnoldwf import plan as P
-from bagnoldwf import sweep
+from bagnoldwf.campaign import plan as P
+from bagnoldwf.campaign import sweep
 
 
 def main() -> None:

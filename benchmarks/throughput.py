@@ -41,14 +41,16 @@ import time
 from pathlib import Path
 
 import bagnoldwf  # noqa: F401  (makes libmpi loadable)
-from bagnoldwf import deck, plugin, runner, store
-from bagnoldwf._mpiload import env_for_mpiexec
-from bagnoldwf.config import Config, write_data
-from bagnoldwf.model import Params
-from bagnoldwf.neighbor import skin_for
+from bagnoldwf import deck, store
+from bagnoldwf.configuration import Config, write_data
+from bagnoldwf.engine import plugin
+from bagnoldwf.engine.mpi import env_for_mpiexec
+from bagnoldwf.model import Params, skin_for
+from bagnoldwf.options import RunOptions
 
 BIN = Path(sys.executable).parent
 PHI = 0.84
+PLUGIN = RunOptions(pair="plugin")
 SIZES = (1024, 4096, 16384)
 RATES = (1e-3, 1e-4, 1e-5)
 PATHS = ("stock", "previous", "tuned")
@@ -135,7 +137,7 @@ def loop_and_sections(log: Path) -> tuple[float, float, dict[str, float]]:
 def prepare(N: int, wd: Path) -> tuple[Config, Path]:
     """A sheared state at (N, PHI, rate 1e-4): its end configuration and data file (not timed)."""
     p = Params(N=N, phi=PHI, rate=1e-4, strain=0.05, seed=1)
-    res = runner.run(p, out=wd / f"prep{N}", pair="auto")
+    res = bagnoldwf.run(p, out=wd / f"prep{N}", pair="auto")
     data = wd / f"start{N}.data"
     data.write_text(write_data(res.final))
     return res.final, data
@@ -151,7 +153,7 @@ def deck_text(path: str, p: Params, cfg, data: Path, steps: int) -> str:
     if path == "stock":
         return stock_deck(p, str(data), steps)
     start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    d = deck.render(p, start, pair="plugin", extra_vars={"plugin_lib": str(plugin.library_path())})
+    d = deck.render(p, PLUGIN, start, deck.Files(plugin_lib=str(plugin.library_path())))
     return plugin.previous_path(d.text) if path == "previous" else d.text
 
 
@@ -318,7 +320,7 @@ def main_neighbor(a) -> None:
                     )
                     start = deck.DataStart(str(data), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
                     lib = str(plugin.library_path())
-                    d = deck.render(p, start, pair="plugin", extra_vars={"plugin_lib": lib})
+                    d = deck.render(p, PLUGIN, start, deck.Files(plugin_lib=lib))
                     run_dir = Path(tempfile.mkdtemp(dir=wd))
                     (run_dir / "in.lmp").write_text(d.text)
                     cmd = [BIN / "lmp", "-in", "in.lmp", "-log", "log.lammps", "-screen", "none"]

@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from bagnoldwf import plugin, runner
+from bagnoldwf.engine import plugin, runner
 from bagnoldwf.model import Params
 
 PATHS = {

@@ -6,7 +6,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from bagnoldwf.config import Config, wrap  # noqa: E402
+from bagnoldwf.configuration import Config, wrap  # noqa: E402
 
 
 @pytest.fixture(autouse=True)

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from bagnoldwf import accuracy as A
-from bagnoldwf import accuracy_recommend as R
-from bagnoldwf import costmodel as C
 from bagnoldwf import samples, stats
+from bagnoldwf.campaign import costmodel as C
 from bagnoldwf.model import Params
+from bagnoldwf.studies.accuracy import recommend as R
+from bagnoldwf.studies.accuracy import study as A
 
 DATA = A.measured_dt_study()
 STUDY = A.dt_study_at(DATA, 0.85)  #: above jamming: the smallest bias of the shipped states
@@ -271,7 +271,7 @@ def test_plan_fits_budget_and_drops_large_N():
 
 
 def test_rescaled_cost_model_predicts_the_measured_run():
-    from bagnoldwf import accuracy_run
+    from bagnoldwf.studies.accuracy import drive as accuracy_run
 
     e = C.PairCost((256, 4096), (5e6, 2.5e6), (0.2, 1.0), (0.05, 0.05))
     row = {"cpu_s": e.overhead(1024) + 1024 * 40000 / 2e7, "steps": 40000}  # 2e7 atom-steps/s
@@ -287,7 +287,7 @@ def test_rescaled_cost_model_predicts_the_measured_run():
      ({"sizes": [255]}, "N"), ({"phi": 1.2}, "phi")],
 )  # fmt: skip
 def test_study_refuses_before_running(kw, word):
-    from bagnoldwf import accuracy_run
+    from bagnoldwf.studies.accuracy import drive as accuracy_run
 
     args = {"phi": 0.8, "rate": 1e-4, "N": 256, "budget": 60.0, "target_err": 0.02}
     args.update(sizes=[256, 1024], dts=list(A.DTS))

@@ -5,8 +5,8 @@ import json
 
 import pytest
 
-from bagnoldwf import accuracy as A
 from bagnoldwf import cli
+from bagnoldwf.studies.accuracy import study as A
 
 
 def test_accuracy_command_calibrates_and_spends_its_budget(tmp_path, monkeypatch, capsys):

@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bagnoldwf import adaptive, plan, store, sweep
-from bagnoldwf import propose as P
+from bagnoldwf import store
+from bagnoldwf.campaign import loop, plan, protocol, sweep
+from bagnoldwf.campaign import propose as P
+from bagnoldwf.campaign import table as campaign_table
 
 BIN = Path(sys.executable).with_name("bagnoldwf")
 PHI_J, INV_ZNU = 0.845, 0.3  #: given, so the loop needs no fit of a tiny table
@@ -48,13 +50,13 @@ def base_store(tmp_path_factory):
 
 
 def _settings(**kw):
-    return P.Settings(**{"x_max": 0.5, "dx": 0.25, "strain_bounds": (1.0, 2.0), **kw})
+    return P.Settings(**{"x_max": 0.5, "dx": 0.25, "strain_min": 1.0, "strain_max": 2.0, **kw})
 
 
 def test_proposal_keeps_its_points_in_the_window_it_reports(base_store, tmp_path):
     out, _ = base_store
-    fit = adaptive.fit_for(sweep.table(out), 0.5, PHI_J, INV_ZNU)
-    prop, pl = adaptive.propose_from_store(out, 5e-3, _settings(), fit)
+    fit = loop.fit_for(campaign_table.table(out), 0.5, PHI_J, INV_ZNU)
+    prop, pl = loop.propose_from_store(out, 5e-3, _settings(), fit)
     half = 0.5 + prop.fit.phi_J_err / 5e-3**prop.fit.inv_znu
     window = [r for r in prop.runs if r.role == "window"]
     assert window and prop.fit.phi_J == PHI_J
@@ -103,21 +105,21 @@ def test_loop_runs_to_the_floor_with_linked_chains(base_store, tmp_path):
     import shutil
 
     shutil.copytree(out0, out)
-    pl = adaptive.base_plan(out)
-    limits = adaptive.LoopLimits(rate_floor=2.5e-3)
-    steps = adaptive.closed_loop(pl, limits, _settings(), (PHI_J, INV_ZNU), progress=False)
-    rates = sorted({float(r) for r in sweep.table(out)["rate"]})
+    pl = loop.base_plan(out)
+    limits = loop.LoopLimits(rate_floor=2.5e-3)
+    steps = loop.closed_loop(pl, limits, _settings(), (PHI_J, INV_ZNU), progress=False)
+    rates = sorted({float(r) for r in campaign_table.table(out)["rate"]})
     # ladder factor 2: 1e-2 -> 5e-3 -> 2.5e-3, then 1.25e-3 is below the floor
     assert rates[:2] == [2.5e-3, 5e-3]
     assert "below the floor" in steps[-1]["stop"]
     assert len(store.Campaign(out).steps()) == 2
     _linked(out)
     # new phi values got their whole chains (ancestors at 2e-2 and 1e-2)
-    t = sweep.table(out)
+    t = campaign_table.table(out)
     for phi in t.loc[np.isclose(t["rate"], 2.5e-3), "phi"]:
         assert set(np.round(t.loc[np.isclose(t["phi"], phi), "rate"], 12)) >= {2e-2, 1e-2}
     # status knows every plan's points: nothing pending
-    assert {r["state"] for r in sweep.status(out)} == {"done"}
+    assert {r["state"] for r in protocol.status(out)} == {"done"}
 
 
 def test_killed_loop_resumes_without_rerunning(base_store, tmp_path):
@@ -157,12 +159,12 @@ def test_killed_loop_resumes_without_rerunning(base_store, tmp_path):
 
 def test_pack_copies_runs_and_continues(base_store, tmp_path):
     out, planf = base_store
-    from bagnoldwf import pack
+    from bagnoldwf.store import pack
 
     dst = tmp_path / "packed"
     recs = pack.pack(out, dst, thin=0.5)
     assert not (dst / "work").exists() or not any((dst / "work").iterdir())
-    a, b = sweep.table(out), sweep.table(dst)
+    a, b = campaign_table.table(out), campaign_table.table(dst)
     assert len(a) == len(b) == len(recs)
     for o in ("p", "sigma"):
         assert np.all(np.abs(b[f"{o}_err"] / a[f"{o}_err"] - 1) < 0.05)

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
+from bagnold_analysis.paper import PHI_WINDOW
 from bagnold_analysis.synthetic import synthetic_table
 from bagnold_analysis.windows import (
     MIN_POINTS_PER_PARAM,
     MIN_RATES,
-    PAPER_PHI_WINDOW,
     PHI_ABOVE,
     PHI_BELOW,
     collapse_rate_max,
@@ -23,7 +23,7 @@ def table():
 
 def test_paper_offsets():
     assert PHI_BELOW == pytest.approx(0.00535) and PHI_ABOVE == pytest.approx(0.00265)
-    assert parse_phi_window("paper", None) == PAPER_PHI_WINDOW
+    assert parse_phi_window("paper", None) == PHI_WINDOW
 
 
 def test_default_phi_window_sits_around_a_first_phi_J(table):

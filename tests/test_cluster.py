@@ -21,8 +21,11 @@ import pytest
 
 pytest.importorskip("distributed")
 
-from bagnoldwf import plan as P  # noqa: E402
-from bagnoldwf import store, sweep  # noqa: E402
+from bagnoldwf import store  # noqa: E402
+from bagnoldwf.campaign import plan as P  # noqa: E402
+from bagnoldwf.campaign import protocol, slurm, sweep  # noqa: E402
+from bagnoldwf.campaign import table as campaign_table  # noqa: E402
+from bagnoldwf.engine import runner  # noqa: E402
 
 BIN = Path(sys.executable).parent
 DEADLINE = 240.0  #: s: generous, for a loaded machine; no assertion is about time
@@ -181,7 +184,7 @@ def reference(tmp_path_factory):
     pl = P.load(write_plan(d, d / "store"))
     recs = sweep.sweep(pl, workers=2, progress=False)
     assert [r["state"] for r in recs] == ["done"] * 4
-    return sweep.table(d / "store")
+    return campaign_table.table(d / "store")
 
 
 def running_with_checkpoint(out: Path, rate: str = "rate1.0000e-03"):
@@ -209,7 +212,7 @@ def test_a_killed_worker_run_resumes_on_the_other(procs, tmp_path, reference):
     procs.kill(victim)
     assert wait_for(lambda: sw.poll() is not None, "the sweep to finish") is True
     assert sw.returncode == 0, procs.log("sweep")
-    got = sweep.table(out)
+    got = campaign_table.table(out)
     assert len(got) == 4
     for c in ("p", "sigma", "mu", "p_err", "sigma_err"):
         np.testing.assert_allclose(got[c], reference[c], rtol=RESUME_RTOL)
@@ -220,7 +223,7 @@ def test_a_killed_worker_run_resumes_on_the_other(procs, tmp_path, reference):
     for f, mtime in done_before.items():
         assert (out / "runs" / f).stat().st_mtime_ns == mtime
     assert not list((out / "superseded").glob("*")) if (out / "superseded").exists() else True
-    assert [r["state"] for r in sweep.status(out)] == ["done"] * 4
+    assert [r["state"] for r in protocol.status(out)] == ["done"] * 4
 
 
 def test_killing_the_scheduler_ends_the_sweep_and_a_rerun_resumes(procs, tmp_path, reference):
@@ -245,10 +248,10 @@ def test_killing_the_scheduler_ends_the_sweep_and_a_rerun_resumes(procs, tmp_pat
     addr2, _, _ = start_cluster(procs, 2, tag="b")
     r = subprocess.run(sweep_cmd(planf, "--scheduler", addr2), capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    got = sweep.table(out)
+    got = campaign_table.table(out)
     for c in ("p", "sigma", "mu"):
         np.testing.assert_allclose(got[c], reference[c], rtol=RESUME_RTOL)
-    assert [r["state"] for r in sweep.status(out)] == ["done"] * 4
+    assert [r["state"] for r in protocol.status(out)] == ["done"] * 4
     assert json.loads(store.read_attrs(out / "runs" / f"{name}.h5")["resumed_at_steps"])
 
 
@@ -325,7 +328,7 @@ def test_a_sweep_through_a_tls_scheduler(procs, tmp_path, reference):
         env={**os.environ, **tls_env(certs)},
     )
     assert r.returncode == 0, r.stderr
-    got = sweep.table(out)
+    got = campaign_table.table(out)
     for c in ("p", "sigma", "mu"):
         np.testing.assert_allclose(got[c], reference[c], rtol=RESUME_RTOL)
     # the scheduler speaks TLS only: a plain TCP client gets nowhere
@@ -337,16 +340,15 @@ def test_a_sweep_through_a_tls_scheduler(procs, tmp_path, reference):
 
 def test_the_slurm_job_script_of_the_recipe():
     pytest.importorskip("dask_jobqueue")
-    from bagnoldwf import cluster
 
-    rec = cluster.SlurmRecipe(
+    rec = slurm.SlurmRecipe(
         cores=64,
         memory="128GB",
         walltime="24:00:00",
         account="proj",
         prologue=("source $HOME/venv/bin/activate",),
     )
-    script = cluster.job_script(rec)
+    script = slurm.job_script(rec)
     lines = script.splitlines()
     assert lines[0] == "#!/usr/bin/env bash"
     for directive in (
@@ -372,7 +374,7 @@ TWO_SWEEPS = """
 import json, socket, sys
 if sys.argv[3] != "-":
     socket.gethostname = lambda: sys.argv[3]
-from bagnoldwf import plan as P, sweep
+from bagnoldwf.campaign import plan as P, sweep
 recs = sweep.sweep(P.load(sys.argv[1]), progress=False)
 open(sys.argv[2], "w").write(json.dumps(recs))
 """
@@ -405,7 +407,7 @@ def test_two_sweeps_on_one_store_keep_each_run_to_one_owner(procs, tmp_path, hos
     computed = [r["name"] for r in recs_a + recs_b if r["state"] == "done" and not r.get("skipped")]
     names = [s.params.name for ch in P.load(planf).chains() for s in ch]
     assert sorted(computed) == sorted(names), (recs_a, recs_b)
-    assert [r["state"] for r in sweep.status(out)] == ["done"] * 4
+    assert [r["state"] for r in protocol.status(out)] == ["done"] * 4
     assert not (out / "superseded").exists()
 
 
@@ -442,9 +444,9 @@ def test_ranks_auto_through_a_scheduler_whose_worker_holds_a_node(procs, tmp_pat
     planf = tmp_path / "plan.toml"
     planf.write_text(ONE_CHAIN.format(out=tmp_path / "s", long=0.2, phi=[0.84]))
     pl = P.load(planf)
-    from bagnoldwf import costmodel as C
+    from bagnoldwf.campaign import costmodel as C
 
-    C.save(_model(sweep._resolve_pair(pl.options.pair)))
+    C.save(_model(runner.resolve_pair(pl.options.pair)))
     addr, _, _ = start_cluster(procs, 1, extra=(2, "--resources", "cores=2"))
     r = subprocess.run(
         [str(c) for c in sweep_cmd(planf, "--scheduler", addr, "--ranks", "auto", "--cores", 2)],

@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from bagnoldwf import costmodel as C
-from bagnoldwf import plan as P
-from bagnoldwf import sweep
+from bagnoldwf.campaign import costmodel as C
+from bagnoldwf.campaign import plan as P
+from bagnoldwf.campaign import pretend
 
 #: the estimate must be within this of the measured wall time (issue 7)
 REL_TOL = 0.25
@@ -68,10 +68,10 @@ def test_pretend_names_its_source(cm_file, tmp_path, capsys):
             "strain": {"1e-3": 1.0, "1e-4": 1.0},
         }
     )
-    w0 = sweep.pretend(pl)
+    w0 = pretend.pretend(pl)
     assert "default for one core" in capsys.readouterr().out
     C.save(C.CostModel({"harmonic": _entry()}, 0.3, socket.gethostname()))
-    w1 = sweep.pretend(pl)
+    w1 = pretend.pretend(pl)
     out = capsys.readouterr().out
     assert "stored cost model (harmonic" in out
     e = _entry()
@@ -142,16 +142,16 @@ def test_pretend_with_ranks_workers_cores_and_auto(cm_file, tmp_path, capsys):
         )
 
     # 3 chains, 2 workers of 4 ranks each: two chains at once, then the third
-    w = sweep.pretend(pl, workers=2, ranks=4)
+    w = pretend.pretend(pl, workers=2, ranks=4)
     out = capsys.readouterr().out
     assert w == pytest.approx(0.3 + 2 * chain(4))
     assert "schedule on 8 cores (ranks 4)" in out and "4 ranks" in out
     assert f"total CPU {3 * 4 * chain(4):.3g} s" in out
     assert f"critical path {chain(4):.3g} s" in out
-    w1 = sweep.pretend(pl, cores=8)
+    w1 = pretend.pretend(pl, cores=8)
     assert w1 == pytest.approx(0.3 + chain(1))  # the three chains at once on 8 cores
-    wa = sweep.pretend(pl, ranks="auto", cores=8)
+    wa = pretend.pretend(pl, ranks="auto", cores=8)
     out = capsys.readouterr().out
     assert "(ranks auto)" in out and wa < w1 and wa <= w
     with pytest.raises(ValueError, match="needs --cores"):
-        sweep.pretend(pl, ranks="auto")
+        pretend.pretend(pl, ranks="auto")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bagnoldwf import cli
-from bagnoldwf import crosscheck as C
+from bagnoldwf.studies import crosscheck as C
 
 # Float64 round-off: the forces of one step agree to ~ulp(L) k_e / d^2 over the largest force (a few
 # 1e-14 here); 1e-12 leaves a margin of ~30.

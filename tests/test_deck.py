@@ -72,9 +72,9 @@ def test_flip_schedule():
 def test_paths_and_values_are_checked():
     p = Params(N=64, strain=1.0, rate=1e-2, sample_strain=0.01)
     with pytest.raises(deck.DeckError, match="characters"):
-        deck.render(p, samples_file="x.txt\nshell touch /tmp/pwned")
+        deck.render(p, files=deck.Files(samples="x.txt\nshell touch /tmp/pwned"))
     with pytest.raises(deck.DeckError, match="characters"):
-        deck.render(p, deck.DataStart("a b.data", 10.0, 10.0, 0.0))
+        deck.render(p, start=deck.DataStart("a b.data", 10.0, 10.0, 0.0))
     with pytest.raises(deck.DeckError, match="non-finite"):
         deck._num(float("nan"))
     with pytest.raises(deck.DeckError):

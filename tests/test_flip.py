@@ -18,8 +18,9 @@ alone. write_data does not shift, so the final block keeps its line.
 import numpy as np
 import pytest
 
-from bagnoldwf import deck, runner
-from bagnoldwf.config import Config, read_data
+from bagnoldwf import deck
+from bagnoldwf.configuration import Config, read_data
+from bagnoldwf.engine import runner
 from bagnoldwf.model import Params, box_side
 
 N, PHI, RATE, DT = 16, 0.2, 1e-2, 0.1

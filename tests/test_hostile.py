@@ -16,8 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from bagnoldwf import plan as P
-from bagnoldwf import resources, runner, samples, store, sweep
+from bagnoldwf import resources, samples, store
+from bagnoldwf.campaign import monitor, sweep
+from bagnoldwf.campaign import plan as P
+from bagnoldwf.campaign import table as campaign_table
+from bagnoldwf.engine import runner
 from bagnoldwf.model import Params
 
 BIN = Path(sys.executable).parent / "bagnoldwf"
@@ -180,7 +183,7 @@ def _plan(out: Path) -> P.Plan:
 
 def _drive_monitor(tmp_path, stream, every: float) -> None:
     pl = _plan(tmp_path / "store")
-    mon = sweep._Monitor(pl, stream, every=every)
+    mon = monitor.Monitor(pl, stream, every=every)
     first = pl.chains()[0][0].params.name
     real = mon.camp.status
     mon.poll()
@@ -293,7 +296,7 @@ def test_sweep_store_in_a_hostile_folder(tmp_path):
     assert len(runs) == 2
     for h5 in runs:
         _no_path_in_deck(store.read_deck(h5), out)
-    assert len(sweep.table(out)) == 2
+    assert len(campaign_table.table(out)) == 2
     # the same store named on the command line, not in a plan
     out2 = tmp_path / f"{HOSTILE} cli"
     r = cli(
@@ -336,7 +339,7 @@ def test_api_run_refuses_an_N_beyond_memory(tmp_path):
     # in a bounded child process: a refusal gone missing must not exhaust the test machine
     work = tmp_path / "work"
     code = (
-        "import sys; from bagnoldwf import runner; from bagnoldwf.model import Params, "
+        "import sys; from bagnoldwf.engine import runner; from bagnoldwf.model import Params, "
         "ParameterError\n"
         "try:\n"
         f"    runner.run(Params(N={HUGE}, phi=0.84), workdir=sys.argv[1])\n"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from analytic import forces
 
-from bagnoldwf import runner
+from bagnoldwf.engine import runner
 from bagnoldwf.model import Params
 
 REL = 1e-12  # float64 round-off on sums of a few O(1) terms

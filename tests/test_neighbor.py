@@ -1,9 +1,8 @@
-"""The skin rule (bagnoldwf.neighbor) and its use: chosen from rate and N, overridable, recorded."""
+"""The skin rule (bagnoldwf.model) and its use: chosen from rate and N, overridable, recorded."""
 
 import pytest
 
-from bagnoldwf.model import Params
-from bagnoldwf.neighbor import SKIN_MAX, SKIN_MIN, skin_for
+from bagnoldwf.model import SKIN_MAX, SKIN_MIN, Params, skin_for
 
 
 def test_skin_grows_with_rate_and_box():

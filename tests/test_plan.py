@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from bagnoldwf import plan as P
+from bagnoldwf.campaign import plan as P
 from bagnoldwf.model import Params
 from bagnoldwf.options import RunOptions
 

@@ -11,9 +11,12 @@ import numpy as np
 import pytest
 from analytic import forces
 
-from bagnoldwf import deck, plugin, runner
-from bagnoldwf.config import write_data
+import bagnoldwf
+from bagnoldwf import deck, store
+from bagnoldwf.configuration import write_data
+from bagnoldwf.engine import plugin, runner
 from bagnoldwf.model import Params
+from bagnoldwf.options import DEFAULT_OUTPUTS, RunOptions
 
 REL = 1e-12  # float64 round-off on sums of a few O(1) terms (as in test_lammps_forces)
 #: Stress series of the two paths over SERIES_STEPS steps from the same state: the two sum each
@@ -40,17 +43,14 @@ def engine(p: Params, cfg, wd, pair: str):
     """An embedded LAMMPS after the deck's setup, with the given contact-force block."""
     from lammps import lammps
 
-    name, extra = runner.choose_pair(pair)
     (wd / "start.data").write_text(write_data(cfg))
     start = deck.DataStart(str(wd / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    d = deck.render(
-        p,
-        start,
-        samples_file=str(wd / "samples.txt"),
-        final_data=str(wd / "final.data"),
-        pair=name,
-        extra_vars=extra,
+    files = deck.Files(
+        samples=str(wd / "samples.txt"),
+        final=str(wd / "final.data"),
+        plugin_lib=runner.plugin_library(pair),
     )
+    d = deck.render(p, RunOptions(pair=pair), start, files)
     lmp = lammps(cmdargs=["-log", str(wd / "log.lammps"), "-screen", "none", "-nocite"])
     try:
         lmp.commands_string(d.setup)
@@ -358,7 +358,7 @@ def test_affine_rebuild_builds_less_and_keeps_the_physics(tmp_path, lib):
     p = Params(
         N=1024, phi=0.84, rate=1e-3, strain=SERIES_STEPS * 1e-3 * 0.1, sample_strain=1e-4, seed=2
     )
-    prep = runner.run(p.replace(strain=0.05), out=tmp_path / "prep", pair="plugin").final
+    prep = bagnoldwf.run(p.replace(strain=0.05), out=tmp_path / "prep", pair="plugin").final
     (tmp_path / "start.data").write_text(write_data(prep))  # a sheared state
     start = deck.DataStart(str(tmp_path / "start.data"), prep.Lx, prep.Ly, prep.xy, prep.strain)
     out = {}
@@ -416,31 +416,28 @@ def test_own_ghost_velocities_are_lammps_own_on_two_ranks(tmp_path, lib):
         wd.joinpath("deck.lmp").write_text(
             text.replace("comm_modify     vel no\n", f"comm_modify     vel {vel}\n")
         )
-        runner._execute_mpi(wd, 2, ())  # as bagnoldwf.run(..., ranks=2) runs a deck
+        runner.execute_mpi(store.WorkFolder(wd), 2)  # as bagnoldwf.run(..., ranks=2) runs a deck
         out.append(((tmp_path / f"{vel}.txt").read_text(), (tmp_path / f"{vel}.data").read_text()))
     assert len(out[0][0].splitlines()) > 40 and "pxy_dis" in out[0][0].splitlines()[0]
     assert out[0] == out[1]
 
 
 def _plugin_deck(
-    tmp_path, lib, p: Params, start, name: str, outputs=deck.DEFAULT_OUTPUTS, final: bool = False
+    tmp_path, lib, p: Params, start, name: str, outputs=DEFAULT_OUTPUTS, final: bool = False
 ) -> str:
     """The plugin deck (setup and runs; final: and the end state's data file) of p from start,
     writing tmp_path/name.txt (samples) and with final tmp_path/name.data."""
-    d = deck.render(
-        p,
-        start,
-        samples_file=str(tmp_path / f"{name}.txt"),
-        final_data=str(tmp_path / f"{name}.data"),
-        pair="plugin",
-        extra_vars={"plugin_lib": str(lib)},
-        outputs=outputs,
+    files = deck.Files(
+        samples=str(tmp_path / f"{name}.txt"),
+        final=str(tmp_path / f"{name}.data"),
+        plugin_lib=str(lib),
     )
+    d = deck.render(p, RunOptions(pair="plugin", outputs=outputs), start, files)
     return d.text if final else d.setup + d.runs
 
 
 def test_previous_path_refuses_a_stock_deck():
-    d = deck.render(Params(N=16, phi=0.5, rate=1e-2, strain=0.05), pair="harmonic")
+    d = deck.render(Params(N=16, phi=0.5, rate=1e-2, strain=0.05), RunOptions(pair="harmonic"))
     with pytest.raises(ValueError, match="not a plugin deck"):
         plugin.previous_path(d.text)
 
@@ -451,11 +448,11 @@ def test_previous_path_refuses_a_stock_deck():
 def test_fallback_when_disabled(monkeypatch, capsys):
     monkeypatch.setenv("BAGNOLDWF_NO_PLUGIN", "1")
     assert not plugin.available()
-    assert runner.choose_pair("auto") == ("harmonic", {})
+    assert runner.resolve_pair("auto") == "harmonic"
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "stock formulation" in err
     with pytest.raises(plugin.PluginUnavailable):  # an explicit request never falls back
-        runner.choose_pair("plugin")
+        runner.resolve_pair("plugin")
 
 
 def test_fallback_without_compiler(monkeypatch, capsys, tmp_path):
@@ -463,7 +460,7 @@ def test_fallback_without_compiler(monkeypatch, capsys, tmp_path):
     monkeypatch.delenv("CXX", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))  # no g++, no c++
     monkeypatch.setenv("BAGNOLDWF_CACHE_DIR", str(tmp_path / "cache"))
-    assert plugin.choose() == ("harmonic", {})
+    assert plugin.choose() is None
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "no C++ compiler" in err
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bagnoldwf import propose as P
+from bagnoldwf.campaign import propose as P
 from bagnoldwf.model import Params
 
 FIT = P.FitUsed(phi_J=0.8430, phi_J_err=2e-4, inv_znu=0.30, inv_znu_err=0.01, source="given")
@@ -71,7 +71,7 @@ def test_strain_reaches_the_target_error():
     """err_rel^2 = C/(N strain (1 - f)): with C known, the strain is C / (N (1-f) eps^2)."""
     rate = 3e-5
     prop = P.propose(table(), FIT, rate, Params(N=256), cost,
-                     P.Settings(target_err=0.05, strain_bounds=(0.01, 1e4)))  # fmt: skip
+                     P.Settings(target_err=0.05, strain_min=0.01, strain_max=1e4))  # fmt: skip
     want = C_TRUE / (256 * 0.8 * 0.05**2)
     for r in prop.runs:
         if r.role == "window":
@@ -83,7 +83,7 @@ def test_strain_follows_the_measured_rate_dependence():
     t = table()
     t.loc[np.isclose(t["rate"], 1e-4), ["p_err", "sigma_err"]] *= math.sqrt((1e-4 / 3e-4) ** -0.5)
     prop = P.propose(t, FIT, 1e-5, Params(N=256), cost,
-                     P.Settings(target_err=0.05, strain_bounds=(0.01, 1e4)))  # fmt: skip
+                     P.Settings(target_err=0.05, strain_min=0.01, strain_max=1e4))  # fmt: skip
     c_new = C_TRUE * (1e-4 / 3e-4) ** -0.5 * (1e-5 / 1e-4) ** -0.5
     main = [r for r in prop.runs if r.role == "window"]
     assert main[0].strain == pytest.approx(c_new / (256 * 0.8 * 0.05**2), rel=1e-6)
@@ -91,7 +91,7 @@ def test_strain_follows_the_measured_rate_dependence():
 
 def test_strain_is_bounded():
     prop = P.propose(table(C=1e6), FIT, 3e-5, Params(N=256), cost,
-                     P.Settings(strain_bounds=(0.5, 7.0)))  # fmt: skip
+                     P.Settings(strain_min=0.5, strain_max=7.0))  # fmt: skip
     assert max(r.strain for r in prop.runs if r.role == "window") == 7.0
 
 
@@ -130,7 +130,7 @@ def test_fit_from_table_recovers_a_synthetic_truth():
 
 
 def test_next_rate_follows_the_ladder_and_reaches_the_floor():
-    from bagnoldwf.adaptive import next_rate
+    from bagnoldwf.campaign.loop import next_rate
 
     ladder = [1e-3, 3e-4, 1e-4, 3e-5, 1e-5]  # factor 10^(1/2)
     assert next_rate(ladder, [1e-5, 1e-4]) == 3.16e-6

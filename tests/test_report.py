@@ -2,11 +2,11 @@
 are what the current analysis prints.
 
 Fast (default suite): the shipped table equals ``bagnoldwf table`` of the shipped store; numbers.json
-was made from this very table (sha256); REPORT.md's generated block is ``render_markdown`` of
-numbers.json; and the deterministic part of numbers.json that needs no bootstrap (every fit's
-central value, chi2 and point count, the Bagnold plateau and I range, the hard-core laws) is
-recomputed from the table and compared. Slow (``pytest -m slow``): the whole command, bootstrap
-and scan included, regenerates the block exactly.
+was made from this very table (sha256); REPORT.md's generated block is
+``report_markdown.render_markdown`` of numbers.json; and the deterministic part of numbers.json
+that needs no bootstrap (every fit's central value, chi2 and point count, the Bagnold plateau and
+I range, the hard-core laws) is recomputed from the table and compared. Slow (``pytest -m slow``):
+the whole command, bootstrap and scan included, regenerates the block exactly.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from bagnold_analysis import report
+from bagnold_analysis import AnalysisError, report, report_markdown, report_numbers
+from bagnold_analysis.table import load_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "data" / "vot2016-n1024"
@@ -34,9 +35,9 @@ def numbers() -> dict:
 
 
 def test_shipped_table_is_the_stores_table():
-    from bagnoldwf import sweep
+    from bagnoldwf.campaign.table import table
 
-    fresh = sweep.table(CAMPAIGN / "store")
+    fresh = table(CAMPAIGN / "store")
     shipped = pd.read_csv(TABLE)
     assert list(fresh.columns) == list(shipped.columns)
     fresh = pd.read_csv(pd.io.common.StringIO(fresh.to_csv(index=False)))  # same dtypes as read
@@ -44,17 +45,17 @@ def test_shipped_table_is_the_stores_table():
 
 
 def test_shipped_finite_size_table_is_its_stores_table():
-    from bagnoldwf import sweep
+    from bagnoldwf.campaign.table import table
 
-    fresh = sweep.table(CAMPAIGN / "fss")
+    fresh = table(CAMPAIGN / "fss")
     fresh = pd.read_csv(pd.io.common.StringIO(fresh.to_csv(index=False)))
     pd.testing.assert_frame_equal(fresh, pd.read_csv(FSS_TABLE), check_exact=False, rtol=1e-12)
 
 
 def test_finite_size_numbers_are_what_the_analysis_prints(numbers):
     assert numbers["fss"]["table"] == FSS_ARG
-    assert numbers["fss"]["table_sha256"] == report.table_sha256(FSS_TABLE)
-    fresh = report.fss_numbers(report.load_table(TABLE), FSS_TABLE, FSS_ARG)
+    assert numbers["fss"]["table_sha256"] == report_numbers.table_sha256(FSS_TABLE)
+    fresh = report_numbers.fss_numbers(load_table(TABLE), FSS_TABLE, FSS_ARG)
     assert fresh["n_compared"] == numbers["fss"]["n_compared"]
     assert fresh["n_beyond_2sigma"] == numbers["fss"]["n_beyond_2sigma"]
     assert len(fresh["rows"]) == len(numbers["fss"]["rows"]) > 0
@@ -66,7 +67,7 @@ def test_finite_size_numbers_are_what_the_analysis_prints(numbers):
 
 
 def test_numbers_were_made_from_the_shipped_table(numbers):
-    assert numbers["table_sha256"] == report.table_sha256(TABLE), (
+    assert numbers["table_sha256"] == report_numbers.table_sha256(TABLE), (
         "table.csv changed since numbers.json was written: rerun "
         f"bagnold-analysis report {TABLE_ARG} --out data/vot2016-n1024 --bootstrap "
         f"{numbers['bootstrap']} --seed {numbers['seed']}"
@@ -77,15 +78,15 @@ def test_numbers_were_made_from_the_shipped_table(numbers):
 
 def test_report_block_is_the_rendered_numbers(numbers):
     text = (CAMPAIGN / "REPORT.md").read_text()
-    assert report.extract_block(text) == report.render_markdown(numbers)
-    assert (CAMPAIGN / "numbers.md").read_text() == report.render_markdown(numbers)
+    assert report.extract_block(text) == report_markdown.render_markdown(numbers)
+    assert (CAMPAIGN / "numbers.md").read_text() == report_markdown.render_markdown(numbers)
     assert sorted(p.name for p in CAMPAIGN.glob("fig*.png")) == sorted(numbers["figures"])
 
 
 def test_readme_results_table_is_the_rendered_numbers(numbers):
     text = (ROOT / "README.md").read_text()
     block = report.extract_block(text, report.README_BEGIN, report.README_END)
-    assert block == report.render_summary(numbers)
+    assert block == report_markdown.render_summary(numbers)
     assert "data/vot2016-n1024/fig05_collapse_leading.png" in text
     assert "fig05_collapse_leading.png" in numbers["figures"]
 
@@ -97,9 +98,9 @@ def _close(a, b, rel=REL):
 
 
 def test_central_values_are_what_the_analysis_prints(numbers):
-    table = report.load_table(TABLE)
-    fresh, _, _ = report.scaling_numbers(table, TABLE_ARG, bootstrap=0, seed=0, workers=1,
-                                         corrections=False)  # fmt: skip
+    table = load_table(TABLE)
+    fresh, _, _ = report_numbers.scaling_numbers(table, TABLE_ARG, bootstrap=0, seed=0,
+                                                 workers=1, corrections=False)  # fmt: skip
     assert fresh["phi_window"] == pytest.approx(numbers["phi_window"], rel=REL)
     assert fresh["rate_max_grid"] == numbers["rate_max_grid"]
     assert len(fresh["leading"]) == len(numbers["leading"])
@@ -109,13 +110,13 @@ def test_central_values_are_what_the_analysis_prints(numbers):
         assert new["converged"] == old["converged"], key
         assert new["n_points"] == old["n_points"], key
         assert _close(new["chi2_dof"], old["chi2_dof"], 1e-4), key
-        for n in report.LEAD_PARAMS:
+        for n in report_numbers.LEAD_PARAMS:
             assert _close(new[n]["value"], old[n]["value"], 1e-4), (key, n)
 
 
 def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
-    table = report.load_table(TABLE)
-    b = report.bagnold_numbers(table, numbers["bagnold"]["phi_J_used"])
+    table = load_table(TABLE)
+    b = report_numbers.bagnold_numbers(table, numbers["bagnold"]["phi_J_used"])
     old = numbers["bagnold"]
     assert b["per_phi"] == [
         {k: (pytest.approx(v, rel=REL) if isinstance(v, float) else v) for k, v in r.items()}
@@ -123,7 +124,7 @@ def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
     ]
     for k in ("I_min", "I_max", "I_min_below_phi_J", "I_max_below_phi_J"):
         assert _close(b[k], old[k]), k
-    hc, _ = report.hardcore_numbers(table, TABLE_ARG)
+    hc, _ = report_numbers.hardcore_numbers(table, TABLE_ARG)
     assert hc["determined"] == numbers["hardcore"]["determined"]
     if hc["determined"]:
         for law in ("dilatancy", "friction_phi", "friction_rate"):
@@ -135,19 +136,19 @@ def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
 
 
 def test_render_and_replace_block_round_trip(numbers):
-    block = report.render_markdown(numbers)
+    block = report_markdown.render_markdown(numbers)
     text = f"# title\n\nprose\n{report.BEGIN}\nold numbers\n{report.END}\nmore prose\n"
     new = report.replace_block(text, block)
     assert new.startswith("# title\n\nprose\n") and new.endswith(f"{report.END}\nmore prose\n")
     assert report.extract_block(new) == block
-    with pytest.raises(report.AnalysisError):
+    with pytest.raises(AnalysisError):
         report.replace_block("no markers", block)
 
 
 def test_rate_max_grid_leaves_three_rates():
     t = pd.DataFrame({"rate": [1e-3, 1e-4, 1e-5, 1e-6] * 2})
-    assert report.rate_max_grid(t.assign(phi=0.84, p=1.0, p_err=0.1, sigma=1.0,
-                                          sigma_err=0.1)) == [1e-3, 1e-4]  # fmt: skip
+    assert report_numbers.rate_max_grid(t.assign(phi=0.84, p=1.0, p_err=0.1, sigma=1.0,
+                                                  sigma_err=0.1)) == [1e-3, 1e-4]  # fmt: skip
 
 
 def differences(fresh, shipped, path="") -> list[str]:
@@ -206,8 +207,8 @@ def test_differences_sees_a_moved_value(numbers):
 def test_full_regeneration_reproduces_the_report(numbers, tmp_path, monkeypatch):
     """The whole command (bootstrap, scan, figures): 2-3 minutes on 2 cores."""
     monkeypatch.chdir(ROOT)
-    fresh = report.run_report(TABLE_ARG, tmp_path, bootstrap=numbers["bootstrap"],
-                              seed=numbers["seed"], report=tmp_path / "none.md",
-                              fss=FSS_ARG)  # fmt: skip
+    fresh = report.write_report(TABLE_ARG, tmp_path, bootstrap=numbers["bootstrap"],
+                                seed=numbers["seed"], report=tmp_path / "none.md",
+                                fss=FSS_ARG)  # fmt: skip
     fresh = json.loads((tmp_path / "numbers.json").read_text())
     assert differences(fresh, numbers) == []

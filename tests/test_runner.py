@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import bagnoldwf
-from bagnoldwf import deck, runner, samples, store
+from bagnoldwf import deck, errors, samples, store
 from bagnoldwf.model import Params
 
 SMALL = dict(N=64, phi=0.85, rate=1e-2, sample_strain=0.002, seed=3)
@@ -17,7 +17,9 @@ SMALL = dict(N=64, phi=0.85, rate=1e-2, sample_strain=0.002, seed=3)
 @pytest.fixture(scope="module")
 def run64(tmp_path_factory):
     out = tmp_path_factory.mktemp("run64")
-    return bagnoldwf.run(Params(**SMALL, strain=2.0), out=out)
+    res = bagnoldwf.run(Params(**SMALL, strain=2.0))  # one leg, no checkpoints: as `deck` renders
+    res.path = store.write_result(out / f"{res.params.name}.h5", res)
+    return res
 
 
 def test_shear_gives_positive_stress_and_summary(run64):
@@ -137,10 +139,11 @@ def test_plain_lmp_deck_gives_the_same_series(tmp_path, run64):
 def test_blow_up_is_reported_not_recorded(tmp_path):
     # dt at the pair stability limit in a dense random packing: the fastest modes are unstable
     p = Params(N=64, phi=0.95, rate=1e-3, strain=1.0, dt=0.73, sample_strain=0.001)
-    with pytest.raises(runner.RunFailed) as e:
+    with pytest.raises(errors.RunFailed) as e:
         bagnoldwf.run(p, out=tmp_path)
     assert e.value.check in ("non-finite", "kinetic-energy", "overlap", "lost-atoms")
-    assert list(tmp_path.glob("*.h5")) == [] and list(tmp_path.glob("*.tmp")) == []
+    assert list(tmp_path.rglob("*.h5")) == [] and list(tmp_path.rglob("*.tmp")) == []
+    assert (tmp_path / "failed" / f"{p.name}.json").is_file()  # the failure, with its reason
 
 
 def test_start_state_must_match(run64):

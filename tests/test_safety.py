@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import bagnoldwf
-from bagnoldwf import plan as P
 from bagnoldwf import store
+from bagnoldwf.campaign import plan as P
 from bagnoldwf.model import Params
 
 BIN = Path(sys.executable).parent / "bagnoldwf"
@@ -144,7 +144,7 @@ def test_truncated_store_is_refused(tmp_path, good_run):
 
 def test_local_cluster_listens_on_loopback_only():
     pytest.importorskip("distributed")
-    from bagnoldwf.sweep import local_cluster
+    from bagnoldwf.campaign.executors import local_cluster
 
     with local_cluster(1) as c:
         assert c.scheduler_address.startswith("tcp://127.0.0.1:")

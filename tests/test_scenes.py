@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 import bagnoldwf
-from bagnoldwf import deck, runner
-from bagnoldwf.model import Params
+from bagnoldwf import deck
+from bagnoldwf.engine import runner
+from bagnoldwf.model import ParameterError, Params
+from bagnoldwf.options import RunOptions
 
 P = Params(N=64, phi=0.85, rate=1e-2, strain=0.6, sample_strain=0.002, seed=4)
 
@@ -20,8 +22,8 @@ def commands(text):
 
 @pytest.mark.parametrize("pair", ["harmonic", "plugin"])
 def test_default_scene_has_nothing_it_does_not_need(pair):
-    name, extra = runner.choose_pair(pair)
-    cmd = commands(deck.render(P, pair=name, extra_vars=extra, outputs=()).text)
+    files = deck.Files(plugin_lib=runner.plugin_library(pair))
+    cmd = commands(deck.render(P, RunOptions(pair=pair, outputs=()), files=files).text)
     for m in (
         "fix             integrate all ${integrate_style}",  # nve, or the plugin's bagnold/nve
         "deform 1 xy erate",
@@ -51,16 +53,20 @@ def test_default_scene_has_nothing_it_does_not_need(pair):
 
 
 def test_outputs_add_only_their_blocks():
-    base = commands(deck.render(P, outputs=()).text)
-    full = commands(deck.render(P, outputs=("contacts", "dissipative", "kinetic", "movie")).text)
+    base = commands(deck.render(P, RunOptions(pair="harmonic", outputs=())).text)
+    full = commands(
+        deck.render(
+            P, RunOptions(pair="harmonic", outputs=("contacts", "dissipative", "kinetic", "movie"))
+        ).text
+    )
     added = set(full.splitlines()) - set(base.splitlines())
     assert any("contact/atom" in a for a in added) and any("temp/deform" in a for a in added)
     assert any(a.startswith("dump            movie") for a in added)
     assert set(base.splitlines()) - set(full.splitlines()) <= {
         ln for ln in base.splitlines() if "sample all print" in ln
     }
-    with pytest.raises(deck.DeckError, match="unknown"):
-        deck.render(P, outputs=("bogus",))
+    with pytest.raises(ParameterError, match="outputs"):  # refused before any deck
+        deck.render(P, RunOptions(pair="harmonic", outputs=("bogus",)))
 
 
 @pytest.mark.parametrize("pair", ["harmonic", "plugin"])
@@ -73,7 +79,7 @@ def test_switching_outputs_on_leaves_the_trajectory_alone(tmp_path, pair):
         np.testing.assert_array_equal(a.columns[c], b.columns[c])
     np.testing.assert_array_equal(a.final.pos, b.final.pos)
     assert "ncontact" not in a.columns and "pxy_dis" in b.columns and "pxy_kin" in b.columns
-    assert (tmp_path / f"{P.name}.movie.dump").stat().st_size > 0
+    assert (tmp_path / "runs" / f"{P.name}.movie.dump").stat().st_size > 0
     s = b.summary
     # damping resists the shear: its shear stress has the same sign as the elastic one
     assert s["sigma_dis"] > 0 and s["p_kin"] > 0

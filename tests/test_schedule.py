@@ -4,7 +4,7 @@ import random
 
 import pytest
 
-from bagnoldwf import schedule as S
+from bagnoldwf.campaign import schedule as S
 
 
 def chains_of(spec):

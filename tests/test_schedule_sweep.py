@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pytest
 
-from bagnoldwf import costmodel as C
-from bagnoldwf import paperplan, store, sweep
-from bagnoldwf import plan as P
+from bagnoldwf import store
+from bagnoldwf.campaign import costmodel as C
+from bagnoldwf.campaign import paperplan, pretend, sweep
+from bagnoldwf.campaign import plan as P
+from bagnoldwf.engine import runner
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -93,9 +95,9 @@ def _model(pair: str) -> C.CostModel:
 def test_the_real_sweep_runs_each_run_at_the_ranks_pretend_gave(tmp_path, capsys):
     # one chain on two cores: its long run is best at 2 ranks, its short one at 1
     pl = P.from_dict(P.tomllib.loads(PLAN.format(out=tmp_path / "s", long=0.2, phi=[0.84])))
-    pair = sweep._resolve_pair(pl.options.pair)
+    pair = runner.resolve_pair(pl.options.pair)
     C.save(_model(pair))
-    sweep.pretend(pl, ranks="auto", cores=2)
+    pretend.pretend(pl, ranks="auto", cores=2)
     out = capsys.readouterr().out
     assert "(ranks auto)" in out and "2 ranks" in out
     chains = pl.chains()
@@ -104,11 +106,11 @@ def test_the_real_sweep_runs_each_run_at_the_ranks_pretend_gave(tmp_path, capsys
     def cost(s, r):
         return cm.run_seconds(s.params.N, s.params.nsteps, pair, s.after is None, ranks=r)
 
-    _, sched = sweep.plan_schedule(pl, chains, cost, ranks="auto", cores=2)
+    _, sched = pretend.plan_schedule(pl, chains, cost, ranks="auto", cores=2)
     assert [sched.ranks[s.params.name] for s in chains[0]] == [1, 2]
     # two chains alike on two cores: one rank each, side by side
     two = dataclasses.replace(pl, phis=(0.80, 0.84))
-    _, sched2 = sweep.plan_schedule(two, two.chains(), cost, ranks="auto", cores=2)
+    _, sched2 = pretend.plan_schedule(two, two.chains(), cost, ranks="auto", cores=2)
     assert set(sched2.ranks.values()) == {1}
     recs = sweep.sweep(pl, ranks="auto", cores=2, progress=False)
     assert sorted(r["state"] for r in recs) == ["done"] * 2
@@ -137,7 +139,7 @@ def test_the_command_line_takes_ranks_auto_and_cores(tmp_path, capsys):
     from bagnoldwf.cli import main
 
     pl = P.from_dict(P.tomllib.loads(PLAN.format(out=tmp_path / "s", long=0.2, phi=[0.8, 0.84])))
-    C.save(_model(sweep._resolve_pair(pl.options.pair)))
+    C.save(_model(runner.resolve_pair(pl.options.pair)))
     f = tmp_path / "plan.toml"
     f.write_text(P.to_toml(pl))
     assert main(["sweep", str(f), "--pretend", "--ranks", "auto", "--cores", "4"]) == 0

@@ -10,15 +10,17 @@ for strains of several units.
 import numpy as np
 import pytest
 
-from bagnoldwf import runner, store
-from bagnoldwf.config import read_data
+import bagnoldwf
+from bagnoldwf import store
+from bagnoldwf.configuration import read_data
+from bagnoldwf.engine import runner
 from bagnoldwf.model import M_SMALL, ParameterError, Params
 from bagnoldwf.options import RunOptions
 
 
 def test_scale_is_the_rate_ratio_only_for_a_start_sheared_at_another_rate(tmp_path):
     p0 = Params(N=64, phi=0.82, rate=1e-2, strain=0.5, seed=3, sample_strain=0.005)
-    first = runner.run(p0, out=tmp_path)
+    first = bagnoldwf.run(p0, out=tmp_path)
     start = store.read_final(first.path)
     assert start.rate == pytest.approx(1e-2)
     p1 = p0.replace(rate=2.5e-3)
@@ -42,7 +44,7 @@ def test_scale_is_the_rate_ratio_only_for_a_start_sheared_at_another_rate(tmp_pa
 
 def test_scaled_and_kept_runs_start_from_the_scaled_and_the_stored_velocities(tmp_path):
     p0 = Params(N=64, phi=0.82, rate=1e-2, strain=0.5, seed=3, sample_strain=0.005)
-    start = store.read_final(runner.run(p0, out=tmp_path / "a").path)
+    start = store.read_final(bagnoldwf.run(p0, out=tmp_path / "a").path)
     p1 = p0.replace(rate=2.5e-3, strain=0.1, sample_strain=0.002)
     for mode in ("scaled", "kept"):
         wd = tmp_path / f"work-{mode}"
@@ -63,14 +65,14 @@ def test_scaled_start_gives_the_rate_independent_bagnold_coefficient_of_a_dilute
     (a rate-independent Bagnold coefficient) when scaled; kept, the 100x kinetic energy of the
     larger rate biases it high over the whole run (strain 4)."""
     base = Params(N=1024, phi=0.78, rate=1e-3, strain=4.0, seed=1, sample_strain=4e-3)
-    hi = runner.run(base, out=tmp_path / "hi")
+    hi = bagnoldwf.run(base, out=tmp_path / "hi")
     b_hi = hi.summary["p"] / base.rate**2
     e_hi = hi.summary["p_err"] / base.rate**2
     start = store.read_final(hi.path)
     p = base.replace(rate=1e-4)
     out = {}
     for mode in ("scaled", "kept"):
-        s = runner.run(p, start, start_velocities=mode, out=tmp_path / mode).summary
+        s = bagnoldwf.run(p, start, start_velocities=mode, out=tmp_path / mode).summary
         out[mode] = (s["p"] / p.rate**2, s["p_err"] / p.rate**2)
     b, e = out["scaled"]
     assert abs(b - b_hi) < 3 * np.hypot(e, e_hi), (out, b_hi, e_hi)

@@ -12,8 +12,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from bagnoldwf import plan as P
-from bagnoldwf import store, sweep
+from bagnoldwf import store
+from bagnoldwf.campaign import plan as P
+from bagnoldwf.campaign import pretend, protocol, sweep
+from bagnoldwf.campaign import table as campaign_table
 
 BIN = Path(sys.executable).parent / "bagnoldwf"
 
@@ -48,7 +50,7 @@ def reference_table(tmp_path_factory):
     pl = P.load(write_plan(d, d / "store"))
     recs = sweep.sweep(pl, workers=2, progress=False)
     assert all(r["state"] == "done" for r in recs) and len(recs) == 6
-    return d / "store", sweep.table(d / "store")
+    return d / "store", campaign_table.table(d / "store")
 
 
 def test_chaining_links_every_run_to_the_previous_end_state(reference_table):
@@ -67,7 +69,7 @@ def test_chaining_links_every_run_to_the_previous_end_state(reference_table):
         # and the strain axis continues along the chain
         s = [store.read_series(out / "runs" / f"{n}.h5")["strain"] for n in names]
         assert s[1][0] == pytest.approx(1.0 + 0.002) and s[2][-1] == pytest.approx(2.0)
-    rows = sweep.status(out)
+    rows = protocol.status(out)
     assert [r["state"] for r in rows] == ["done"] * 6
     assert list(df.columns[:10]) == [
         "phi",
@@ -120,7 +122,7 @@ def test_sigkill_and_resume_gives_the_same_table(reference_table, tmp_path):
         time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    rows = sweep.status(out)
+    rows = protocol.status(out)
     states = [r["state"] for r in rows]
     assert "done" in states and ("interrupted" in states or "pending" in states)
     # every file in the store is readable: nothing half-written
@@ -131,7 +133,7 @@ def test_sigkill_and_resume_gives_the_same_table(reference_table, tmp_path):
         [str(BIN), "sweep", str(planf), "--no-progress"], capture_output=True, text=True
     )
     assert r.returncode == 0, r.stderr
-    got = sweep.table(out)
+    got = campaign_table.table(out)
     assert len(got) == 6
     assert not list((out / "runs").glob("*.tmp"))
     # a resumed run continues bit-for-bit up to round-off in the force sums (atom order after the
@@ -147,7 +149,7 @@ def test_dask_local_cluster_gives_the_same_table(reference_table, tmp_path):
     _, ref = reference_table
     pl = P.load(write_plan(tmp_path, tmp_path / "store"))
     sweep.sweep(pl, dask_local=2, progress=False)
-    got = sweep.table(tmp_path / "store")
+    got = campaign_table.table(tmp_path / "store")
     pd.testing.assert_frame_equal(got, ref)
 
 
@@ -207,7 +209,7 @@ def test_unwritable_output_as_root(tmp_path):
 
 def test_pretend_prints_order_and_cost(tmp_path, capsys):
     pl = P.load(write_plan(tmp_path, tmp_path / "store"))
-    wall = sweep.pretend(pl, workers=2)
+    wall = pretend.pretend(pl, workers=2)
     out = capsys.readouterr().out
     lines = [ln for ln in out.splitlines() if ln.startswith("chain")]
     assert (
@@ -232,13 +234,13 @@ def test_a_changed_state_point_is_rerun_and_the_old_result_kept(tmp_path):
     text = text.replace('"5e-3" = 0.6\n', "").replace('"2e-3" = 0.4\n', "")
     out = tmp_path / "s"
     sweep.sweep(P.load(write_plan(tmp_path, out, text)), progress=False)
-    first = sweep.table(out)
+    first = campaign_table.table(out)
     recs = sweep.sweep(
         P.load(write_plan(tmp_path, out, text.replace('"1e-2" = 1.0', '"1e-2" = 0.8'))),
         progress=False,
     )
     assert recs[0]["state"] == "done" and not recs[0].get("skipped")
-    assert sweep.table(out).strain.tolist() == [0.8] and first.strain.tolist() == [1.0]
+    assert campaign_table.table(out).strain.tolist() == [0.8] and first.strain.tolist() == [1.0]
     assert len(list((out / "superseded").glob("*.h5"))) == 1
 
 
@@ -253,7 +255,7 @@ def test_the_run_lock_is_exclusive(tmp_path):
 
 def test_table_of_a_non_store_is_an_error(tmp_path):
     with pytest.raises(store.StoreError, match="not a campaign store"):
-        sweep.table(tmp_path)
+        campaign_table.table(tmp_path)
 
 
 def test_plan_out_with_a_space_is_accepted(tmp_path):

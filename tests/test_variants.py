@@ -6,9 +6,12 @@ import pytest
 from running import ref_params, running_state
 
 import bagnoldwf
-from bagnoldwf import deck, runner
+from bagnoldwf import deck
 from bagnoldwf import reference as R
+from bagnoldwf.campaign import table as campaign_table
+from bagnoldwf.engine import runner
 from bagnoldwf.model import ParameterError, Params
+from bagnoldwf.options import RunOptions
 
 #: forces and stresses of one running step: float64 round-off on sums of a few O(1) terms, relative
 #: to the largest (as test_scenes.test_variant_forces_match_the_numpy_reference)
@@ -66,7 +69,9 @@ def test_cdt_dissipative_virial_is_lammps_r_x_f_y(tmp_path, boundary_config):
 
 def test_each_deck_holds_only_what_its_effect_needs():
     text = {
-        d: commands(deck.render(P.replace(dissipation=d), outputs=()).text)
+        d: commands(
+            deck.render(P.replace(dissipation=d), RunOptions(pair="harmonic", outputs=())).text
+        )
         for d in ("CDn", "CDt", "RD")
     }
     assert "tangential linear_nohistory 0.0 0.0" in text["CDn"]
@@ -78,7 +83,11 @@ def test_each_deck_holds_only_what_its_effect_needs():
         assert "fix             shear all deform 1 xy erate" in t, d
         assert "nve/sphere" not in t and "langevin" not in t and "viscous" not in t
         assert "v_phi" not in t
-    pressure = commands(deck.render(P.replace(ensemble="pressure", pressure=1e-3), outputs=()).text)
+    pressure = commands(
+        deck.render(
+            P.replace(ensemble="pressure", pressure=1e-3), RunOptions(pair="harmonic", outputs=())
+        ).text
+    )
     assert (
         "deform/pressure 1 xy erate/rescale" in pressure
         and "fix_modify      shear press pel" in pressure
@@ -90,9 +99,11 @@ def test_each_deck_holds_only_what_its_effect_needs():
 def test_what_an_effect_cannot_do_is_refused_with_its_reason():
     for d in ("CDt", "RD"):
         with pytest.raises(deck.DeckError, match="'dissipative' is not available"):
-            deck.render(P.replace(dissipation=d), outputs=("dissipative",))
+            deck.render(
+                P.replace(dissipation=d), RunOptions(pair="harmonic", outputs=("dissipative",))
+            )
         # auto: the plugin where it builds (CDt, RD on it: test_variants_plugin.py), else stock
-        assert runner.choose_pair("auto", P.replace(dissipation=d))[0] in ("plugin", "harmonic")
+        assert runner.resolve_pair("auto", P.replace(dissipation=d)) in ("plugin", "harmonic")
     with pytest.raises(ParameterError, match="pressure"):
         Params(ensemble="pressure")
     with pytest.raises(ParameterError, match="pressure"):
@@ -168,9 +179,9 @@ def test_pressure_run_records_phi_and_shears_at_the_set_rate(tmp_path):
 
 @pytest.mark.parametrize("dissipation", ["CDt", "RD"])
 def test_crosscheck_trajectories_of_the_variants(dissipation):
-    """bagnoldwf.crosscheck with CDt and RD: first-step forces and stress to round-off, and the two
+    """bagnoldwf.studies.crosscheck with CDt and RD: first-step forces and stress to round-off, and the two
     trajectories (through a tilt flip) apart only by round-off growth."""
-    from bagnoldwf.crosscheck import FORCE_TOL, STRESS_TOL, crosscheck
+    from bagnoldwf.studies.crosscheck import FORCE_TOL, STRESS_TOL, crosscheck
 
     res = crosscheck(N=128, phi=0.85, rate=1e-2, steps=100, every=10, dissipation=dissipation)
     print(dissipation, res.force_rel_err, res.stress_rel_err, res.max_pos_diff, res.flips)
@@ -215,7 +226,7 @@ def test_checked_flip_keeps_the_lees_edwards_image(tmp_path):
     Lees-Edwards images once: y -+ Ly, x -+ xy (mod Lx), vx -+ rate Ly to O(rate dt) (LAMMPS'
     h_rate lags the box by a step), everything else unchanged (as tests/test_flip.py for the
     scheduled flip)."""
-    from bagnoldwf.config import Config
+    from bagnoldwf.configuration import Config
     from bagnoldwf.model import box_side
 
     n, phi, rate, dt = 16, 0.2, 1e-2, 0.1
@@ -278,8 +289,8 @@ def test_a_constant_pressure_campaign_from_plan_to_the_pressure_route(tmp_path):
     error, which the analysis' constant-pressure route reads."""
     from bagnold_analysis.pressure_route import pressure_points
 
-    from bagnoldwf import plan as P
-    from bagnoldwf import sweep
+    from bagnoldwf.campaign import plan as P
+    from bagnoldwf.campaign import sweep
 
     text = f"""
 [campaign]
@@ -301,7 +312,7 @@ rates = [1e-2, 5e-3]
     (tmp_path / "plan.toml").write_text(text)
     recs = sweep.sweep(P.load(tmp_path / "plan.toml"), progress=False)
     assert [r["state"] for r in recs] == ["done", "done"]
-    t = sweep.table(tmp_path / "store")
+    t = campaign_table.table(tmp_path / "store")
     assert np.all(t["phi_err"] > 0) and np.all(t["pressure_target"] == 2e-3)
     # the measured mean, not the start: the barostat moved phi (beyond its error at the first,
     # longer rate; at the second, 0.6 strain at N = 64, the shift is within a few errors)

@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 from running import ref_params, running_state
 
-from bagnoldwf import deck, effects, runner
+from bagnoldwf import deck, scene
 from bagnoldwf import reference as R
+from bagnoldwf.engine import runner
 from bagnoldwf.model import Params
+from bagnoldwf.options import RunOptions
 
-plugin = pytest.importorskip("bagnoldwf.plugin")
+plugin = pytest.importorskip("bagnoldwf.engine.plugin")
 if not plugin.available():
     pytest.skip("plugin cannot be built here", allow_module_level=True)
 
@@ -97,10 +99,12 @@ def test_cdt_kernel_blocked_is_refused(tmp_path):
 
 def test_plugin_decks_hold_only_what_their_effect_needs():
     p = Params(N=64, phi=0.85, rate=1e-2, strain=0.6, sample_strain=0.002, seed=4)
-    v = {"plugin_lib": "/x.so"}
+    files = deck.Files(plugin_lib="/x.so")
 
-    def text(d, **kw):
-        t = deck.render(p.replace(dissipation=d), pair="plugin", extra_vars=v, outputs=(), **kw)
+    def text(d):
+        t = deck.render(
+            p.replace(dissipation=d), RunOptions(pair="plugin", outputs=()), files=files
+        )
         return "\n".join(ln.split("#")[0] for ln in t.text.splitlines())
 
     cdn, cdt, rd = text("CDn"), text("CDt"), text("RD")
@@ -110,10 +114,10 @@ def test_plugin_decks_hold_only_what_their_effect_needs():
         assert "granular" not in t and "harmonic/cut" not in t
     assert "addforce" not in cdt and "reservoir" not in cdt and "addforce" not in cdn
     assert "fix             reservoir all" in rd
-    assert effects.extra_blocks(p.replace(dissipation="RD"), "plugin") == ["pair_plugin_reservoir"]
-    assert effects.extra_blocks(p.replace(dissipation="RD")) == ["reservoir"]
+    assert scene.extra_blocks(p.replace(dissipation="RD"), "plugin") == ["pair_plugin_reservoir"]
+    assert scene.extra_blocks(p.replace(dissipation="RD")) == ["reservoir"]
     for d in ("CDt", "RD"):
-        assert runner.choose_pair("auto", p.replace(dissipation=d))[0] == "plugin"
+        assert runner.resolve_pair("auto", p.replace(dissipation=d)) == "plugin"
 
 
 @pytest.mark.parametrize("dissipation", ["CDt", "RD"])

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from ..accuracy import DTS, SIZES
+from ..studies.accuracy.drive import study
+from ..studies.accuracy.report import publish
+from ..studies.accuracy.study import DTS, SIZES
 
 
 def register(sub) -> None:
@@ -32,21 +34,10 @@ def register(sub) -> None:
 
 
 def _main_accuracy(a) -> int:
-    from ..accuracy_report import publish
-    from ..accuracy_run import study
-
-    res = study(
-        a.phi,
-        a.rate,
-        a.N,
-        a.budget,
-        sizes=[int(x) for x in a.sizes.split(",") if x.strip()],
-        dts=[float(x) for x in a.dts.split(",") if x.strip()],
-        min_strain=a.min_strain,
-        seed=a.seed,
-        pair=a.pair,
-        target_err=a.target_err,
-    )
+    sizes = [int(x) for x in a.sizes.split(",") if x.strip()]
+    dts = [float(x) for x in a.dts.split(",") if x.strip()]
+    kw = {k: getattr(a, k) for k in ("min_strain", "seed", "pair", "target_err")}
+    res = study(a.phi, a.rate, a.N, a.budget, sizes=sizes, dts=dts, **kw)
     command = "bagnoldwf " + " ".join(sys.argv[1:]) if sys.argv[1:2] == ["accuracy"] else ""
     print(publish(res, a.out, command, a.json))
     return 0

@@ -4,17 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from ..costmodel import (
-    CAL_PHI,
-    CAL_RATE,
-    DEFAULT_ATOM_STEPS,
-    DEFAULT_SIZES,
-    describe,
-    load,
-    measure,
-    path,
-)
+from ..campaign.costmodel import CAL_PHI, CAL_RATE, describe, load, path
 from ..options import PAIR_BLOCKS, PAIRS
+from ..studies.calibration import DEFAULT_ATOM_STEPS, DEFAULT_SIZES, measure
 
 
 def register(sub) -> None:

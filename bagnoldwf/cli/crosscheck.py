@@ -8,14 +8,14 @@ import sys
 
 import numpy as np
 
-from .. import crosscheck as _cc
-from ..crosscheck import CrossCheck, crosscheck
+from ..store import read_final
+from ..studies import crosscheck as cc
+from ..studies.crosscheck import CrossCheck, crosscheck
 
 
 def _from(path):
     if path is None:
         return None
-    from ..store import read_final
 
     return read_final(path)
 
@@ -41,8 +41,8 @@ def report(res: CrossCheck) -> str:
         f"  start: tilt {res.tilt0:.4f} Lx, {res.n_contacts} contacts "
         f"({res.n_boundary_contacts} across the sheared y boundary); {res.steps} steps in "
         f"segments {res.segments} (flip after step {', '.join(map(str, flip_steps)) or '-'})",
-        f"  first running step: force rel. error {res.force_rel_err:.3g} (tol {_cc.FORCE_TOL:g}), "
-        f"elastic stress tensor rel. error {res.stress_rel_err:.3g} (tol {_cc.STRESS_TOL:g})",
+        f"  first running step: force rel. error {res.force_rel_err:.3g} (tol {cc.FORCE_TOL:g}), "
+        f"elastic stress tensor rel. error {res.stress_rel_err:.3g} (tol {cc.STRESS_TOL:g})",
         "",
         "   step   time   max|dx| (d_s)  max|dv|      force rel.  stress rel.   (trajectory vs trajectory)",
     ]
@@ -55,7 +55,7 @@ def report(res: CrossCheck) -> str:
     lines += [
         "",
         f"  growth: max|dx| over the run {res.max_pos_diff:.3g} d_s, bound {res.pos_bound:.3g} "
-        f"(= {_cc.POS_EPS0:g} exp({_cc.LAMBDA_BOUND:g} t)); fitted growth rate lambda = {lam} / tau_e.",
+        f"(= {cc.POS_EPS0:g} exp({cc.LAMBDA_BOUND:g} t)); fitted growth rate lambda = {lam} / tau_e.",
         "  Expected: the trajectories start equal to round-off (~1e-16 relative: summation order,",
         "  the tilt computed two ways) and part roughly as exp(lambda t), lambda the largest Lyapunov",
         "  exponent of the sheared packing; a wrong force term would show at step 1 instead.",
@@ -65,19 +65,8 @@ def report(res: CrossCheck) -> str:
 
 
 def _main_crosscheck(a) -> int:
-    res = crosscheck(
-        a.N,
-        a.phi,
-        a.rate,
-        a.steps,
-        seed=a.seed,
-        dt=a.dt,
-        Q=a.Q,
-        tilt=a.tilt,
-        every=a.every,
-        workdir=a.workdir,
-        start=_from(a.start),
-    )
+    kw = {k: getattr(a, k) for k in ("seed", "dt", "Q", "tilt", "every", "workdir")}
+    res = crosscheck(a.N, a.phi, a.rate, a.steps, start=_from(a.start), **kw)
     if a.json:
         print(json.dumps(res.as_dict()))
     else:
@@ -92,7 +81,7 @@ def register(subparsers) -> None:
     c = subparsers.add_parser(
         "crosscheck",
         help="run LAMMPS and the numpy reference side by side from one sheared state",
-        description=_cc.__doc__.split("\n\n")[0],
+        description=cc.__doc__.split("\n\n")[0],
     )
     c.add_argument("--N", type=int, default=256, help="number of disks [256]")
     c.add_argument("--phi", type=float, default=0.85, help="packing fraction, Eq. (7) [0.85]")

@@ -7,13 +7,24 @@ import json
 import sys
 from pathlib import Path
 
-from .. import resources
-from ..deck import EFFECTS
+from .. import deck, resources, store
+from ..campaign import protocol
+from ..engine import runner
 from ..model import Params
-from ..options import OPTION_KINDS, PAIRS, RunOptions, defaults, field_kinds
+from ..options import (
+    DEFAULT_OUTPUTS,
+    OPTION_KINDS,
+    OUTPUTS,
+    PAIRS,
+    RunOptions,
+    defaults,
+    field_kinds,
+)
+from ..scene import EFFECTS
+from ..store import read_final
 
 #: one line of help per field; a field not listed here (a new one) still gets its option, with
-#: the help of deck.EFFECTS when it is an effect
+#: the help of scene.EFFECTS when it is an effect
 HELP = {
     "N": "number of disks (even, >= 16)",
     "phi": "packing fraction, Eq. (7)",
@@ -90,8 +101,6 @@ def from_args(cls, a: argparse.Namespace, names=None):
 
 
 def _main_scenes(a) -> int:
-    from ..deck import DEFAULT_OUTPUTS, EFFECTS, OUTPUTS
-
     print("effects (parameters of the model; the default scene is the paper's):")
     for k, v in EFFECTS.items():
         print(f"  {option(k):18s} {v}")
@@ -106,7 +115,6 @@ def _start(a):
         return None
     if not a.start.strip():
         raise ValueError("--from needs the name of a run file (got an empty name)")
-    from ..store import read_final
 
     return read_final(a.start)
 
@@ -142,8 +150,6 @@ def _print_summary(s: dict, p: Params, path, meta: dict, as_json: bool) -> None:
 
 
 def _main_run(a) -> int:
-    from .. import runner
-
     p, opts = from_args(Params, a), from_args(RunOptions, a)
     # memory, before anything is read, written or allocated
     resources.check(p.N, opts.ranks, area=p.L**2, phi=p.phi)
@@ -159,52 +165,22 @@ def _main_run(a) -> int:
         res = runner.run(p, start, options=opts, progress=progress)
         _print_summary(res.summary, p, None, res.meta, a.json)
         return 0
-    return _run_into(a, p, start, opts, progress)
-
-
-def _run_into(a, p: Params, start, opts: RunOptions, progress: bool) -> int:
-    """run --out DIR: a one-point campaign (store.Campaign), DIR/runs/<name>.h5; a killed run
-    leaves its checkpoints in DIR/work/<name> and the same command resumes it."""
-    from .. import store, sweep
-
-    camp = store.Campaign(a.out)
-    target = camp.run_file(p.name)
-    if a.start and Path(a.start).resolve() == target.resolve():
-        raise ValueError(f"--from {a.start} is the file this run would write: use another --out")
-    if target.exists() and not a.force:
-        if store.read_params(target) != p:
-            raise ValueError(
-                f"{target} exists with other parameters (the file name does not "
-                "hold strain, dt or sampling): use --force to replace it"
-            )
+    res, target = protocol.run_point(a.out, p, a.start, opts, force=a.force, progress=progress)
+    if res is None:
         print(f"already done: {target} (same parameters); --force runs it again", file=sys.stderr)
         _print_summary(store.read_summary(target), p, target, store.read_attrs(target), a.json)
         return 0
-    camp.prepare()
-    if not camp.take_lock(p.name):
-        raise ValueError(f"{p.name} is running in another process (lock in {camp.work(p.name)})")
-    res = sweep.run_in(camp, p, start, opts, progress)
     _print_summary(res.summary, p, res.path, res.meta, a.json)
     return 0
 
 
 def _main_deck(a) -> int:
-    from .. import deck
-    from ..runner import choose_pair, deck_start
-
     p, opts = from_args(Params, a), from_args(RunOptions, a)
-    start = deck_start(_start(a), Path(a.data))
-    pair, extra = choose_pair(opts.pair, p)
-    d = deck.render(
-        p,
-        start,
-        samples_file=a.samples,
-        final_data=a.final,
-        pair=pair,
-        extra_vars=extra,
-        outputs=opts.outputs,
+    start = runner.deck_start(_start(a), Path(a.data))
+    files = deck.Files(
+        samples=a.samples, final=a.final, plugin_lib=runner.plugin_library(opts.pair, p)
     )
-    sys.stdout.write(d.text)
+    sys.stdout.write(deck.render(p, opts, start, files).text)
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Commands sweep, status and table."""
+"""Commands sweep, status, table and pack: a campaign and its store."""
 
 from __future__ import annotations
 
@@ -7,9 +7,15 @@ import json
 import sys
 from collections import Counter
 
+from .. import resources
+from ..campaign import loop, protocol, sweep
+from ..campaign import plan as P
+from ..campaign.plan import PLAN_PARAMS, PlanError
+from ..campaign.pretend import pretend
+from ..campaign.table import table
 from ..model import Params
 from ..options import OPTION_KINDS, RunOptions
-from ..plan import PLAN_PARAMS
+from ..store import pack
 from .propose import add_proposal_options, settings_from_args
 from .run import add_fields, option
 
@@ -18,6 +24,12 @@ _WITH_A_PLAN = ("out", "ranks")
 
 
 def register(sub) -> None:
+    """The commands sweep, status, table and pack."""
+    _add_sweep(sub)
+    _add_store_commands(sub)
+
+
+def _add_sweep(sub) -> None:
     s = sub.add_parser("sweep", help="run the paper's protocol over a (phi, rate) grid from a plan")
     s.add_argument("plan", nargs="?", help="plan file (TOML); or give --phi/--rates/--strain/--out")
     s.add_argument("--out", help="campaign store folder (overrides the plan's)")
@@ -44,18 +56,26 @@ def register(sub) -> None:
     s.add_argument("--retry-failed", action="store_true", help="run failed state points again")
     s.add_argument("--no-progress", action="store_true")
     s.add_argument(
+        "--closed-loop",
         "--adaptive",
+        dest="closed_loop",
         action="store_true",
-        help="closed loop: after the plan, propose and run one smaller rate after another",
+        help="after the plan, propose and run one smaller rate after another (--adaptive: the "
+        "same)",
     )
-    s.add_argument("--rate-floor", type=float, help="with --adaptive: the smallest rate to reach")
     s.add_argument(
-        "--target-phi-J-err", type=float, help="with --adaptive: stop at this error of phi_J"
+        "--rate-floor", type=float, help="with --closed-loop: the smallest rate to reach"
+    )
+    s.add_argument(
+        "--target-phi-J-err", type=float, help="with --closed-loop: stop at this error of phi_J"
     )
     add_proposal_options(s)
-    s.add_argument("--phi-J", dest="phi_J", type=float, help="with --adaptive: take phi_J")
+    s.add_argument("--phi-J", dest="phi_J", type=float, help="with --closed-loop: take phi_J")
     s.add_argument("--inv-znu", dest="inv_znu", type=float, help="and 1/(z nu), not fitted")
     s.set_defaults(func=_main_sweep)
+
+
+def _add_store_commands(sub) -> None:
     t = sub.add_parser(
         "status", help="done / running / interrupted / failed / pending per state point"
     )
@@ -66,6 +86,16 @@ def register(sub) -> None:
     b.add_argument("store")
     b.add_argument("--csv", metavar="FILE", help="write CSV here (default: print)")
     b.set_defaults(func=_main_table)
+    k = sub.add_parser("pack", help="copy a store without its work folders (optionally thinned)")
+    k.add_argument("store")
+    k.add_argument("dest")
+    k.add_argument(
+        "--thin",
+        type=float,
+        metavar="F",
+        help="keep one sample per F autocorrelation times (each error bar changes < 5 %%)",
+    )
+    k.set_defaults(func=_main_pack)
 
 
 def _ranks(text: str) -> int | str:
@@ -79,26 +109,24 @@ def _given(a) -> dict:
 
 
 def _plan(a):
-    from .. import plan as P
-
     given = _given(a)
     if a.plan:
         fixed = [k for k in given if k not in _WITH_A_PLAN]
         fixed += [k for k in ("phi", "rates", "strain", "seeds") if getattr(a, k)]
         if fixed:
-            raise P.PlanError(
+            raise PlanError(
                 f"{option(fixed[0])} cannot be combined with a plan file: edit the plan instead"
             )
         pl = P.load(a.plan)
         return dataclasses.replace(pl, out=a.out) if a.out else pl
     if not (a.phi and a.rates and a.strain and a.out):
-        raise P.PlanError("without a plan file, give --phi, --rates, --strain and --out")
+        raise PlanError("without a plan file, give --phi, --rates, --strain and --out")
 
     def nums(s, key, kind=float):
         try:
             return [kind(x) for x in s.split(",") if x.strip()]
         except ValueError:
-            raise P.PlanError(
+            raise PlanError(
                 f"option --{key}: expected a comma list of numbers, got {s!r}"
             ) from None
 
@@ -120,66 +148,53 @@ def _plan(a):
 
 
 def _main_sweep(a) -> int:
-    from .. import resources, sweep
-
     pl = _plan(a)
     if a.pretend:
         at_once = max(a.workers, a.dask_local or 1)
-        r = a.ranks if isinstance(a.ranks, int) else (pl.options.ranks if a.ranks is None else 1)
-        held = resources.runs_at_once(a.workers, a.dask_local, a.cores, r)
-        sweep.pretend(pl, workers=at_once, ranks=a.ranks, cores=a.cores, max_ranks=a.max_ranks)
-        return _memory_report(pl, a, held)
+        pretend(pl, workers=at_once, ranks=a.ranks, cores=a.cores, max_ranks=a.max_ranks)
+        why = (
+            None
+            if a.scheduler is not None
+            else resources.sweep_refusal(pl, a.workers, a.dask_local, a.cores, a.ranks)
+        )  # a remote --scheduler's workers check their own memory
+        if why is not None:
+            print(
+                f"bagnoldwf: error: a sweep on this machine would refuse this plan: {why}",
+                file=sys.stderr,
+            )
+            return 2
+        return 0
     kw = dict(workers=a.workers, scheduler=a.scheduler, dask_local=a.dask_local, ranks=a.ranks,
               cores=a.cores, max_ranks=a.max_ranks,
               retry_failed=a.retry_failed, progress=not a.no_progress)  # fmt: skip
-    if a.adaptive:
-        return _adaptive(a, pl, kw)
+    if a.closed_loop:
+        return _closed_loop(a, pl, kw)
     if a.rate_floor is not None or a.target_phi_J_err is not None:
-        raise ValueError("--rate-floor and --target-phi-J-err need --adaptive")
+        raise ValueError("--rate-floor and --target-phi-J-err need --closed-loop")
     recs = sweep.sweep(pl, **kw)
     failed = [r for r in recs if r["state"] == "failed"]
     for r in failed:
         print(f"failed  {r['name']}: {r.get('reason')}", file=sys.stderr)
-    rows = sweep.status(pl.out)
+    rows = protocol.status(pl.out)
     c = Counter(r["state"] for r in rows)
     print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
     return 1 if failed else 0
 
 
-def _memory_report(pl, a, at_once: int) -> int:
-    """pretend's last word: 2 (with the reason) when a sweep here would refuse the plan for
-    memory (resources.plan_refusal), else 0. A remote --scheduler's workers check their own."""
-    from .. import resources
-
-    if a.scheduler is not None:
-        return 0
-    why = resources.plan_refusal(pl, at_once, a.ranks if isinstance(a.ranks, int) else None)
-    if why is None:
-        return 0
-    print(
-        f"bagnoldwf: error: a sweep on this machine would refuse this plan: {why}", file=sys.stderr
-    )
-    return 2
-
-
-def _adaptive(a, pl, kw) -> int:
-    from .. import adaptive, sweep
-
+def _closed_loop(a, pl, kw) -> int:
     if a.rate_floor is None:
-        raise ValueError("--adaptive needs --rate-floor (the smallest rate of the loop)")
+        raise ValueError("--closed-loop needs --rate-floor (the smallest rate of the loop)")
     settings = settings_from_args(a)
-    limits = adaptive.LoopLimits(a.rate_floor, a.budget_cpu, a.target_phi_J_err)
-    adaptive.closed_loop(pl, limits, settings, (a.phi_J, a.inv_znu), **kw)
-    rows = sweep.status(pl.out)
+    limits = loop.LoopLimits(a.rate_floor, a.budget_cpu, a.target_phi_J_err)
+    loop.closed_loop(pl, limits, settings, (a.phi_J, a.inv_znu), **kw)
+    rows = protocol.status(pl.out)
     c = Counter(r["state"] for r in rows)
     print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
     return 1 if c.get("failed") else 0
 
 
 def _main_status(a) -> int:
-    from .. import sweep
-
-    rows = sweep.status(a.store)
+    rows = protocol.status(a.store)
     if a.json:
         print(json.dumps(rows))
         return 0
@@ -196,12 +211,20 @@ def _main_status(a) -> int:
 
 
 def _main_table(a) -> int:
-    from .. import sweep
-
-    df = sweep.table(a.store)
+    df = table(a.store)
     if a.csv:
         df.to_csv(a.csv, index=False)
         print(f"{len(df)} rows -> {a.csv}")
     else:
         print(df.to_string(index=False))
+    return 0
+
+
+def _main_pack(a) -> int:
+    recs = pack.pack(a.store, a.dest, thin=a.thin)
+    before = sum(r["bytes_before"] for r in recs)
+    after = sum(r["bytes"] for r in recs)
+    print(
+        f"packed {len(recs)} runs into {a.dest}: {after / 1e6:.3g} MB (from {before / 1e6:.3g} MB)"
+    )
     return 0

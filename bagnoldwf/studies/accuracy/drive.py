@@ -17,9 +17,13 @@ import os
 import sys
 import time
 
-from . import accuracy as A
-from . import accuracy_recommend as R
-from .model import Params
+from ...campaign import costmodel
+from ...campaign.pricing import pricer
+from ...engine import runner
+from ...errors import RunFailed
+from ...model import Params
+from . import recommend as R
+from . import study as A
 
 PROBE_SHARE = 0.03  #: of the budget for the throughput probe at the study's state point
 
@@ -45,16 +49,13 @@ def cpu_seconds() -> float:
 
 
 def cost_entry(pair: str) -> tuple[object, str, bool]:
-    """The stored cost model's entry for the pair path, or the default of one core; a
-    description; whether it was stored (measured on this machine)."""
-    from . import costmodel
-    from .sweep import DEFAULT_ATOM_STEPS_PER_S
-
-    m = costmodel.load()
-    if m is not None and pair in m.pairs:
-        e = m.pairs[pair]
+    """The cost model's entry for the pair path (pricing.pricer's, without a store), or one of
+    its flat rate; a description; whether it was measured on this machine (a stored model)."""
+    price = pricer(pair, cost_model="stored")
+    if price.model is not None:
+        e = price.entry
         return e, f"stored cost model ({costmodel.path()}, {pair}, measured {e.measured})", True
-    e = costmodel.PairCost((1024,), (DEFAULT_ATOM_STEPS_PER_S,), (0.5,), (0.05,))
+    e = costmodel.PairCost((1024,), (price.atom_steps_per_s,), (0.5,), (0.05,))
     return (
         e,
         (
@@ -109,12 +110,10 @@ def probe(cfg: dict, entry, budget: float, stream, stored: bool) -> tuple[object
 def _run(p: Params, start, pair: str, stream) -> tuple[object | None, dict]:
     """One run with its CPU and wall time; the row of the study (p, sigma and their errors from
     the run's own summary: stats.estimate after the discarded fraction)."""
-    from . import runner
-
     c0, t0 = cpu_seconds(), time.perf_counter()
     try:
         res = runner.run(p, start, pair=pair)
-    except runner.RunFailed as e:
+    except RunFailed as e:
         print(f"  failed: {e}", file=stream)
         return None, {"N": p.N, "dt": p.dt, "failed": str(e), "cpu_s": cpu_seconds() - c0}
     cpu, wall = cpu_seconds() - c0, time.perf_counter() - t0
@@ -222,11 +221,9 @@ def study(
     stream=None,
 ) -> dict:
     """Run the accuracy study at (phi, rate) within ``budget`` CPU seconds; the result dict."""
-    from . import runner
-
     check(phi, rate, N, budget, target_err, sizes, dts)
     stream = stream if stream is not None else sys.stderr
-    pair = runner.choose_pair(pair)[0]  # may build the plugin once: not a cost of the study
+    pair = runner.resolve_pair(pair)  # may build the plugin once: not a cost of the study
     c0 = cpu_seconds()
     cfg = {"phi": phi, "rate": rate, "N": N, "seed": seed, "pair": pair}
     cfg["dts"] = tuple(sorted(set(dts), reverse=True))

@@ -51,6 +51,22 @@ FLIP_CHECK = 0.05
 BARO_MAX_RATE_FACTOR = 1.0
 
 
+#: the physical effects a scene can switch, for `bagnoldwf scenes` (the outputs: options.OUTPUTS)
+EFFECTS = {
+    "alpha": "elastic exponent, Eq. (1): 2 harmonic (default), 2.5 Hertzian (plugin pair style)",
+    "Q": "elasticity parameter Q = sqrt(m_s k_e)/(k_d d_s), Eq. (6): damping k_d = 1/Q (default 1)",
+    "size_ratio": "big/small diameter ratio (default 1.4); masses stay proportional to area",
+    "dissipation": "CDn (default): normal contact damping, Eq. (3), Bagnoldian; CDt: damping of "
+    "the full relative velocity at contact, Bagnoldian for nearly elastic collisions (large Q), "
+    "Newtonian at Q = 1; RD: reservoir damping relative to the affine flow, no contact damping, "
+    "Newtonian (CDt, RD: the plugin and the stock deck)",
+    "ensemble": "volume (default): fixed box at phi; pressure: the box height holds the elastic "
+    "normal pressure p_yy at --pressure (phi measured, its mean and error in the table)",
+    "pressure": "target elastic normal pressure p_yy of --ensemble pressure (k_e/d_s^2)",
+    "barostat_strain": "coupling time tau_b = barostat_strain/rate of --ensemble pressure (default 1)",
+}
+
+
 class EffectError(ValueError):
     """An effect that the chosen formulation or output cannot give (names both)."""
 

@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import math
 
+from bagnold_analysis import paper
+
 from . import plan as plan_
 
-PHI_J, INV_ZNU = 0.84335, 0.32  #: Fig. 1's phi_J and 1/(z nu), which define its x
-X_MAX = 0.4  #: Fig. 1's outer contour of |x|
+PHI_J, INV_ZNU = paper.PHI_J, paper.INV_ZNU  #: Fig. 1's phi_J and 1/(z nu), which define its x
+X_MAX = paper.X_MAX  #: Fig. 1's outer contour of |x|
 WINDOW_MAX = 0.01 * PHI_J  #: Sec. II: a window of phi no more than 1 % above and below phi_J
 RATES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8)
 PHI_STEP = 0.001

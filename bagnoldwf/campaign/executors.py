@@ -1,4 +1,8 @@
-"""Beyond one machine: runs dispatched by a rank assignment, a lost Dask scheduler, the recipe.
+"""Where the runs execute: a pool of spawned processes, a Dask cluster, runs at assigned ranks.
+
+- :func:`on_pool`, :func:`on_dask`: whole rate chains (protocol.run_chain), one LAMMPS per
+  process, on a local pool (:func:`spawned_pool`) or on a Dask cluster (:func:`local_cluster`
+  for a loopback one); :func:`poll` refreshes a progress monitor while they run.
 
 - :func:`run_assigned`: the runs of a plan, each at the ranks a schedule.Schedule gave it, started
   in the order of schedule.Dispatcher (the list scheduler that ``sweep --pretend`` simulates) on
@@ -9,17 +13,26 @@
 - :class:`SchedulerLost`: what a sweep raises when its Dask scheduler goes away; finished runs
   are in the store, and the same command resumes the rest (the interrupted runs from their
   checkpoints) once a scheduler is back.
-- :func:`slurm_cluster` / :func:`job_script`: the dask-jobqueue recipe for SLURM (one node per
-  job, one Dask worker per node holding the node's cores as the ``cores`` resource, R-rank LAMMPS
-  inside it). The job script is generated here and checked in the tests, never submitted.
+- the SLURM recipe (dask-jobqueue) is slurm.py.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
+import ctypes
 import dataclasses
+import json
+import multiprocessing as mp
+import os
+import signal
+import subprocess
+import sys
+import threading
+from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from . import schedule
+from .protocol import run_chain, run_one
 
 
 class SchedulerLost(OSError):
@@ -51,8 +64,6 @@ def run_assigned(
 ) -> list[dict]:
     """Run ``jobs`` (schedule.Job lists, payload a plan.RunSpec) at the ranks of ``sched`` on
     its cores, locally (``client`` None) or on a Dask client; the status records."""
-    from .sweep import _poll, run_one, spawned_pool
-
     d = schedule.Dispatcher(jobs, sched.ranks, sched.seconds, sched.cores)
 
     def args(job, r):
@@ -67,7 +78,7 @@ def run_assigned(
 
         with spawned_pool(slots) as ex:
             gen = schedule.drive(d, lambda j, r: ex.submit(run_one, *args(j, r)), wait_any)
-            return list(_poll(gen, mon))
+            return list(poll(gen, mon))
     from distributed import wait
 
     resources = any("cores" in (w.get("resources") or {}) for w in _workers(client))
@@ -79,15 +90,13 @@ def run_assigned(
     def wait_any(hs):
         return wait(hs, return_when="FIRST_COMPLETED").done
 
-    return list(_poll(schedule.drive(d, submit, wait_any), mon))
+    return list(poll(schedule.drive(d, submit, wait_any), mon))
 
 
 def run_on_worker(*args) -> dict:
     """sweep.run_one on a Dask worker: in the worker itself when it has one thread; in a process
     of its own when it has several (a node's worker starts many runs at once, and an embedded
     LAMMPS is one per process)."""
-    from .sweep import run_one
-
     try:
         from distributed import get_worker
 
@@ -96,16 +105,11 @@ def run_on_worker(*args) -> dict:
         nthreads = 1
     if nthreads <= 1:
         return run_one(*args)
-    import json
-    import os
-    import subprocess
-    import sys
-
     code = (
         "import json, os, sys\n"
-        "from bagnoldwf.cluster import die_with_parent\n"
+        "from bagnoldwf.campaign.executors import die_with_parent\n"
         "die_with_parent(int(sys.argv[1]))\n"
-        "from bagnoldwf.sweep import run_one\n"
+        "from bagnoldwf.campaign.protocol import run_one\n"
         "print(json.dumps(run_one(*json.loads(sys.stdin.read()))))\n"
     )
     r = subprocess.run(
@@ -123,10 +127,6 @@ def die_with_parent(parent: int) -> None:
     """In a run's own process: be SIGKILLed when the worker that started it dies (Linux prctl
     PR_SET_PDEATHSIG), so that a killed worker leaves no run holding its lock; exit at once if
     it is gone already."""
-    import ctypes
-    import os
-    import signal
-
     try:
         ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # 1 = PR_SET_PDEATHSIG
     except (OSError, AttributeError):
@@ -139,56 +139,87 @@ def _workers(client) -> list[dict]:
     return list(client.scheduler_info().get("workers", {}).values())
 
 
-# the dask-jobqueue recipe --------------------------------------------------------------------
+def on_dask(chains, args, scheduler, dask_local, mon) -> list[dict]:
+    """The chains on a Dask cluster: the one at ``scheduler``, or a loopback one of dask_local."""
+    from distributed import Client
+    from distributed import as_completed as dask_completed
 
-
-@dataclasses.dataclass(frozen=True)
-class SlurmRecipe:
-    """One SLURM job per node: ``cores`` cores and ``memory`` of it, one Dask worker with the
-    node's cores as its ``cores`` resource (a run at R ranks holds R of them), ``walltime``."""
-
-    cores: int = 64
-    memory: str = "128GB"
-    walltime: str = "24:00:00"
-    queue: str | None = None
-    account: str | None = None
-    python: str = "python"
-    local_directory: str = "$TMPDIR"
-    prologue: tuple[str, ...] = ()  #: shell lines before the worker starts (module load, venv)
-
-    def kwargs(self) -> dict:
-        """The dask_jobqueue.SLURMCluster keyword arguments of this recipe."""
-        kw = {
-            "cores": self.cores,
-            "processes": 1,  # one worker per node: its threads start runs, LAMMPS has the cores
-            "memory": self.memory,
-            "walltime": self.walltime,
-            "python": self.python,
-            "local_directory": self.local_directory,
-            "job_script_prologue": list(self.prologue),
-            "job_extra_directives": ["--nodes=1", "--exclusive"],
-            "worker_extra_args": ["--resources", f"cores={self.cores}"],
-        }
-        if self.queue:
-            kw["queue"] = self.queue
-        if self.account:
-            kw["account"] = self.account
-        return kw
-
-
-def slurm_cluster(recipe: SlurmRecipe, **scheduler_options):
-    """A dask_jobqueue.SLURMCluster of the recipe (its scheduler starts here; no job is submitted
-    until ``cluster.scale(jobs=n)``). Needs the ``cluster`` extra (dask-jobqueue)."""
-    from dask_jobqueue import SLURMCluster
-
-    return SLURMCluster(**recipe.kwargs(), scheduler_options=scheduler_options or None)
-
-
-def job_script(recipe: SlurmRecipe, host: str = "127.0.0.1") -> str:
-    """The SLURM batch script of one worker job, as dask-jobqueue would submit it (a scheduler
-    on ``host`` is started and closed to render it; nothing is submitted)."""
-    cluster = slurm_cluster(recipe, host=host, dashboard_address=None)
+    cluster = local_cluster(dask_local) if dask_local is not None else None
+    client = Client(cluster if cluster is not None else scheduler)
+    records: list[dict] = []
     try:
-        return cluster.job_script()
+        futs = [client.submit(run_chain, ch, *args, pure=False) for ch in chains]
+        for f in poll(dask_completed(futs), mon):
+            records += f.result()
+    except Exception as e:
+        if lost(client, e):
+            raise SchedulerLost(scheduler or "the local cluster", e) from e
+        raise
     finally:
-        cluster.close()
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    return records
+
+
+@contextlib.contextmanager
+def spawned_pool(workers: int):
+    """A pool of ``workers`` spawned processes, one LAMMPS each. On SIGINT/SIGTERM (any exception
+    out of the block) it cancels what has not started and stops the workers now (their
+    checkpoints stay; the next sweep resumes them) instead of waiting for every run."""
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+    try:
+        yield ex
+    except BaseException:
+        procs = list(getattr(ex, "_processes", {}).values())
+        ex.shutdown(wait=False, cancel_futures=True)
+        for pr in procs:
+            pr.terminate()
+        raise
+    ex.shutdown(wait=True)
+
+
+def on_pool(chains, args, workers: int, mon) -> list[dict]:
+    """The chains on a local pool of spawned processes, one LAMMPS each."""
+    records: list[dict] = []
+    with spawned_pool(workers) as ex:
+        futs = [ex.submit(run_chain, ch, *args) for ch in chains]
+        for f in poll(as_completed(futs), mon):
+            records += f.result()
+    return records
+
+
+def local_cluster(n_workers: int):
+    """A Dask LocalCluster on loopback only (scheduler and workers listen on 127.0.0.1, no
+    dashboard): nothing outside this machine can reach it. One process and one thread per worker,
+    so each worker runs one LAMMPS at a time."""
+    from distributed import LocalCluster
+
+    if not (isinstance(n_workers, int) and 1 <= n_workers <= 1024):
+        raise ValueError(f"dask_local={n_workers!r} out of range: allowed 1..1024 workers")
+    return LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address=None,
+    )
+
+
+def _poll_loop(mon, stop) -> None:
+    while not stop.wait(2.0):
+        mon.poll()
+
+
+def poll(iterator, mon):
+    """Yield finished futures while the monitor refreshes in a thread."""
+    stop = threading.Event()
+    th = threading.Thread(target=_poll_loop, args=(mon, stop), daemon=True) if mon else None
+    if th:
+        th.start()
+    try:
+        yield from iterator
+    finally:
+        stop.set()
+        if th:
+            th.join()

@@ -30,6 +30,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from ... import deck
+from ..mpi import ensure_libmpi
+
 SRC_DIR = Path(__file__).resolve().parent
 SOURCES = (
     "lammpsplugin.h",
@@ -60,8 +63,6 @@ class PluginUnavailable(RuntimeError):
 
 def _lammps() -> tuple[str, str, Path]:
     """(wheel version, LAMMPS_VERSION string such as '22 Jul 2025', the lammps package folder)."""
-    from .._mpiload import ensure_libmpi
-
     ensure_libmpi()
     try:
         import lammps
@@ -169,10 +170,7 @@ def library_path(
     wheel, vstring, pkg = _lammps()
     folder = Path(cache) / "plugin" if cache is not None else cache_dir()
     lib = folder / f"bagnoldplugin-{wheel}-{build_key(src)}.so"
-    from .. import deck
-
-    safe = getattr(deck, "SAFE_PATH", None) or deck._SAFE_PATH  # the name before and after a rename
-    if not safe.match(str(lib)):
+    if not deck.SAFE_PATH.match(str(lib)):
         raise PluginUnavailable(f"cache path {lib} has characters a deck cannot take")
     if lib.is_file():
         return lib
@@ -206,28 +204,19 @@ def available() -> bool:
     return True
 
 
-def deck_options(name: str = "plugin") -> tuple[str, dict]:
-    """(deck pair block, extra deck variables) for an explicitly requested plugin formulation.
-
-    Raises PluginUnavailable when it cannot be built: an explicit request never falls back.
-    """
-    if name != "plugin":
-        raise ValueError(f"pair={name!r} is not a plugin formulation: allowed 'plugin'")
-    return "plugin", {"plugin_lib": str(library_path())}
-
-
-def choose() -> tuple[str, dict]:
-    """The formulation for pair="auto": the plugin where it is available, else the stock one
-    (``hybrid/overlay harmonic/cut`` + damping-only ``granular``) after a one-line notice."""
+def choose() -> str | None:
+    """The library for pair="auto": the plugin's where it is available, else None (the stock
+    formulation, ``hybrid/overlay harmonic/cut`` + damping-only ``granular``) after a one-line
+    notice."""
     try:
-        return deck_options("plugin")
+        return str(library_path())
     except PluginUnavailable as e:
         print(
             f"bagnoldwf: plugin pair style unavailable ({e}); "
             "using the stock formulation (harmonic/cut + granular damping)",
             file=sys.stderr,
         )
-        return "harmonic", {}
+        return None
 
 
 #: deck lines of the tuned plugin path and their counterparts on the previous one

@@ -1,6 +1,6 @@
-"""The closed loop over rates: run, fit, propose the next rate, run it (``sweep --adaptive``).
+"""The closed loop over rates: run, fit, propose the next rate, run it (``sweep --closed-loop``).
 
-This module composes: the store's table (sweep.table) and plan record, a fit (propose.fit_from_table
+This module composes: the store's table (table.table) and plan record, a fit (propose.fit_from_table
 or the values given), the planner (propose.propose), a plan of explicit runs (plan.Plan.runs) and
 the sweep itself. Each step's fit and proposal are recorded in the store (store.Campaign.write_step)
 before it runs, so a killed loop resumes: it first sweeps every recorded step again (finished runs
@@ -21,11 +21,14 @@ import math
 import sys
 from dataclasses import dataclass
 
+from .. import store
+from ..model import Params
 from . import plan as plan_
 from . import propose as P
-from . import store
-from .model import Params
 from .plan import Plan, RunEntry
+from .pricing import pricer
+from .sweep import sweep
+from .table import table
 
 
 @dataclass(frozen=True)
@@ -58,20 +61,12 @@ def base_params(pl: Plan) -> Params:
 
 
 def cost_function(pl: Plan, out):
-    """cost(params, random_start) -> CPU s: the stored cost model, else the store's measured
-    throughput, else the default for one core (sweep.pretend's order). Returns (cost, source)."""
-    from . import costmodel, sweep
-
-    model = costmodel.load()
-    if model is not None:
-        pair = sweep._resolve_pair(pl.options.pair)
-        if pair in model.pairs:
-            return (
-                lambda p, rs: model.run_seconds(p.N, p.nsteps, pair, random_start=rs),
-                f"stored cost model ({pair})",
-            )
-    rate = sweep.measured_throughput(out) or sweep.DEFAULT_ATOM_STEPS_PER_S
-    return (lambda p, _rs: p.N * p.nsteps / rate), f"{rate / 1e6:.3g} M atom-steps/s"
+    """cost(params, random_start) -> CPU s of the plan's runs (pricing.pricer), and its source."""
+    price = pricer(pl.options.pair, out)
+    src = price.source
+    if price.model is None:
+        src = f"{price.atom_steps_per_s / 1e6:.3g} M atom-steps/s ({price.source})"
+    return (lambda p, rs: price.seconds(p.N, p.nsteps, rs)), src
 
 
 def proposal_plan(pl: Plan, prop: P.Proposal) -> Plan:
@@ -104,8 +99,6 @@ def propose_from_store(
 ) -> tuple[P.Proposal, Plan]:
     """``bagnoldwf propose``: the proposal for ``rate`` from the store's table and ``fit`` (the
     leading fit of the table when None), and the plan of explicit runs that carries it out."""
-    from .sweep import table
-
     pl = base_plan(out)
     tab = table(out)
     fit = fit or P.fit_from_table(tab, settings.x_max)
@@ -144,17 +137,15 @@ def closed_loop(
 ):
     """Run the base plan, then one proposed rate after another (see the module docstring).
     ``given``: (phi_J, inv_znu) to use instead of fitting. Returns the step records."""
-    from . import sweep
-
     stream = stream or sys.stderr
     camp = store.Campaign(pl.out)
-    sweep.sweep(pl, **sweep_kw)
+    sweep(pl, **sweep_kw)
     steps = camp.steps()
     for st in steps:  # resume: every recorded step first
-        sweep.sweep(dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out), **sweep_kw)
+        sweep(dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out), **sweep_kw)
     ladder = pl.rates or tuple(sorted({e.rate for e in pl.runs}, reverse=True))
     while True:
-        tab = sweep.table(pl.out)
+        tab = table(pl.out)
         rate = next_rate(ladder, tab["rate"], limits.rate_floor)
         why = _stop(limits, rate, _spent(pl.out))
         fit = None
@@ -181,7 +172,7 @@ def closed_loop(
             f"{fit.source}: phi_J = {fit.phi_J:.5f} +- {fit.phi_J_err:.1g}",
             file=stream,
         )
-        sweep.sweep(step_plan, **sweep_kw)
+        sweep(step_plan, **sweep_kw)
 
 
 def _stop(limits: LoopLimits, rate: float, spent: float) -> str | None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from .accuracy import DISCARD, DTS, QUANTITIES, SHARES, SIZES, STAT_SHARE, SYS_SHARE, study_bias
+from .study import DISCARD, DTS, QUANTITIES, SHARES, SIZES, STAT_SHARE, SYS_SHARE, study_bias
 
 
 def strain_for(entry, seconds: float, N: int, rate: float, dt: float, random_start=True) -> float:

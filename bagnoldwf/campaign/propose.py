@@ -30,11 +30,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
-from .model import Params
+from ..model import ParameterError, Params
+
+if TYPE_CHECKING:  # tables are DataFrames; pandas itself costs the CLI half a second to import
+    import pandas as pd
 
 S_MIN, S_MAX = -1.0, 0.5  #: clip of the fitted exponent of C(rate) (see the module docstring)
 TARGET_SAMPLES = 400  #: kept samples per run at least, for the autocorrelation estimate
@@ -187,14 +190,59 @@ def _chain_phis(table: pd.DataFrame, rate: float) -> list[float]:
 
 @dataclass(frozen=True)
 class Settings:
-    """What the user asks of a proposal (the CLI's options of ``bagnoldwf propose``)."""
+    """What the user asks of a proposal, validated when built; ``bagnoldwf propose`` and
+    ``sweep --closed-loop`` generate their options from these fields (SETTINGS_HELP).
+
+    x_max: the window |x| <= x_max; dx: the spacing of the points in x; target_err: the
+    relative error on p and sigma each run gets the strain for; budget_cpu: CPU seconds the
+    proposal may cost (None: no limit); strain_min, strain_max: the bounds of a run's strain;
+    discard: the fraction of a run discarded before averaging (the store's plan sets it)."""
 
     x_max: float = 0.5
     dx: float = 0.1
     target_err: float = 0.03
     budget_cpu: float | None = None
-    strain_bounds: tuple[float, float] = (0.5, 40.0)
+    strain_min: float = 0.5
+    strain_max: float = 40.0
     discard: float = 0.2
+
+    def __post_init__(self):
+        for name in ("x_max", "dx", "strain_min", "strain_max"):
+            _check_positive(name, getattr(self, name), "> 0")
+        if not (_is_number(self.target_err) and 0 < self.target_err < 1):
+            raise ParameterError("target_err", self.target_err, "0 < target_err < 1")
+        if self.budget_cpu is not None:
+            _check_positive("budget_cpu", self.budget_cpu, "> 0 CPU s")
+        if self.strain_min > self.strain_max:
+            raise ParameterError(
+                "strain_min", self.strain_min, f"<= strain_max ({self.strain_max!r})"
+            )
+        if not (_is_number(self.discard) and 0 <= self.discard < 1):
+            raise ParameterError("discard", self.discard, "0 <= discard < 1")
+
+    @property
+    def strain_bounds(self) -> tuple[float, float]:
+        return (self.strain_min, self.strain_max)
+
+
+#: one line of help per Settings field the command line offers (discard is the store's)
+SETTINGS_HELP = {
+    "x_max": "window |x| <= x_max",
+    "dx": "spacing of the points in x",
+    "target_err": "relative error on p and sigma each run is given the strain for",
+    "strain_min": "least strain of a run",
+    "strain_max": "most strain of a run",
+    "budget_cpu": "CPU seconds the proposal may cost",
+}
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check_positive(name: str, v, allowed: str) -> None:
+    if not (_is_number(v) and v > 0):
+        raise ParameterError(name, v, allowed)
 
 
 def propose(
@@ -276,7 +324,7 @@ def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> 
 def fit_from_table(table: pd.DataFrame, x_max: float, observable: str = "p") -> FitUsed:
     """The leading fit, Eq. (11), in the narrowest rate window that holds MIN_FIT_POINTS rows and
     converges (rate_max from the smallest rate upward), with |x| <= x_max."""
-    from bagnold_analysis.fit import fit_scaling
+    from bagnold_analysis.fit import fit_scaling  # on use: scipy, not at the CLI's start-up
 
     rates = sorted({float(r) for r in table["rate"]})
     tried = []

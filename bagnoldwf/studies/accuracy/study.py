@@ -32,7 +32,7 @@ from importlib import resources
 
 import numpy as np
 
-from . import samples, stats
+from ... import samples, stats
 
 DTS = (0.2, 0.1, 0.05, 0.025)
 SIZES = (256, 1024, 4096, 16384)

@@ -18,8 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import samples, store
-from .errors import RunFailed
+from .. import samples
+from ..errors import RunFailed
+from . import files
+from .campaign import Campaign
 
 MAX_ERR_CHANGE = 0.05  #: thinning may change a run's error bars by less than this (relative)
 
@@ -34,8 +36,8 @@ def thinned(series: dict, params, interval: float, every: int) -> tuple[dict, di
 def thin_run(src: Path, thin: float, before: int = 1) -> tuple[dict, dict, int]:
     """The thinned (series, summary, k) of one run file, within MAX_ERR_CHANGE of its errors;
     ``before``: the thinning its series already had."""
-    params, series = store.read_params(src), store.read_series(src)
-    summ = store.read_summary(src)
+    params, series = files.read_params(src), files.read_series(src)
+    summ = files.read_summary(src)
     interval = params.sample_strain * before
     tau = min(float(summ["tau_p"]), float(summ["tau_sigma"]))
     every = max(1, math.floor(thin * tau / interval)) if tau > 0 else 1
@@ -54,9 +56,9 @@ def thin_run(src: Path, thin: float, before: int = 1) -> tuple[dict, dict, int]:
 
 def pack(src, dst, thin: float | None = None, stream=None) -> list[dict]:
     """Copy the store ``src`` to ``dst`` (see the module docstring); one record per run."""
-    a, b = store.Campaign(src), store.Campaign(dst)
+    a, b = Campaign(src), Campaign(dst)
     if not a.is_store():
-        raise store.StoreError(f"{src} is not a campaign store (no campaign.json, no runs/)")
+        raise files.StoreError(f"{src} is not a campaign store (no campaign.json, no runs/)")
     if thin is not None and not (0 < thin <= 10):
         raise ValueError(f"thin={thin!r} out of range: allowed 0 < f <= 10 (fraction of tau)")
     if Path(dst).resolve() == Path(src).resolve():
@@ -65,16 +67,16 @@ def pack(src, dst, thin: float | None = None, stream=None) -> list[dict]:
     a.copy_records(b)
     out = []
     for f in a.run_files():
-        attrs = store.read_attrs(f)
+        attrs = files.read_attrs(f)
         before = int(attrs.get("thinned_every", 1))
         if thin is None:
-            series, summ, every = store.read_series(f), store.read_summary(f), 1
+            series, summ, every = files.read_series(f), files.read_summary(f), 1
         else:
             series, summ, every = thin_run(f, thin, before)
         meta = {k: v for k, v in attrs.items() if not k.startswith(("param_", "summary_"))}
         meta = {k: v for k, v in meta.items() if k != "format"} | {"thinned_every": every * before}
-        dest = store.write_run(b.run_file(f.stem), store.read_params(f), series,
-                               store.read_final(f), store.read_deck(f), summ, meta)  # fmt: skip
+        dest = files.write_run(b.run_file(f.stem), files.read_params(f), series,
+                               files.read_final(f), files.read_deck(f), summ, meta)  # fmt: skip
         out.append({"name": f.stem, "every": every, "bytes": dest.stat().st_size,
                     "bytes_before": f.stat().st_size})  # fmt: skip
     return out

@@ -1,11 +1,11 @@
-"""The engine: the only module that imports lammps.
+"""The engine: the only module that imports lammps (with the plugin's build, engine/plugin).
 
 ``engine()`` is an embedded LAMMPS with a deck's setup done; ``run(params)`` composes one run:
 prepare the deck in a work folder (store.WorkFolder: fresh, or resumed from a checkpoint), execute
 it (embedded, or under mpiexec for several ranks) while the deck's fix halt watchdogs watch it,
 and collect the raw samples, checked and reduced by samples.py, and the end state. Engine errors
-become RunFailed (errors.py). Storing the result is the caller's: store.Campaign for the sweep and
-the CLI.
+become RunFailed (errors.py). Every file of a run is named by its store.WorkFolder. Storing the
+result is the caller's: campaign.protocol for the sweep, the CLI and ``bagnoldwf.run(out=)``.
 
 (About 510 lines: the embedded and the mpiexec paths, the progress thread and the LAMMPS error
 classification all touch the engine, which no other module may import.)
@@ -13,11 +13,13 @@ classification all touch the engine, which no other module may import.)
 
 from __future__ import annotations
 
+import importlib.metadata as _md
 import json
 import math
 import os
 import re
 import shutil
+import subprocess
 import sys
 import tempfile
 import threading
@@ -28,12 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, deck, effects, resources, samples, store
-from ._mpiload import ensure_libmpi, env_for_mpiexec, mpich_bin
-from .config import Config, read_data, write_data
-from .errors import RunFailed
-from .model import M_SMALL, Params, packing_fraction
-from .options import RunOptions
+from .. import deck, resources, samples, scene, store
+from ..configuration import Config, read_data, write_data
+from ..errors import RunFailed
+from ..model import M_SMALL, Params, packing_fraction
+from ..options import DEFAULT_OUTPUTS, RunOptions
+from . import plugin
+from .mpi import ensure_libmpi, env_for_mpiexec, mpich_bin
 
 _HALT = re.compile(r"Fix halt condition for fix-id (\w+) met on step (\d+)")
 _LOST = re.compile(r"Lost atoms: original (\d+) current (\d+)")
@@ -148,7 +151,6 @@ def run(
     options: RunOptions | None = None,
     workdir: str | Path | None = None,
     resume: bool = False,
-    out: str | Path | None = None,
     progress: bool = False,
     keep_workdir: bool = False,
     cmdargs: tuple[str, ...] = (),
@@ -164,9 +166,8 @@ def run(
     workdir: a persistent work folder (store.WorkFolder), checkpointed every
     options.checkpoint_strain and left for the caller (store.Campaign removes it once the result
     is stored); without one, a temporary folder and no checkpoints. resume: continue from the
-    newest complete checkpoint of the same run in workdir, if there is one.
-    out: a convenience for scripts, write ``out/<name>.h5`` (and a movie beside it); the sweep
-    and the CLI store results through store.Campaign.
+    newest complete checkpoint of the same run in workdir, if there is one. The result is not
+    stored: campaign.protocol.run_point stores it in a campaign store.
     """
     opts = options if options is not None else RunOptions(**option_fields)
     p.check_summarizable()
@@ -175,35 +176,17 @@ def run(
         start = start_from(start)
     if start is not None:
         _check_start(p, start)
-    outdir = _out_folder(out)
-    wf = store.WorkFolder(workdir if workdir is not None else _tempdir(outdir))
+    wf = store.WorkFolder(workdir if workdir is not None else _tempdir(None))
     wf.path.mkdir(parents=True, exist_ok=True)
     try:
         leg = _prepare(wf, p, start, opts, resume, checkpoints=workdir is not None)
         t0, c0 = time.time(), time.process_time()
-        _execute(wf.path, p, leg.strain0, progress, cmdargs, opts.ranks)
+        _execute(wf, p, leg.strain0, progress, cmdargs, opts.ranks)
         wall, cpu = time.time() - t0, time.process_time() - c0
-        res = _collect(wf, p, leg, opts, wall, cpu)
-        if outdir is not None:
-            res.path = store.write_result(outdir / f"{p.name}.h5", res)
-            copy_movie(wf, outdir / f"{p.name}.h5")
-        return res
+        return _collect(wf, p, leg, opts, wall, cpu)
     finally:
         if workdir is None and not keep_workdir:
             shutil.rmtree(wf.path, ignore_errors=True)
-
-
-def _out_folder(out) -> Path | None:
-    if out is None:
-        return None
-    outdir = Path(out)
-    outdir.mkdir(parents=True, exist_ok=True)
-    try:
-        with tempfile.NamedTemporaryFile(dir=outdir):
-            pass
-    except OSError:
-        raise OSError(f"output folder {outdir} is not writable") from None
-    return outdir
 
 
 def copy_movie(wf: store.WorkFolder, run_file: Path) -> None:
@@ -223,37 +206,23 @@ class _Leg:
 def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: bool) -> _Leg:
     """Write the deck of this leg into the work folder: the run from its start, or from its
     newest checkpoint when resuming one of the same run (parameters, scene and start state)."""
-    pair, extra = choose_pair(opts.pair, p)
-    every = None
-    if checkpoints:
-        # a multiple of the sampling interval, so that the samples of a resumed run line up
-        k = max(1, round(opts.checkpoint_strain / (p.rate * p.dt) / p.sample_every))
-        every = k * p.sample_every
     # the deck names its files relative to the work folder, where LAMMPS runs (_execute): the
     # folder's path, whatever characters it has, never enters the deck's text
-    files = dict(
-        samples_file=wf.samples.name,
-        final_data=wf.final.name,
-        pair=pair,
-        extra_vars=extra,
-        checkpoint_every=every,
-        ckpt_prefix=wf.ckpt_prefix.name,
-        outputs=opts.outputs,
-        movie_file=wf.movie.name,
-    )
-    scene = {"pair": pair, "outputs": sorted(opts.outputs)}
+    files = wf.deck_files(plugin_library(opts.pair, p), checkpoints)
+    pair = deck.resolve_pair(opts.pair, p, files.plugin_lib)
+    setup = {"pair": pair, "outputs": sorted(opts.outputs)}  # state.json's "scene"
     scale = start_scale(start, p, opts)
     if scale != 1.0:  # part of what a checkpoint must match to be resumed
-        scene["start_velocity_scale"] = scale
+        setup["start_velocity_scale"] = scale
     # the stored end state the run starts from: a chain's links are checked by this hash
     sha = "" if start is None else start.sha256()
-    resumed = wf.resume_point(p.as_dict(), scene, sha) if resume else None
+    resumed = wf.resume_point(p.as_dict(), setup, sha) if resume else None
     if resumed is None:
         wf.clear_checkpoints()
         if scale != 1.0:
             start = start.with_velocities_scaled(scale)
         dstart = deck_start(start, wf.start_data, wf.start_data.name)
-        d = deck.render(p, dstart, **files)
+        d = deck.render(p, opts, dstart, files)
         state = wf.write_state(
             {
                 "params": p.as_dict(),
@@ -265,7 +234,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
                 "start": "random" if start is None else "config",
                 "start_sha256": sha,
                 "resumes": [],
-                "scene": scene,
+                "scene": setup,
             }
         )
         wf.deck_orig.write_text(d.text)
@@ -276,7 +245,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
         rs = deck.RestartStart(
             wf.restart(seg).name, sched, seg, state["Lx"], state["Ly"], state["strain0"]
         )
-        d = deck.render(p, rs, **files)
+        d = deck.render(p, opts, rs, files)
         state = wf.write_state({**state, "resumes": [*state["resumes"], step]})
     wf.deck.write_text(d.text)
     return _Leg(state, state["strain0"])
@@ -294,7 +263,7 @@ def _collect(wf, p: Params, leg: _Leg, opts: RunOptions, wall: float, cpu: float
     # this leg only: a resumed run ran the steps after its checkpoint
     steps = p.nsteps - (state["resumes"][-1] if state["resumes"] else 0)
     meta = {
-        "package_version": __version__,
+        "package_version": _md.version("bagnoldwf"),
         "lammps_version": lammps_version(),
         "deck_sha256": state["deck_sha256"],
         "wall_seconds": wall,
@@ -362,40 +331,45 @@ def _embedded_lammps(log: Path, cmdargs=()):
     return lammps(cmdargs=["-log", str(log), "-screen", "none", "-nocite", *cmdargs])
 
 
-def _execute(wd: Path, p: Params, strain0: float, progress: bool, cmdargs, ranks: int = 1) -> None:
-    """Run wd/deck.lmp: embedded (one rank) or under mpiexec with the wheel's lmp (ranks > 1)."""
-    log = wd / "log.lammps"
-    bar = _Progress(wd / "samples.txt", p, strain0) if progress else None
+def _execute(
+    wf: store.WorkFolder, p: Params, strain0: float, progress: bool, cmdargs, ranks: int = 1
+) -> None:
+    """Run the work folder's deck: embedded (one rank) or under mpiexec with the wheel's lmp."""
+    bar = _Progress(wf.samples, p, strain0) if progress else None
     if bar:
         bar.start()
     try:
         if ranks == 1:
-            lmp = _embedded_lammps(log, cmdargs)
-            err: list[BaseException] = []
-
-            def work():
-                try:
-                    lmp.file("deck.lmp")
-                except Exception as e:  # LAMMPS errors arrive as plain Exceptions
-                    err.append(e)
-
-            # LAMMPS runs in a thread so that this (main) thread still takes SIGINT/SIGTERM: a
-            # signal interrupts the wait; the checkpoints already written stay for a resume
-            th = threading.Thread(target=work, daemon=True)
-            with _in_folder(wd, th):
-                th.start()
-                while th.is_alive():
-                    th.join(0.2)
-            lmp.close()
-            if err:
-                tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
-                raise _classify(str(err[0]), tail) from err[0]
+            _execute_embedded(wf, cmdargs)
         else:
-            _execute_mpi(wd, ranks, cmdargs)
+            execute_mpi(wf, ranks, cmdargs)
     finally:
         if bar:
             bar.stop.set()
             bar.join()
+
+
+def _execute_embedded(wf: store.WorkFolder, cmdargs) -> None:
+    lmp = _embedded_lammps(wf.log, cmdargs)
+    err: list[BaseException] = []
+
+    def work():
+        try:
+            lmp.file(wf.deck.name)
+        except Exception as e:  # LAMMPS errors arrive as plain Exceptions
+            err.append(e)
+
+    # LAMMPS runs in a thread so that this (main) thread still takes SIGINT/SIGTERM: a signal
+    # interrupts the wait; the checkpoints already written stay for a resume
+    th = threading.Thread(target=work, daemon=True)
+    with _in_folder(wf.path, th):
+        th.start()
+        while th.is_alive():
+            th.join(0.2)
+    lmp.close()
+    if err:
+        tail = wf.log.read_text(errors="replace")[-4000:] if wf.log.exists() else ""
+        raise _classify(str(err[0]), tail) from err[0]
 
 
 #: an embedded LAMMPS opens the deck's files relative to the process's working directory, which
@@ -418,32 +392,31 @@ def _in_folder(wd: Path, th: threading.Thread):
                 os.chdir(old)
 
 
-def _execute_mpi(wd: Path, ranks: int, cmdargs) -> None:
-    import subprocess
-
+def execute_mpi(wf: store.WorkFolder, ranks: int, cmdargs=()) -> None:
+    """Run the work folder's deck under the mpich wheel's mpiexec with ``ranks`` ranks of the
+    lammps wheel's lmp; RunFailed for a failed launch or a LAMMPS error in the log."""
     b = mpich_bin()
     lmp = Path(sys.executable).parent / "lmp"
     if b is None or not lmp.exists():
         raise RunFailed(
             "mpi", None, "ranks > 1 needs the mpich wheel's mpiexec and the lammps wheel's lmp"
         )
-    log = wd / "log.lammps"
     cmd = [
         str(b / "mpiexec"),
         "-n",
         str(ranks),
         str(lmp),
         "-in",
-        "deck.lmp",
+        wf.deck.name,
         "-log",
-        log.name,
+        wf.log.name,
         "-screen",
         "none",
         "-nocite",
         *cmdargs,
     ]
-    r = subprocess.run(cmd, cwd=wd, capture_output=True, text=True, env=env_for_mpiexec())
-    tail = log.read_text(errors="replace")[-4000:] if log.exists() else ""
+    r = subprocess.run(cmd, cwd=wf.path, capture_output=True, text=True, env=env_for_mpiexec())
+    tail = wf.log.read_text(errors="replace")[-4000:] if wf.log.exists() else ""
     if r.returncode != 0 or "ERROR" in tail:
         msg = next(
             (ln for ln in (tail + r.stdout + r.stderr).splitlines() if "ERROR" in ln),
@@ -452,28 +425,24 @@ def _execute_mpi(wd: Path, ranks: int, cmdargs) -> None:
         raise _classify(msg, tail)
 
 
-def choose_pair(pair: str = "auto", p: Params | None = None) -> tuple[str, dict]:
-    """(deck pair block, extra deck variables) for a formulation name; see run(). With p, "auto"
-    takes the stock deck for the effects the plugin cannot run (effects.stock_only; today none:
-    the plugin runs CDn, CDt and RD)."""
-    if pair == "auto" and p is not None and effects.stock_only(p):
-        return "harmonic", {}
+def plugin_library(pair: str = "auto", p: Params | None = None) -> str | None:
+    """The compiled plugin library a run with this formulation name gets (building it once),
+    or None for the stock deck. "auto" falls back to the stock deck, after a one-line notice,
+    where the plugin cannot be built or the scene cannot use it (scene.stock_only); an explicit
+    "plugin" never falls back (plugin.PluginUnavailable)."""
+    if pair == "harmonic" or (pair == "auto" and p is not None and scene.stock_only(p)):
+        return None
     if pair == "auto":
-        try:
-            from . import plugin
-        except ImportError:
-            return "harmonic", {}
-        choose = getattr(plugin, "choose", None)
-        return choose() if choose is not None else ("harmonic", {})
-    if pair not in deck.PAIR_BLOCKS:
-        raise ValueError(
-            f"pair={pair!r} unknown: allowed 'auto' or one of {sorted(deck.PAIR_BLOCKS)}"
-        )
-    if pair == "harmonic":
-        return "harmonic", {}
-    from . import plugin
+        return plugin.choose()
+    if pair != "plugin":
+        deck.resolve_pair(pair)  # a name that is no formulation: DeckError, naming the allowed ones
+    return str(plugin.library_path())
 
-    return plugin.deck_options(pair)
+
+def resolve_pair(pair: str = "auto", p: Params | None = None) -> str:
+    """The contact-force block a run with this formulation name uses here ("auto": the plugin
+    where it builds, else "harmonic")."""
+    return deck.resolve_pair(pair, p, plugin_library(pair, p))
 
 
 @contextmanager
@@ -483,23 +452,17 @@ def engine(
     wd: str | Path,
     cmdargs: tuple[str, ...] = (),
     pair: str = "harmonic",
-    outputs: tuple[str, ...] = deck.DEFAULT_OUTPUTS,
+    outputs: tuple[str, ...] = DEFAULT_OUTPUTS,
 ):
     """An embedded LAMMPS with the deck's setup done (model, box, start, sampling, watchdogs) and
-    no step run yet; for tests and cross-checks that drive steps themselves. Closed on exit."""
-    wd = Path(wd)
-    dstart = deck_start(start, wd / "start.data")
-    pair, extra = choose_pair(pair, p)
-    d = deck.render(
-        p,
-        dstart,
-        samples_file=str(wd / "samples.txt"),
-        final_data=str(wd / "final.data"),
-        pair=pair,
-        extra_vars=extra,
-        outputs=outputs,
-    )
-    lmp = _embedded_lammps(wd / "log.lammps", cmdargs)
+    no step run yet, its files in the work folder ``wd``; for tests and cross-checks that drive
+    steps themselves. Closed on exit."""
+    wf = store.WorkFolder(wd)
+    opts = RunOptions(pair=pair, outputs=outputs)
+    dstart = deck_start(start, wf.start_data)
+    files = wf.deck_files(plugin_library(pair, p), absolute=True)
+    d = deck.render(p, opts, dstart, files)
+    lmp = _embedded_lammps(wf.log, cmdargs)
     try:
         lmp.commands_string(d.setup)
         yield lmp

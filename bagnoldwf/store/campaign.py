@@ -1,11 +1,6 @@
-"""Run files in HDF5 and the campaign store around them: the only module that imports h5py.
+"""The campaign store: one folder, its layout, run states, locks and work folders.
 
-(About 540 lines: the run file's strict reader and writer, atomic_write and the store's layout,
-locks and work folders share one owner, so that no other module knows a path or a format.)
-
-Every file here is written by :func:`atomic_write` (a temp file in the same folder, fsynced, then
-renamed), so a reader never sees a half-written file: a kill at any moment leaves either the old
-file or the new one. A campaign store (:class:`Campaign`) is one folder::
+A campaign store (:class:`Campaign`) is one folder::
 
     campaign.json          the plan's record (plan.record), written when a sweep starts
     runs/<name>.h5         finished runs, never half-written
@@ -14,254 +9,24 @@ file or the new one. A campaign store (:class:`Campaign`) is one folder::
     superseded/<name>.<t>.h5   results replaced because the plan changed their state point
     work/<name>/           a run in progress or cut off: deck, samples, log, checkpoints, lock.json
 
-``bagnoldwf run --out DIR`` is a one-point campaign in the same layout. A run file's layout (no
-pickles, no object arrays, fixed dtypes, checked on read)::
-
-    /                 attrs: format, every Params field verbatim (param_*), versions, deck_sha256,
-                      summary_* (the steady-state averages), status
-    /deck             the complete LAMMPS deck (UTF-8 string)
-    /series/<col>     float64 time series, one sample per row (samples.REQUIRED, plus the outputs' columns)
-    /final/...        end state: ids, types, diameters, masses (N,), pos, vel (N, 2); attrs Lx Ly xy strain
+``bagnoldwf run --out DIR`` is a one-point campaign in the same layout. Every file is written
+through files.atomic_write.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import socket
 import stat
-import tempfile
+import threading
 import time
 from pathlib import Path
 
-import h5py
-import numpy as np
-
-from . import samples
-from .config import Config, ConfigError
-from .model import Params
-
-FORMAT = "bagnoldwf-run-1"
-FINAL_FIELDS = {
-    "ids": ("i", 1),
-    "types": ("i", 1),
-    "diameters": ("f", 1),
-    "masses": ("f", 1),
-    "pos": ("f", 2),
-    "vel": ("f", 2),
-}
-
-
-class StoreError(ValueError):
-    """A run file that is missing, truncated, foreign or malformed; the message says what."""
-
-
-def atomic_write(path: str | Path, data: str | bytes | None = None, *, writer=None) -> Path:
-    """Write ``data`` (text or bytes), or call ``writer(tmp_path)``, into a temp file next to
-    ``path``; fsync it and rename it over ``path``. A failure removes the temp file."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        if writer is not None:
-            writer(tmp)
-        else:
-            tmp.write_bytes(data.encode() if isinstance(data, str) else data)
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
-
-
-def write_run(
-    path: str | Path,
-    params: Params,
-    series: dict[str, np.ndarray],
-    final: Config,
-    deck: str,
-    summary: dict,
-    meta: dict,
-) -> Path:
-    """Write one complete run file atomically (temp file, fsync, rename)."""
-
-    def write(tmp: Path) -> None:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = FORMAT
-            for k, v in params.as_dict().items():
-                f.attrs[f"param_{k}"] = v
-            for k, v in meta.items():
-                f.attrs[k] = v
-            for k, v in summary.items():
-                f.attrs[f"summary_{k}"] = v
-            f.attrs["summary_json"] = json.dumps(summary)
-            f.create_dataset("deck", data=deck, dtype=h5py.string_dtype("utf-8"))
-            _write_series(f.create_group("series"), series)
-            fin = f.create_group("final")
-            for name, (kind, _nd) in FINAL_FIELDS.items():
-                dt = np.int64 if kind == "i" else np.float64
-                fin.create_dataset(name, data=np.asarray(getattr(final, name), dtype=dt))
-            for k in ("Lx", "Ly", "xy", "strain"):
-                fin.attrs[k] = float(getattr(final, k))
-
-    return atomic_write(path, writer=write)
-
-
-def _write_series(g, series: dict[str, np.ndarray]) -> None:
-    for col in samples.KNOWN:
-        if col in series:
-            g.create_dataset(col, data=np.asarray(series[col], dtype=np.float64))
-        elif col in samples.REQUIRED:
-            raise StoreError(f"series column {col!r} missing")
-
-
-def file_kind(mode: int) -> str:
-    """What a stat mode is, in words: "a directory", "a character device", "a fifo", ..."""
-    kinds = (
-        (stat.S_ISREG, "a file"),
-        (stat.S_ISDIR, "a directory"),
-        (stat.S_ISCHR, "a character device"),
-        (stat.S_ISBLK, "a block device"),
-        (stat.S_ISFIFO, "a fifo (named pipe)"),
-        (stat.S_ISSOCK, "a socket"),
-    )
-    return next((kind for test, kind in kinds if test(mode)), "not a regular file")
-
-
-def not_a_file(path: str | Path, what: str = "run file") -> str | None:
-    """Why ``path`` cannot be read as a regular file (what it is instead), or None if it can:
-    missing, a dangling link, a directory, a character or block device, a fifo, a socket, or
-    unreadable (permissions). Checked before opening, so a fifo never blocks the reader."""
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        if os.path.islink(path):
-            return f"{what} {path} is a link to {os.readlink(path)}, which does not exist"
-        return f"{what} {path} does not exist"
-    except NotADirectoryError:
-        return f"{what} {path} does not exist (a part of the path is a file, not a folder)"
-    except OSError as e:
-        return f"{what} {path} cannot be examined: {e.strerror or e}"
-    if not stat.S_ISREG(st.st_mode):
-        return f"{what} {path} is {file_kind(st.st_mode)}, not a file"
-    if not os.access(path, os.R_OK):
-        return f"{what} {path} is not readable (permission denied)"
-    return None
-
-
-def _open(path: str | Path) -> h5py.File:
-    path = Path(path)
-    why = not_a_file(path)
-    if why is not None:
-        raise StoreError(why)
-    try:
-        f = h5py.File(path, "r")
-    except OSError as e:
-        raise StoreError(f"{path} is not a readable HDF5 file (truncated or foreign): {e}") from e
-    if f.attrs.get("format") != FORMAT:
-        f.close()
-        raise StoreError(f"{path} is not a bagnoldwf run file (no format={FORMAT!r} attribute)")
-    return f
-
-
-def read_params(path: str | Path) -> Params:
-    with _open(path) as f:
-        d = {k[len("param_") :]: f.attrs[k] for k in f.attrs if k.startswith("param_")}
-    try:
-        return Params.from_dict(d)
-    except (TypeError, ValueError) as e:
-        raise StoreError(f"{path}: stored parameters invalid: {e}") from e
-
-
-def _dataset(g, name: str, kind: str, ndim2: int, n: int | None, where: str) -> np.ndarray:
-    if name not in g:
-        raise StoreError(f"{where}: dataset {name!r} missing")
-    d = g[name]
-    if not isinstance(d, h5py.Dataset) or d.dtype.kind not in ("f" if kind == "f" else "iu"):
-        raise StoreError(
-            f"{where}: dataset {name!r} has dtype {getattr(d, 'dtype', '?')}, "
-            f"expected {'float' if kind == 'f' else 'integer'}"
-        )
-    shape = (n,) if ndim2 == 1 else (n, 2)
-    if n is not None and d.shape != shape:
-        raise StoreError(f"{where}: dataset {name!r} has shape {d.shape}, expected {shape}")
-    try:
-        return d[()]
-    except OSError as e:
-        raise StoreError(f"{where}: dataset {name!r} unreadable (truncated file?): {e}") from e
-
-
-def _rate_attr(v) -> float | None:
-    """The rate the end state was sheared at, if the run file holds a plain positive number (only
-    the end state's typed arrays are trusted from a file: anything else is unknown, None)."""
-    if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
-        return None
-    return float(v) if np.isfinite(v) and v > 0 else None
-
-
-def read_final(path: str | Path) -> Config:
-    """The end state of a run, checked for shapes, dtypes and consistency."""
-    with _open(path) as f:
-        if "final" not in f:
-            raise StoreError(f"{path}: group 'final' missing")
-        g = f["final"]
-        extra = set(g) - set(FINAL_FIELDS)
-        if extra:
-            raise StoreError(f"{path}: unexpected datasets in /final: {sorted(extra)}")
-        n = g["ids"].shape[0] if "ids" in g and len(g["ids"].shape) == 1 else None
-        if n is None:
-            raise StoreError(f"{path}: /final/ids missing or not one-dimensional")
-        arrs = {
-            k: _dataset(g, k, kind, nd, n, f"{path}:/final")
-            for k, (kind, nd) in FINAL_FIELDS.items()
-        }
-        try:
-            box = {k: float(g.attrs[k]) for k in ("Lx", "Ly", "xy", "strain")}
-        except KeyError as e:
-            raise StoreError(f"{path}: /final attribute {e} missing") from e
-        rate = _rate_attr(f.attrs.get("param_rate"))
-    try:
-        return Config(**arrs, **box, rate=rate)
-    except ConfigError as e:
-        raise StoreError(f"{path}: end state invalid: {e}") from e
-
-
-def read_series(path: str | Path) -> dict[str, np.ndarray]:
-    with _open(path) as f:
-        if "series" not in f:
-            raise StoreError(f"{path}: group 'series' missing")
-        g = f["series"]
-        n = g["step"].shape[0] if "step" in g else None
-        extra = set(g) - set(samples.KNOWN)
-        if extra:
-            raise StoreError(f"{path}: unexpected datasets in /series: {sorted(extra)}")
-        cols = [c for c in samples.KNOWN if c in samples.REQUIRED or c in g]
-        return {c: _dataset(g, c, "f", 1, n, f"{path}:/series") for c in cols}
-
-
-def write_result(path: str | Path, res) -> Path:
-    """Write a runner.Result as a run file (see write_run)."""
-    return write_run(path, res.params, res.columns, res.final, res.deck, res.summary, res.meta)
-
-
-def read_summary(path: str | Path) -> dict:
-    with _open(path) as f:
-        return json.loads(f.attrs["summary_json"])
-
-
-def read_attrs(path: str | Path) -> dict:
-    with _open(path) as f:
-        return {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
-
-
-def read_deck(path: str | Path) -> str:
-    with _open(path) as f:
-        return f["deck"][()].decode()
+from .. import deck, samples
+from .files import StoreError, atomic_write, file_kind, read_attrs
 
 
 def _alive(pid: int) -> bool:
@@ -449,9 +214,6 @@ class Campaign:
     def heartbeat(self, name: str):
         """A context manager: the lock's mtime touched every LOCK_HEARTBEAT_S while inside
         (what tells another host that the lock's holder is still there)."""
-        import contextlib
-        import threading
-
         lock = self.work(name) / "lock.json"
         stop = threading.Event()
 
@@ -524,11 +286,28 @@ class WorkFolder:
             ("movie", "movie.dump"),
             ("state_file", "state.json"),
             ("ckpt_prefix", "ckpt"),
+            ("ckpt_log", "ckpt.log"),
         ):
             setattr(self, name, self.path / file)
 
+    def deck_files(
+        self, plugin_lib: str | None = None, checkpoints: bool = False, absolute: bool = False
+    ) -> deck.Files:
+        """The names the deck of this run writes and reads: relative to the folder (LAMMPS runs
+        in it, so that its path, whatever characters it has, never enters the deck's text), or
+        absolute for an engine that runs elsewhere."""
+        name = (lambda f: str(f)) if absolute else (lambda f: f.name)
+        return deck.Files(
+            samples=name(self.samples),
+            final=name(self.final),
+            ckpt_prefix=name(self.ckpt_prefix),
+            movie=name(self.movie),
+            plugin_lib=plugin_lib,
+            checkpoints=checkpoints,
+        )
+
     def restart(self, segment: int) -> Path:
-        return self.path / f"ckpt.{segment}.restart"
+        return self.path / f"{self.ckpt_prefix.name}.{segment}.restart"
 
     def clear_checkpoints(self) -> None:
         for f in self.path.glob("ckpt*"):
@@ -547,7 +326,7 @@ class WorkFolder:
         if state.get("start_sha256", "") != start_sha256:
             return None
         try:
-            lines = (self.path / "ckpt.log").read_text().splitlines()
+            lines = self.ckpt_log.read_text().splitlines()
         except OSError:
             return None
         for ln in reversed(lines):

@@ -45,9 +45,11 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .model import ParameterError, Params
-from .options import GRID_FIELDS, OPTION_KINDS, PARAM_KINDS, RunOptions, defaults
-from .stats import MIN_SAMPLES
+from bagnold_analysis import paper
+
+from ..model import ParameterError, Params
+from ..options import GRID_FIELDS, OPTION_KINDS, PARAM_KINDS, RunOptions, defaults
+from ..stats import MIN_SAMPLES
 
 
 class PlanError(ValueError):
@@ -134,7 +136,9 @@ class Plan:
     def strain_for(self, phi: float, rate: float) -> float:
         if self.rule is None:
             return self.strains[rate]
-        return paper_strain(phi, rate, self.rule.get("phi_J", 0.8434), self.rule.get("scale", 1.0))
+        return paper_strain(
+            phi, rate, self.rule.get("phi_J", paper.STRAIN_RULE_PHI_J), self.rule.get("scale", 1.0)
+        )
 
     def point(self, phi: float, rate: float, seed: int) -> Params:
         """The Params of one state point; sampling is made fine enough for MIN_SAMPLES samples."""
@@ -175,7 +179,9 @@ class Plan:
         return d
 
 
-def paper_strain(phi: float, rate: float, phi_J: float = 0.8434, scale: float = 1.0) -> float:
+def paper_strain(
+    phi: float, rate: float, phi_J: float = paper.STRAIN_RULE_PHI_J, scale: float = 1.0
+) -> float:
     """Total strain following Sec. II: 10-30 for rate >= 1e-5, 2-10 at 1e-6, 0.5-2 at 1e-7,
     0.5-0.8 at 2e-8, longer close to phi_J. The base is interpolated in log(rate); the factor
     1 + 2 exp(-|phi - phi_J| / 0.003) triples it at phi_J."""
@@ -309,7 +315,7 @@ def _strains(s: dict, rates, text) -> tuple[dict | None, dict]:
         return {
             "rule": "paper",
             "scale": _num(s.get("scale", 1.0), "strain.scale", text),
-            "phi_J": _num(s.get("phi_J", 0.8434), "strain.phi_J", text),
+            "phi_J": _num(s.get("phi_J", paper.STRAIN_RULE_PHI_J), "strain.phi_J", text),
         }, {}
     strains = {}
     for k, v in s.items():

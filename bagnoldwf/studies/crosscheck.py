@@ -34,10 +34,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import deck, samples
-from . import reference as R
-from .config import Config
-from .model import Params, packing_fraction
+from .. import deck, samples
+from .. import reference as R
+from ..configuration import Config
+from ..engine import runner
+from ..model import Params, packing_fraction
+from ..options import RunOptions
 
 #: First-step tolerances, relative to the largest force / pressure-tensor component. The floor is
 #: LAMMPS' ghost images, placed at x + Lx etc. rounded to an ulp of L: ~ulp(L) k_e/d^2 over the
@@ -210,13 +212,10 @@ def parse_stress(text: str) -> dict[int, np.ndarray]:
 
 def run_lammps(p: Params, cfg: Config, wd: Path, every: int):
     """Run the deck's segment schedule from ``cfg`` once; (dump frames, stress by step, deck)."""
-    from . import runner  # imports lammps
-
     wd = Path(wd)
     start = deck.DataStart(str(wd / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    d = deck.render(
-        p, start, samples_file=str(wd / "samples.txt"), final_data=str(wd / "final.data")
-    )
+    files = deck.Files(samples=str(wd / "samples.txt"), final=str(wd / "final.data"))
+    d = deck.render(p, RunOptions(pair="harmonic"), start, files)
     with runner.engine(p, cfg, wd) as lmp:
         # next dump step after `step`: 1 first, then the multiples of every (dump_modify every v_)
         lmp.command(f"variable cc_next equal (step<1)+(step>=1)*(floor(step/{every})+1)*{every}")

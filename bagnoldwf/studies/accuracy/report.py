@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .accuracy import QUANTITIES, SIGNIFICANT, SYS_SHARE
+from ...store import atomic_write
+from .study import QUANTITIES, SIGNIFICANT, SYS_SHARE
 
 _HEAD = f"{'knob':9s} {'setting':>10s} {'strain':>8s} {'CPU s':>8s}  {'p: error':>17s}  {'sigma: error':>17s}  what"
 
@@ -83,25 +84,22 @@ def format_dt_fit(res: dict) -> list[str]:
 
 
 def _dt_size_lines(res: dict) -> list[str]:
-    L = []
-    for r in res["dt"]["rows"]:
-        if "failed" in r:
-            L.append(f"{'dt':9s} {r['dt']:10g} {'':8s} {r['cpu_s']:8.2f}  failed: {r['failed']}")
-            continue
-        L.append(
-            f"{'dt':9s} {r['dt']:10g} {r['strain']:8.4g} {r['cpu_s']:8.2f}  {_bias_cols(r)}  "
-            f"bias vs dt={res['dt']['ref_dt']:g}; {r['cpu_per_strain']:.3g} CPU s/strain"
-        )
+    L = [_study_row(res, "dt", r, f"{r['dt']:10g}") for r in res["dt"]["rows"]]
     L += format_dt_fit(res)
-    for r in res["size"]["rows"]:
-        if "failed" in r:
-            L.append(f"{'N':9s} {r.get('N', '?'):>10} failed: {r['failed']}")
-            continue
-        L.append(
-            f"{'N':9s} {r['N']:10d} {r['strain']:8.4g} {r['cpu_s']:8.2f}  {_bias_cols(r)}  "
-            f"bias vs N={res['size']['ref_N']}; {r['cpu_per_strain']:.3g} CPU s/strain"
-        )
+    L += [_study_row(res, "N", r, f"{r.get('N', '?'):>10}") for r in res["size"]["rows"]]
     return L
+
+
+def _study_row(res: dict, kind: str, r: dict, value: str) -> str:
+    """One row of the time-step ("dt") or system-size ("N") study."""
+    if "failed" in r:  # a failed dt run still says what it cost
+        cost = f" {'':8s} {r['cpu_s']:8.2f} " if kind == "dt" else ""
+        return f"{kind:9s} {value}{cost} failed: {r['failed']}"
+    ref = f"dt={res['dt']['ref_dt']:g}" if kind == "dt" else f"N={res['size']['ref_N']}"
+    return (
+        f"{kind:9s} {value} {r['strain']:8.4g} {r['cpu_s']:8.2f}  {_bias_cols(r)}  "
+        f"bias vs {ref}; {r['cpu_per_strain']:.3g} CPU s/strain"
+    )
 
 
 def format_table(res: dict) -> str:
@@ -244,8 +242,6 @@ def publish(res: dict, out: Path, command: str = "", as_json: bool = False) -> s
     """Write out/accuracy.png and out/accuracy.json; the text to print (table or JSON)."""
     out = Path(out)
     res = {**res, "plot": str(plot(res, out / "accuracy.png")), "command": command}
-    from .store import atomic_write
-
     atomic_write(out / "accuracy.json", json.dumps(jsonable(res), indent=1))
     if as_json:
         return json.dumps(jsonable(res))

@@ -1,0 +1,306 @@
+"""The markdown of ``bagnold-analysis report``, from its ``numbers.json`` (:mod:`.report_numbers`).
+
+:func:`render_markdown` gives REPORT.md's generated block (also written as ``numbers.md``),
+:func:`render_summary` the README's Results table, each beside the paper's values
+(:mod:`.paper`). Each value is rounded to two significant digits of its error
+(:func:`fmt_interval`), so the text does not depend on the last bits of a platform's linear
+algebra.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from . import paper
+from .hardcore import I_MAX
+from .report_numbers import CORR_PARAMS, LEAD_PARAMS, PAPER_MATCH_FACTOR, rate_arg
+
+LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "y",
+          "omega_z": "omega/z", "omega_nu": "omega nu"}  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- cells
+
+
+def fmt_interval(d: dict | None) -> str:
+    """'v [lo, hi]' rounded to two significant digits of the half width."""
+    if not d or d.get("value") is None:
+        return "-"
+    v, e = d["value"], d.get("err")
+    if e is None or not np.isfinite(e) or e <= 0:
+        return f"{v:.4g}"
+    dec = max(0, 1 - int(np.floor(np.log10(e))))
+    if d.get("lo") is None:
+        return f"{v:.{dec}f} ± {e:.{dec}f}"
+    return f"{v:.{dec}f} [{d['lo']:.{dec}f}, {d['hi']:.{dec}f}]"
+
+
+def _status(r) -> str:
+    if not r["converged"]:
+        return "not converged: " + r["message"].split(":")[0]
+    if r["acceptable"]:
+        s = "acceptable"
+    elif r["chi2_pvalue"] is not None and r["chi2_pvalue"] < r["p_accept"]:
+        s = f"rejected: chi2 p-value {r['chi2_pvalue']:.1e} < {r['p_accept']:g}"
+    elif not r["selection_settled"]:
+        s = "rejected: the |x| selection did not settle"
+    else:
+        s = "rejected: 1/znu <= 0"
+    if r.get("omega_z") and r["omega_z"]["value"] is not None and r["omega_z"]["value"] <= 0:
+        s += "; omega/z <= 0 (no decaying correction)"
+    elif r.get("correction_resolved") is False:
+        s += "; omega/z not resolved"
+    elif r.get("correction_needed") is False:
+        s += "; omega/z resolved but not needed (the leading form fits as well)"
+    return s
+
+
+def _e(v) -> str:
+    return "-" if v is None else f"{v:.3g}"
+
+
+def _phi(v) -> str:
+    """A packing fraction as the table has it (0.8425, not _e's 0.843)."""
+    return "-" if v is None else f"{v:.6g}"
+
+
+def _chi(r) -> str:
+    return "-" if r["chi2_dof"] is None else f"{r['chi2_dof']:.2f}"
+
+
+def _pv(v, e) -> str:
+    return f"{v:g}" if e is None else f"{v:g} ± {e:g}"
+
+
+def _sci(v: float) -> str:
+    """A rate as the paper writes it: 1e-4, 5e-6."""
+    mantissa, exponent = f"{v:e}".split("e")
+    return f"{float(mantissa):g}e{int(exponent)}"
+
+
+def _fit_table(rows, names, paper_col) -> list[str]:
+    head = ["obs", "rate_max"] + [LABELS[n] for n in names] + ["chi2/dof", "n", "status"]
+    lines = ["| " + " | ".join(head + [paper_col]) + " |", "|" + "---|" * (len(head) + 1)]
+    for r in rows:
+        cells = [r["observable"], rate_arg(r["rate_max"])] + [fmt_interval(r[n]) for n in names]
+        cells += [_chi(r), str(r["n_points"]), _status(r)]
+        if "paper" in r:
+            p = r["paper"]
+            cells.append("-" if p is None else f"beta {_pv(p['beta'], p['beta_err'])} at "
+                                               f"{p['rate_max']:g}")  # fmt: skip
+        else:
+            z = r.get("z_vs_table_I") or {}
+            zs = [f"{LABELS[k]} {v:.1f}" for k, v in z.items() if v is not None]
+            cells.append(", ".join(zs) if zs else "-")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _commands(rows) -> list[str]:
+    return ["```bash"] + [r["command"] for r in rows] + ["```"]
+
+
+def _vd(d, n) -> dict:
+    return {"value": d.get(n), "err": d.get(f"{n}_err")}
+
+
+def _law(d, names) -> str:
+    parts = []
+    for n in names:
+        v, e = d.get(n), d.get(f"{n}_err")
+        if v is None:
+            continue
+        parts.append(f"{LABELS.get(n, n)} = {fmt_interval({'value': v, 'err': e})}")
+    conv = "converged" if d.get("converged") else "NOT converged"
+    chi = d.get("chi2_dof")
+    return ", ".join(parts) + f" ({conv}, n = {d['n_points']}" + (
+        f", chi2/dof = {chi:.2f})" if chi is not None else ")")  # fmt: skip
+
+
+def _mu_phi_reason(h: dict) -> str:
+    """Why Eq. (38) is evaluated at that phi: the scaling fit whose phi_J it is nearest."""
+    pj = h.get("phi_J_scaling")
+    if pj is None:
+        return " (no scaling fit converged: nearest the dilatancy fit's phi_J)"
+    return f" (the table's phi nearest phi_J = {pj:.5f} of the {h.get('phi_J_scaling_source')})"
+
+
+# ----------------------------------------------------------------------------- REPORT.md's block
+
+
+def render_markdown(n: dict) -> str:
+    """The generated block of REPORT.md (between :data:`.report.BEGIN` and
+    :data:`.report.END`) from ``numbers.json``."""
+    L = _header(n) + _leading_section(n)
+    if "corrections" in n:
+        L += _corrections_section(n)
+    L += _bagnold_section(n["bagnold"]) + _hardcore_section(n["hardcore"])
+    if "scan" in n:
+        L += ["", f"### Window scan, Figs. 4, 6, 7, 9-12 ({n['scan']['errors']} errors)", ""]
+        L += [f"- {s}" for s in n["scan"]["summary"]] + ["", "```bash", n["scan"]["command"],
+                                                          "```"]  # fmt: skip
+    if "fss" in n:
+        L += ["", *_fss_markdown(n["fss"])]
+    if "figures" in n:
+        L += ["", "### Figures", "", "Drawn: " + ", ".join(f"`{f}`" for f in n["figures"]) + ".",
+              "", "Not drawn:", ""] + [f"- {k}: {v}" for k, v in n["not_drawn"].items()]  # fmt: skip
+    return "\n".join(L) + "\n"
+
+
+def _header(n: dict) -> list[str]:
+    """The line that says which command made the block, from which table."""
+    cmd = (f"bagnold-analysis report {n['table']} --out {Path(n['table']).parent} "
+           f"--bootstrap {n['bootstrap']} --seed {n['seed']}"
+           + (f" --fss {n['fss']['table']}" if "fss" in n else "") + " --readme README.md")  # fmt: skip
+    return [f"_Generated by `{cmd}` from `{n['table']}` (sha256 {n['table_sha256'][:12]}...): "
+            f"{n['n_rows']} state points, N = {', '.join(map(str, n['N']))}, {n['n_phi']} phi, "
+            f"rates {max(n['rates']):g} to {min(n['rates']):g}. Do not edit by hand._", ""]  # fmt: skip
+
+
+def _leading_section(n: dict) -> list[str]:
+    lo, hi = n["phi_window"]
+    L = [f"### Leading fit, Eq. (11)/(35), as rate_max shrinks (|x| <= {n['x_max']:g}, "
+         f"{lo:.5f} <= phi <= {hi:.5f})", "",
+         f"Values with the central 68 % of {n['bootstrap']} parametric bootstrap replicas "
+         f"(seed {n['seed']}). Last column: the paper's leading-fit beta for the nearest window "
+         f"(within a factor {PAPER_MATCH_FACTOR:g} in rate_max; '-': the paper has no window "
+         f"there, its rates stop at {_sci(paper.RATE_MAX)}).", ""]  # fmt: skip
+    L += _fit_table(n["leading"], LEAD_PARAMS, "paper")
+    L += ["", "Drift verdict (bootstrap errors, max pairwise z over the windows, threshold "
+          f"{n['leading_verdict']['threshold_sigma']:g} sigma):", ""]  # fmt: skip
+    return L + [f"- {s}" for s in n["leading_verdict"]["summary"]] + [""] + _commands(n["leading"])
+
+
+def _corrections_section(n: dict) -> list[str]:
+    L = ["", f"### Corrections fit, Eq. (18)/(36), against Table I (|x| <= {n['x_max']:g})",
+         "", "Table I: " + ", ".join(f"{LABELS[k]} = {_pv(*v)}" for k, v in
+                                     paper.TABLE_I.items()) + ". Last column: |ours - "
+         "Table I| / combined error, per parameter.", ""]  # fmt: skip
+    L += _fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
+    L += ["", "Do its parameters stay put as the window shrinks:", ""]
+    L += [f"- {s}" for s in n["corrections_verdict"]["summary"]] + [""]
+    return L + _commands(n["corrections"])
+
+
+def _bagnold_section(b: dict) -> list[str]:
+    L = ["", f"### Bagnold scaling below phi_J (phi_J = {b['phi_J_used']:.5f}, "
+         f"{b['phi_J_from']})", "",
+         "| phi | rates | B_p = p/rate^2 at the lowest rate | B_p(highest)/B_p(lowest) | "
+         "rate-independent plateau (hard-core rule) |", "|---|---|---|---|---|"]  # fmt: skip
+    for r in b["per_phi"]:
+        pl = r["plateau_rates"]
+        L.append(f"| {r['phi']:g} | {len(r['rates'])} ({max(r['rates']):g}..{min(r['rates']):g})"
+                 f" | {fmt_interval({'value': r['B_p_lowest_rate'], 'err': r['B_p_err_lowest_rate']})}"
+                 f" | {r['B_p_ratio_highest_to_lowest']:.3g} | "
+                 + (f"{len(pl)} rates, {min(pl):g}..{max(pl):g}" if len(pl) >= 2 else "none")
+                 + " |")  # fmt: skip
+    lo, hi = paper.I_RANGE
+    return L + ["", f"Inertial number I = rate/sqrt(p): {b['I_min']:.3g} to {b['I_max']:.3g} over "
+                f"the table; {_e(b['I_min_below_phi_J'])} to {_e(b['I_max_below_phi_J'])} below "
+                f"phi_J; {b['n_plateau_phi']} phi reach a rate-independent B_p over >= 2 rates, "
+                f"with I from {_e(b['I_min_plateau'])} to {_e(b['I_max_plateau'])} on that "
+                f"plateau; {b['n_plateau_points_I_le_hardcore_max']} plateau points at "
+                f"{b['n_plateau_phi_I_le_hardcore_max']} phi have I <= {I_MAX:g}, the range the "
+                f"hard-core laws use. Paper: {lo:g} < I < {hi:g} in the hard-core limit (N = "
+                f"{paper.N}, rates down to {_sci(paper.RATE_MIN)})."]  # fmt: skip
+
+
+def _hardcore_section(h: dict) -> list[str]:
+    L = ["", "### Hard-core laws, Sec. V D (covariance errors)", ""]
+    if not h["determined"]:
+        return L + [f"Not determined: {h['reason']}", ""]
+    P = paper.HARDCORE
+    L += [f"- dilatancy, I = C (phi_J - phi)^(1/a) (Fig. 15): "
+          f"{_law(h['dilatancy'], ('phi_J', 'a'))}"
+          + (f"; beta = 2/a = {fmt_interval(_vd(h['dilatancy'], 'beta'))}" if h["dilatancy"][
+              "converged"] else "")
+          + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {_pv(*P['a'])}.",
+          f"- friction, mu = mu_J + C (phi_J - phi)^(omega nu) (Fig. 16): "
+          f"{_law(h['friction_phi'], ('phi_J', 'omega_nu', 'mu_J'))}.",
+          f"- mu(rate) at phi = {_phi(h['phi_mu'])}{_mu_phi_reason(h)}, Eq. (38) (Fig. 14): "
+          f"{_law(h['friction_rate'], ('h1', 'h2', 'omega_z'))}. Paper: omega/z = "
+          f"{_pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
+          f"- points: {h['dilatancy']['rule']}."]  # fmt: skip
+    return L + ["", "```bash", h["command"], "```"]
+
+
+def _fss_markdown(f: dict) -> list[str]:
+    rows = f["rows"]
+    if not rows:
+        return ["### Finite-size check, Fig. 17", "", f"`{f['table']}` shares no state point "
+                "with the table."]  # fmt: skip
+    n0, n1 = rows[0]["N"], rows[0]["N_fss"]
+    L = [f"### Finite-size check, Fig. 17 (N = {n0} against N = {n1}, `{f['table']}`)", "",
+         f"z = (O(N = {n1}) - O(N = {n0})) / combined error; rel = O(N = {n1}) / O(N = {n0}) - 1.",
+         "", f"| phi | rate | p (N={n0}) | p (N={n1}) | z_p | rel_p | sigma (N={n0}) | "
+         f"sigma (N={n1}) | z_sigma | rel_sigma |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for r in rows:
+        cells = [f"{r['phi']:.5g}", f"{r['rate']:.3g}"]
+        for o in ("p", "sigma"):
+            d = r[o]
+            cells += [f"{d['main']:.4g} ± {d['main_err']:.2g}", f"{d['fss']:.4g} ± {d['fss_err']:.2g}",
+                      f"{d['z']:+.1f}", f"{100 * d['rel']:+.0f} %"]  # fmt: skip
+        L.append("| " + " | ".join(cells) + " |")
+    low = [r for r in rows if r["rate"] == f["lowest_rate"]]
+    rel = [100 * abs(r[o]["rel"]) for r in low for o in ("p", "sigma")]
+    L += ["", f"- {f['n_beyond_2sigma']} of {f['n_compared']} differences exceed 2 combined "
+          f"errors (largest |z| = {f['max_abs_z']:.1f}); at the lowest common rate "
+          f"{f['lowest_rate']:.3g} the two sizes differ by {min(rel):.0f}-{max(rel):.0f} %."]  # fmt: skip
+    return L
+
+
+# ----------------------------------------------------------------------------- the README's table
+
+
+def _narrowest(rows, obs):
+    """The acceptable fit of the smallest rate_max; for the corrections form, one whose correction
+    is determined: omega/z resolved and the form needed (a correction indistinguishable from zero,
+    or negative, or one the leading form does without, is the leading fit again)."""
+    ok = [
+        r
+        for r in rows
+        if r["observable"] == obs
+        and r["acceptable"]
+        and r.get("correction_determined", True)
+        and (r.get("omega_z") or {"value": 1})["value"] > 0
+    ]
+    return min(ok, key=lambda r: r["rate_max"]) if ok else None
+
+
+def render_summary(n: dict) -> str:
+    """The README's Results table: the narrowest acceptable windows against the paper."""
+    names = CORR_PARAMS
+    L = ["| fit | " + " | ".join(LABELS[k] for k in names) + " |", "|---|" + "---|" * len(names)]
+    for model, rows in (("leading", n["leading"]), ("corrections", n.get("corrections", []))):
+        for obs in ("p", "sigma"):
+            r = _narrowest(rows, obs)
+            if r is None:
+                why = "no acceptable window" + (
+                    " determines omega/z (resolved > 0 and needed beside the leading form)"
+                    if model == "corrections"
+                    else ""
+                )
+                L.append(f"| ours, {model}, {obs}: {why} | " + " | ".join(
+                    "-" for _ in names) + " |")  # fmt: skip
+                continue
+            cells = [fmt_interval(r.get(k)) for k in names]
+            L.append(f"| ours, {model}, {obs}, rate_max {r['rate_max']:g} | " + " | ".join(cells)
+                     + " |")  # fmt: skip
+        if model == "leading":
+            L.append(_paper_leading_row())
+    L.append("| paper, Table I | " + " | ".join(_pv(*paper.TABLE_I[k]) for k in names) + " |")
+    return (f"_Generated by `bagnold-analysis report` from `{n['table']}` "
+            f"(68 % bootstrap intervals, {n['bootstrap']} replicas); details in "
+            f"[REPORT.md]({Path(n['table']).parent.as_posix()}/REPORT.md)._\n\n"
+            + "\n".join(L) + "\n")  # fmt: skip
+
+
+def _paper_leading_row() -> str:
+    """The paper's leading-fit beta in its broad and its narrow window (Sec. V A, Fig. 7)."""
+    b = paper.LEADING_BETA
+    broad, narrow = sorted(b, reverse=True)
+    return (f"| paper, leading, rate_max {_sci(broad)} / {_sci(narrow)} | - | - | - | "
+            f"~{b[broad]['p'][0]:g} / {_pv(*b[narrow]['p'])} (p), {_pv(*b[narrow]['sigma'])}"
+            " (sigma) | - | - | - |")  # fmt: skip

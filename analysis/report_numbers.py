@@ -1,0 +1,333 @@
+"""The numbers of ``bagnold-analysis report``: everything its ``numbers.json`` holds.
+
+:func:`compute_numbers` reads a state-point table and gives:
+
+* the leading fit, Eq. (11)/(35), of p and sigma for each rate_max of the table
+  (``rate_max_grid``) at |x| <= 0.4 with parametric-bootstrap 68 % intervals and the drift verdict
+  of :func:`.scan.drift_verdict` on those intervals; the corrections fit, Eq. (18)/(36), in the
+  same windows against Table I; the Bagnold plateau below phi_J and the range of inertial number
+  I reached; the hard-core laws of Sec. V D exactly as ``bagnold-analysis hardcore`` gives them;
+  the window scan's summary (Figs. 4, 6, 7, 9-12, covariance errors); the sha256 of the table;
+  and, with each number, the command that reproduces it;
+* with a folder ``out``, the figures of :func:`.figures.make_all` drawn there, and a list of the
+  paper's figures not drawn, and why; with ``fss``, the finite-size check (Fig. 17).
+
+Deterministic: every fit is seeded (bootstrap replica i of a fit is the same for any number of
+worker processes, :mod:`.bootstrap`), so the same table, ``--bootstrap`` and ``--seed`` give the
+same numbers. The paper's values they are compared with are :mod:`.paper`'s.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+
+from . import paper
+from .errors import AnalysisError
+from .fit import fit_scaling
+from .hardcore import I_MAX, hardcore_analysis, hardcore_points
+from .result import P_ACCEPT
+from .scan import THRESHOLD_SIGMA, agreement_verdict, drift_verdict, scan, summarize
+from .table import load_table
+from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+
+X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
+MIN_RATES = 3  # a window needs three rates to separate q from the scaling function
+DEFAULT_BOOTSTRAP = 100
+LEAD_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y")
+CORR_PARAMS = LEAD_PARAMS + ("omega_z", "omega_nu")
+PAPER_MATCH_FACTOR = 3.0  # a window of ours is compared with the paper's within this factor
+HARDCORE_FIGURES = (("friction_rate", "Fig. 14", "fig14_mu_vs_rate.png"),
+                    ("dilatancy", "Fig. 15", "fig15_dilatancy.png"),
+                    ("friction_phi", "Fig. 16", "fig16_friction_phi.png"))  # fmt: skip
+FSS_FIGURE = "fig17_finite_size.png"
+#: the paper's figures the report does not draw, and why
+NOT_DRAWN = {
+    "Fig. 17": "finite-size comparison: needs a companion table at another N (--fss)",
+    "Figs. 18-21": "logarithmic corrections (App. B): not part of the report (bagnold-analysis "
+    "scan --model log draws them)",
+}
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def _num(v):
+    if v is None:
+        return None
+    v = float(v)
+    return v if np.isfinite(v) else None
+
+
+def table_sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def rate_max_grid(table, min_rates: int = MIN_RATES) -> list[float]:
+    """Every rate of the table, largest first, that leaves >= ``min_rates`` rates below it."""
+    rates = np.unique(load_table(table)["rate"].to_numpy(float))[::-1]
+    return [float(r) for r in rates[: max(0, rates.size - min_rates + 1)]]
+
+
+def rate_arg(v) -> str:
+    """A rate_max as a command line takes it: ``%g``, or ``none`` for all rates."""
+    return "none" if v is None else f"{v:g}"
+
+
+def _fit_command(table_arg, obs, model, rm, bootstrap, seed) -> str:
+    boot = f" --bootstrap {bootstrap} --seed {seed}" if bootstrap else ""
+    return (f"bagnold-analysis fit {table_arg} --observable {obs} --model {model} "
+            f"--rate-max {rate_arg(rm)} --x-max {X_MAX:g} --drop-invalid{boot}")  # fmt: skip
+
+
+def _fit_record(f, names, command) -> dict:
+    rec = {
+        "observable": f.observable, "model": f.model, "rate_max": _num(f.rate_max),
+        "x_max": _num(f.x_max), "phi_min": _num(f.phi_min), "phi_max": _num(f.phi_max),
+        "converged": bool(f.converged), "acceptable": bool(f.acceptable),
+        "chi2_dof": _num(f.chi2_dof), "chi2_pvalue": _num(f.chi2_pvalue),
+        "n_points": int(f.n_points), "errors": f.errors, "message": f.message,
+        "selection_settled": bool(f.selection_settled), "p_accept": P_ACCEPT,
+        "command": command,
+    }  # fmt: skip
+    if f.model == "corrections":
+        rec["correction_resolved"] = f.correction_resolved
+        rec["correction_needed"] = f.correction_needed
+        rec["correction_determined"] = f.correction_determined
+    for n in names:
+        v = f.value(n)
+        lo, hi = f.interval(n) if f.converged else (np.nan, np.nan)
+        rec[n] = {"value": _num(v), "lo": _num(lo), "hi": _num(hi),
+                  "err": _num(f.error(n)) if f.converged else None}  # fmt: skip
+    return rec
+
+
+def _paper_leading(obs, rm) -> dict | None:
+    """The paper's leading-fit beta for the window nearest ``rm`` within PAPER_MATCH_FACTOR."""
+    if rm is None:
+        return None
+    best = min(paper.LEADING_BETA, key=lambda r: abs(np.log(r / rm)))
+    if abs(np.log(best / rm)) > np.log(PAPER_MATCH_FACTOR):
+        return None
+    v, e = paper.LEADING_BETA[best][obs]
+    return {"rate_max": best, "beta": v, "beta_err": e}
+
+
+def _z_table_i(rec) -> dict:
+    """|ours - Table I| / combined error, for an acceptable fit with a decaying correction only
+    (omega/z <= 0 is no correction to scaling: its exponents are not the paper's kind)."""
+    out = {}
+    w = (rec.get("omega_z") or {}).get("value")
+    usable = rec["acceptable"] and w is not None and w > 0
+    for n, (pv, pe) in paper.TABLE_I.items():
+        d = rec.get(n) or {}
+        if usable and d.get("value") is not None and d.get("err"):
+            out[n] = float(abs(d["value"] - pv) / np.hypot(d["err"], pe))
+        else:
+            out[n] = None
+    return out
+
+
+# ----------------------------------------------------------------------------- the numbers
+
+
+def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=True):
+    """Leading (and corrections) fits of p and sigma for each rate_max; the drift verdicts."""
+    lo, hi = parse_phi_window("auto", table)
+    grid = rate_max_grid(table)
+    kw = dict(x_max=X_MAX, phi_min=lo, phi_max=hi, drop_invalid=True)
+    lead_fits, corr_fits, lead_rows, corr_rows = [], [], [], []
+    for obs in ("p", "sigma"):
+        for rm in grid:
+            f = fit_scaling(table, obs, "leading", rate_max=rm, bootstrap=bootstrap, seed=seed,
+                            workers=workers, **kw)  # fmt: skip
+            lead_fits.append(f)
+            rec = _fit_record(f, LEAD_PARAMS, _fit_command(table_arg, obs, "leading", rm,
+                                                           bootstrap, seed))  # fmt: skip
+            rec["paper"] = _paper_leading(obs, rm)
+            lead_rows.append(rec)
+            if not corrections:
+                continue
+            c = fit_scaling(table, obs, "corrections", rate_max=rm, leading=f,
+                            bootstrap=bootstrap, seed=seed, workers=workers, **kw)  # fmt: skip
+            corr_fits.append(c)
+            rec = _fit_record(c, CORR_PARAMS, _fit_command(table_arg, obs, "corrections", rm,
+                                                           bootstrap, seed))  # fmt: skip
+            rec["z_vs_table_I"] = _z_table_i(rec)
+            corr_rows.append(rec)
+    out = {"phi_window": [_num(lo), _num(hi)], "rate_max_grid": grid, "leading": lead_rows}
+    out["leading_verdict"] = _verdict(lead_fits)
+    if corrections:
+        out["corrections"] = corr_rows
+        out["corrections_verdict"] = _verdict(corr_fits)
+    return out, lead_fits, corr_fits
+
+
+def _verdict(fits) -> dict:
+    """Drift and p/sigma agreement over the *acceptable* windows only: the parameters of a fit
+    the data reject (chi2, an unsettled selection) say nothing about self-consistency."""
+    ok = [f for f in fits if f.acceptable]
+    drift = drift_verdict(ok, THRESHOLD_SIGMA)
+    agree = agreement_verdict(ok, THRESHOLD_SIGMA)
+    per = {}
+    for d in drift:
+        per.setdefault(d["observable"], {})[d["parameter"]] = {
+            "verdict": d["verdict"],
+            "max_z": _num(d.get("max_z")),
+            "n_windows": d["n_windows"],
+        }
+    lines = [f"{len(ok)} of {len(fits)} windows are acceptable fits and enter the verdicts"]
+    return {"threshold_sigma": THRESHOLD_SIGMA, "per_parameter": per,
+            "summary": lines + summarize(drift, agree, THRESHOLD_SIGMA)}  # fmt: skip
+
+
+def bagnold_numbers(table, phi_J) -> dict:
+    """The Bagnold plateau below phi_J (hard-core rule of :mod:`.hardcore`) and the I reached."""
+    df = load_table(table)
+    df = df[np.isfinite(df["p"]) & (df["p"] > 0)]
+    I_all = df["rate"] / np.sqrt(df["p"])
+    pts = hardcore_points(df, I_max=np.inf)
+    per_phi = []
+    for ph, g in df[df["phi"] < phi_J].groupby("phi"):
+        g = g.sort_values("rate")
+        B = g["p"] / g["rate"] ** 2
+        plateau = pts[np.isclose(pts["phi"], ph)]
+        per_phi.append({
+            "phi": float(ph), "rates": [float(r) for r in g["rate"]],
+            "B_p_lowest_rate": float(B.iloc[0]),
+            "B_p_err_lowest_rate": float(g["p_err"].iloc[0] / g["rate"].iloc[0] ** 2),
+            "B_p_ratio_highest_to_lowest": float(B.iloc[-1] / B.iloc[0]),
+            "plateau_rates": [float(r) for r in sorted(plateau["rate"])],
+        })  # fmt: skip
+    below = df[df["phi"] < phi_J]
+    I_below = below["rate"] / np.sqrt(below["p"])
+    return {
+        "phi_J_used": float(phi_J), "per_phi": per_phi,
+        "I_min": float(I_all.min()), "I_max": float(I_all.max()),
+        "I_min_below_phi_J": _num(I_below.min()) if len(below) else None,
+        "I_max_below_phi_J": _num(I_below.max()) if len(below) else None,
+        "n_plateau_phi": sum(1 for r in per_phi if len(r["plateau_rates"]) >= 2),
+        "I_min_plateau": _num(pts["I"].min()) if len(pts) else None,
+        "I_max_plateau": _num(pts["I"].max()) if len(pts) else None,
+        "n_plateau_points_I_le_hardcore_max": int((pts["I"] <= I_MAX).sum()),
+        "n_plateau_phi_I_le_hardcore_max": int(pts.loc[pts["I"] <= I_MAX, "phi"].nunique()),
+    }  # fmt: skip
+
+
+def hardcore_numbers(table, table_arg) -> dict:
+    """Sec. V D laws exactly as ``bagnold-analysis hardcore TABLE`` computes them."""
+    pj, pj_source = scaling_phi_J(table, X_MAX)
+    cmd = f"bagnold-analysis hardcore {table_arg} --json"
+    try:
+        res = hardcore_analysis(table, phi_J_scaling=pj)
+    except AnalysisError as exc:
+        return {"determined": False, "reason": str(exc), "command": cmd}, None
+    out = {"determined": True, "command": cmd, "phi_J_scaling": _num(pj),
+           "phi_J_scaling_source": pj_source, "errors": "covariance"}  # fmt: skip
+    for k, v in res.items():
+        out[k] = v.to_dict()
+    out["phi_mu"] = float(res["friction_rate"].points["phi"].iloc[0]) if len(
+        res["friction_rate"].points) else None  # fmt: skip
+    return out, res
+
+
+def draw_figures(table, out, lead_kw, hc, scan_res) -> tuple[list[str], dict]:
+    """make_all with the collapse of the narrowest window with enough points (as the paper's
+    Fig. 5 and ``bagnold-analysis figures``)."""
+    from .figures import fig_law, make_all  # matplotlib-heavy: only where figures are drawn
+
+    leading, corr = {}, {}
+    for obs in ("p", "sigma"):
+        broad = fit_scaling(table, obs, "leading", **lead_kw)
+        corr[obs] = fit_scaling(table, obs, "corrections", leading=broad, **lead_kw)
+        rm = collapse_rate_max(table, broad, obs) if broad.converged else None
+        leading[obs] = broad if rm is None else fit_scaling(
+            table, obs, "leading", rate_max=rm, **{**lead_kw, "x_max": COLLAPSE_X_MAX})  # fmt: skip
+    paths = make_all(table, out, leading=leading, corrections=corr, scan=scan_res, hardcore=None)
+    not_drawn = dict(NOT_DRAWN)
+    if hc is None:
+        not_drawn["Figs. 14-16"] = "no point of the table is in the hard-core limit"
+        return [Path(p).name for p in paths], not_drawn
+    for law, fig, name in HARDCORE_FIGURES:
+        f = hc[law]
+        if f.converged:  # a law the data cannot fit is not drawn: its points alone are in the text
+            paths.append(fig_law(f, Path(out) / name))
+        else:
+            phis = f.points["phi"].nunique() if f.points is not None and len(f.points) else 0
+            not_drawn[fig] = (f"{law} law not determined by the data ({f.n_points} hard-core "
+                              f"points at {phis} phi): {f.message.split(';')[0]}")  # fmt: skip
+    return [Path(p).name for p in paths], not_drawn
+
+
+def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
+                    workers=None, corrections=True, with_scan=True, out=None,
+                    fss=None) -> dict:  # fmt: skip
+    """Every number of the report (module doc); with ``out``, the figures too; with ``fss``, the
+    finite-size check against that companion table (Fig. 17)."""
+    table = load_table(table_path)
+    table_arg = table_arg or str(table_path)
+    sc, lead_fits, _ = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
+                                       workers=workers, corrections=corrections)  # fmt: skip
+    ref = next((f for f in reversed(lead_fits[: len(sc["rate_max_grid"])]) if f.converged), None)
+    phi_J_ref = ref.value("phi_J") if ref is not None else float(np.median(table["phi"]))
+    hc, hc_res = hardcore_numbers(table, table_arg)
+    nums = {
+        "table": table_arg, "table_sha256": table_sha256(table_path),
+        "n_rows": int(len(table)), "N": sorted({int(n) for n in table.get("N", [])}),
+        "rates": sorted({float(r) for r in table["rate"]}, reverse=True),
+        "n_phi": int(table["phi"].nunique()),
+        "bootstrap": int(bootstrap), "seed": int(seed), "x_max": X_MAX, **sc,
+        "bagnold": {**bagnold_numbers(table, phi_J_ref),
+                    "phi_J_from": "leading fit of p at the smallest converged rate_max"},
+        "hardcore": hc,
+    }  # fmt: skip
+    if with_scan:
+        lo, hi = sc["phi_window"]
+        scan_res = scan(table, phi_min=lo, phi_max=hi, drop_invalid=True)
+        nums["scan"] = {"summary": scan_res.verdict["summary"], "errors": "covariance",
+                        "command": f"bagnold-analysis scan {table_arg} --drop-invalid"}  # fmt: skip
+    if fss is not None:
+        nums["fss"] = fss_numbers(table, fss)
+    if out is not None:
+        lead_kw = dict(x_max=X_MAX, phi_min=sc["phi_window"][0], phi_max=sc["phi_window"][1],
+                       drop_invalid=True)  # fmt: skip
+        names, not_drawn = draw_figures(
+            table, out, lead_kw, hc_res, scan_res if with_scan else None
+        )
+        if fss is not None:
+            from .figures import fig_finite_size  # matplotlib-heavy (see draw_figures)
+
+            names.append(fig_finite_size(table, load_table(fss), Path(out) / FSS_FIGURE).name)
+            not_drawn.pop("Fig. 17", None)
+        nums["figures"] = names
+        nums["not_drawn"] = not_drawn
+    return nums
+
+
+def fss_numbers(table, fss_path, fss_arg=None) -> dict:
+    """The finite-size check (Fig. 17): every state point of the companion table ``fss_path``
+    (another N) that the main table also has, with z = (O_companion - O_main) / combined error
+    for p and sigma, and the relative difference."""
+    comp = load_table(fss_path)
+    rows = []
+    for r in comp.sort_values(["phi", "rate"], ascending=[True, False]).itertuples():
+        m = table[np.isclose(table["phi"], r.phi, rtol=0, atol=1e-9)
+                  & np.isclose(table["rate"], r.rate, rtol=1e-9, atol=0)]  # fmt: skip
+        if m.empty:
+            continue
+        a = m.iloc[0]
+        row = {"phi": float(r.phi), "rate": float(r.rate), "N": int(a["N"]), "N_fss": int(r.N)}
+        for o in ("p", "sigma"):
+            v, e = float(getattr(r, o)), float(getattr(r, f"{o}_err"))
+            v0, e0 = float(a[o]), float(a[f"{o}_err"])
+            row[o] = {"main": v0, "main_err": e0, "fss": v, "fss_err": e,
+                      "z": (v - v0) / float(np.hypot(e, e0)), "rel": v / v0 - 1}  # fmt: skip
+        rows.append(row)
+    arg = fss_arg or str(fss_path)
+    low = min((r["rate"] for r in rows), default=None)
+    zs = [abs(r[o]["z"]) for r in rows for o in ("p", "sigma")]
+    return {"table": arg, "table_sha256": table_sha256(fss_path), "rows": rows,
+            "lowest_rate": low, "max_abs_z": max(zs) if zs else None,
+            "n_beyond_2sigma": int(sum(z > 2 for z in zs)), "n_compared": len(zs)}  # fmt: skip

@@ -1,0 +1,215 @@
+"""The cost model's calibration: the runs that measure this machine's price list (LAMMPS).
+
+Calibration (:func:`calibrate`) runs, per N, a short and a long run from the same random start
+(the difference gives R(N), the rest the random-start overhead) and a short run from the long
+run's end state (the configuration-start overhead), all in this process with the same timing a
+sweep worker sees (``runner.run`` with a run file written), plus one fresh interpreter that
+imports the package and starts LAMMPS. With ``mpi`` it times, per N, the same long and
+short runs with 2 ranks: the 2-rank speed-up of the shear run (the load average of the machine
+is stored beside it: on shared cores these numbers are noisy). Measured at phi = 0.84, rate = 1e-3, sampling every
+1e-3 strain (every 10 steps): the throughput depends mildly on phi (contacts per disk) and on
+how often the stress is sampled.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .. import store
+from ..campaign.costmodel import (
+    CAL_PHI,
+    CAL_RATE,
+    CAL_SAMPLE_STRAIN,
+    CostModel,
+    MpiScaling,
+    PairCost,
+    describe_scaling,
+    fit_scaling,
+    save,
+)
+from ..engine import runner
+from ..model import Params
+
+DEFAULT_SIZES = (256, 1024, 4096)
+#: atom-steps of the long calibration run per N (about 3 s at 7e6 atom-steps/s)
+DEFAULT_ATOM_STEPS = 2.0e7
+SHORT_STEPS = 500  #: the short runs: 50 samples, enough for the summary (>= 32 after discard)
+#: the 2-rank long run computes at least this long (s, at one rank's speed): mpiexec's launch
+#: varies by a second or more on shared cores, and the long-minus-short difference must beat it
+MPI_MIN_RUN_S = 10.0
+#: the 2-rank speed-up is measured at the calibrated N from this size up (a few hundred atoms per
+#: rank say nothing about the paper's N)
+MPI_MIN_N = 1024
+
+
+def measure_process_overhead(repeats: int = 2) -> float:
+    """Seconds for a fresh interpreter to import the package and start one LAMMPS (min of
+    ``repeats``): what every sweep (and every spawned worker) pays once."""
+    code = (
+        "import bagnoldwf.engine.runner, bagnoldwf.campaign.sweep, bagnoldwf.store\n"
+        "from bagnoldwf.engine.mpi import ensure_libmpi\n"
+        "ensure_libmpi()\n"
+        "from lammps import lammps\n"
+        "lammps(cmdargs=['-log', 'none', '-screen', 'none', '-nocite']).close()\n"
+    )
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def calibrate(
+    sizes=DEFAULT_SIZES,
+    pair: str = "auto",
+    atom_steps: float = DEFAULT_ATOM_STEPS,
+    short_steps: int = SHORT_STEPS,
+    seed: int = 1,
+    stream=None,
+    repeats: int = 2,
+    mpi: bool = True,
+) -> tuple[str, PairCost, float]:
+    """Measure (pair path, PairCost, process overhead s) on this machine; see this module's docstring.
+
+    atom_steps: atom-steps of the long run per N (its length sets the precision of R(N));
+    short_steps: steps of the short runs; repeats: each run is repeated and the fastest kept. Wall clock (perf_counter) around ``runner.run``, so
+    a second process sharing the cores inflates the numbers: calibrate on an idle machine.
+    mpi: also time each N with 2 ranks and fit the strong-scaling model (needs 2 cores).
+    """
+    stream = stream if stream is not None else sys.stderr
+    resolved = runner.resolve_pair(pair)
+    sizes = sorted({int(n) for n in sizes})
+    thr, ovr, ovc = [], [], []
+    with tempfile.TemporaryDirectory(prefix="bagnoldwf-cal-") as tmp:
+        _timed(_cal_params(sizes[0], short_steps, seed), resolved, tmp)  # warm-up: LAMMPS, cache
+        for N in sizes:
+            r, o_random, o_config = _measure_size(
+                N, atom_steps, short_steps, seed, repeats, resolved, tmp
+            )
+            thr.append(r)
+            ovr.append(o_random)
+            ovc.append(o_config)
+            print(
+                f"  {resolved:8s} N={N:6d}: {r / 1e6:6.3g} M atom-steps/s, overhead "
+                f"{ovr[-1]:.3g} s (random start) / {ovc[-1]:.3g} s (from a configuration)",
+                file=stream,
+            )
+        scaling = None
+        if mpi and (os.cpu_count() or 1) < 2:
+            print("  (one core: no 2-rank measurement, runs are priced at one rank)", file=stream)
+        elif mpi:
+            scaling = _measure_mpi(
+                sizes, thr, ovr, atom_steps, short_steps, seed, repeats, resolved, tmp
+            )
+            for N, s2 in zip(scaling.N, scaling.speedup_2, strict=True):
+                print(f"  {resolved:8s} N={N:6d}: 2-rank speed-up {s2:.3g}", file=stream)
+            print(f"  {describe_scaling(scaling)}", file=stream)
+    po = measure_process_overhead()
+    now = time.strftime("%Y-%m-%dT%H:%M:%S")
+    entry = PairCost(
+        N=tuple(sizes),
+        atom_steps_per_s=tuple(thr),
+        overhead_random_s=tuple(ovr),
+        overhead_config_s=tuple(ovc),
+        measured=now,
+        mpi=scaling,
+    )
+    return resolved, entry, po
+
+
+def _load() -> str:
+    """The machine's load while measuring (1, 5, 15 min load averages on so many cores)."""
+    try:
+        la = os.getloadavg()
+    except OSError:
+        return f"load unknown, {os.cpu_count()} cores"
+    return f"load average {la[0]:.2f} {la[1]:.2f} {la[2]:.2f} on {os.cpu_count()} cores"
+
+
+def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, tmp) -> MpiScaling:
+    """Per N the step time with 2 ranks (long against short run, as for one rank) and the
+    extra launch cost of mpiexec; the scaling model fitted to them (cost model's docstring (campaign/costmodel.py))."""
+    load0 = _load()
+    t1, t2, launch, used = [], [], [], []
+    keep = [k for k, N in enumerate(sizes) if N >= MPI_MIN_N] or [len(sizes) - 1]
+    for N, r, o1 in ((sizes[k], thr[k], ovr[k]) for k in keep):
+        used.append(N)
+        n_long = max(5 * short_steps, round(atom_steps / N), round(MPI_MIN_RUN_S * r / N))
+        t_a = t_b = float("inf")
+        for _ in range(repeats):
+            t_a = min(t_a, _timed(_cal_params(N, short_steps, seed), pair, tmp, ranks=2)[0])
+            t_b = min(t_b, _timed(_cal_params(N, n_long, seed), pair, tmp, ranks=2)[0])
+        step2 = max(t_b - t_a, 1e-9) / (n_long - short_steps)
+        t1.append(N / r)
+        t2.append(step2)
+        launch.append(t_a - short_steps * step2 - o1)
+    # the launch cost of mpiexec beyond an embedded run's overhead: the median over N
+    extra = sorted(launch)[len(launch) // 2]
+    return fit_scaling(
+        used,
+        t1,
+        t2,
+        launch_s=extra,
+        load=f"{load0} (before), {_load()} (after)",
+        measured=time.strftime("%Y-%m-%dT%H:%M:%S"),
+    )
+
+
+def _cal_params(N: int, steps: int, seed: int, dt: float = 0.1):
+    """The calibration state point (CAL_PHI, CAL_RATE) run for ``steps`` steps."""
+    strain = steps * CAL_RATE * dt
+    sampling = min(CAL_SAMPLE_STRAIN, strain / 10)
+    return Params(N, CAL_PHI, CAL_RATE, strain, dt=dt, seed=seed, sample_strain=sampling)
+
+
+def _timed(p, pair: str, tmp, start=None, ranks: int = 1):
+    """(wall seconds, Result) of one run as a sweep worker runs it, its run file written."""
+    t0 = time.perf_counter()
+    res = runner.run(p, start, pair=pair, ranks=ranks)
+    store.write_result(Path(tmp) / f"{p.name}.h5", res)
+    return time.perf_counter() - t0, res
+
+
+def _measure_size(
+    N, atom_steps, short_steps, seed, repeats, pair, tmp
+) -> tuple[float, float, float]:
+    """(atom-steps/s, overhead of a random start s, of a start from a configuration s) at N: a
+    long run against a short one, and a short one from the long one's end state."""
+    n_long = max(5 * short_steps, round(atom_steps / N))
+    # the minimum over repeats: a process sharing the cores only ever adds time
+    t_a = t_b = t_c = float("inf")
+    for _ in range(repeats):
+        t_a = min(t_a, _timed(_cal_params(N, short_steps, seed), pair, tmp)[0])
+        t, res_b = _timed(_cal_params(N, n_long, seed), pair, tmp)
+        t_b = min(t_b, t)
+        t_c = min(t_c, _timed(_cal_params(N, short_steps, seed), pair, tmp, res_b.final)[0])
+    r = N * (n_long - short_steps) / max(t_b - t_a, 1e-9)
+    return r, max(0.0, t_a - N * short_steps / r), max(0.0, t_c - N * short_steps / r)
+
+
+def measure(
+    sizes=DEFAULT_SIZES,
+    pairs=("auto",),
+    atom_steps: float = DEFAULT_ATOM_STEPS,
+    short_steps: int = SHORT_STEPS,
+    where: str | Path | None = None,
+    stream=None,
+    repeats: int = 2,
+    mpi: bool = True,
+) -> tuple[CostModel, Path]:
+    """Calibrate each pair path and store the result (merged with the file's other entries)."""
+    entries, po = {}, 0.0
+    for pr in pairs:
+        name, e, po = calibrate(
+            sizes, pr, atom_steps, short_steps, stream=stream, repeats=repeats, mpi=mpi
+        )
+        entries[name] = e
+    m = CostModel(entries, po, socket.gethostname(), runner.lammps_version())
+    return m, save(m, where)

@@ -1,0 +1,184 @@
+"""The package's shape, read from its source: the layers import downward only, no module takes
+another's private name, project imports sit at a module's top unless a comment says why, and no
+function is over 60 lines (the module map in the README describes these folders)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = {"bagnoldwf": ROOT / "bagnoldwf", "bagnold_analysis": ROOT / "analysis"}
+MAX_FUNCTION_LINES = 60
+#: the layers, lowest first: a module imports only from its own layer or those before it (the
+#: core's modules among themselves; the CLI on top of everything)
+LAYERS = (
+    ("bagnoldwf.errors", "bagnoldwf.stats", "bagnoldwf.model", "bagnoldwf.options",
+     "bagnoldwf.scene", "bagnoldwf.samples", "bagnoldwf.deck", "bagnoldwf.configuration",
+     "bagnoldwf.reference", "bagnoldwf.resources"),
+    ("bagnoldwf.store",),
+    ("bagnoldwf.engine",),
+    ("bagnold_analysis",),
+    ("bagnoldwf.campaign",),
+    ("bagnoldwf.studies",),
+    ("bagnoldwf.cli", "bagnoldwf"),
+)  # fmt: skip
+
+
+def _modules() -> dict[str, Path]:
+    out = {}
+    for pkg, root in PACKAGES.items():
+        for path in root.rglob("*.py"):
+            parts = [pkg, *path.relative_to(root).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out[".".join(parts)] = path
+    return out
+
+
+MODULES = _modules()
+
+
+def _imports(name: str, path: Path):
+    """(target module, imported names, top level?, node) of each project import of a module."""
+    tree = ast.parse(path.read_text())
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    top = set(map(id, tree.body))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            base = package[: len(package) - node.level + 1] if node.level else []
+            target = ".".join(base + ([node.module] if node.module else []))
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.Import):
+            target, names = node.names[0].name, []
+        else:
+            continue
+        if target.split(".")[0] in PACKAGES:
+            yield target, names, id(node) in top, node
+
+
+def _layer(module: str) -> int:
+    best = None
+    for k, prefixes in enumerate(LAYERS):
+        for pre in prefixes:
+            if module == pre or module.startswith(pre + "."):
+                if best is None or len(pre) > best[1]:
+                    best = (k, len(pre))
+    assert best is not None, f"{module} is in no layer of LAYERS"
+    return best[0]
+
+
+def _graph() -> dict[str, set[str]]:
+    g = {}
+    for name, path in MODULES.items():
+        deps = set()
+        for target, names, _top, _node in _imports(name, path):
+            subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in MODULES]
+            deps.update(subs)  # from package import module
+            if target in MODULES and len(subs) < len(names) or not names:
+                deps.add(target)
+        deps.discard(name)
+        g[name] = deps
+    return g
+
+
+def test_no_import_circle():
+    g = _graph()
+    state: dict[str, int] = {}
+
+    def visit(m, stack):
+        state[m] = 1
+        for d in sorted(g.get(m, ())):
+            # a package's __init__ importing its own submodules is its public face, not a circle
+            if m == d.rsplit(".", 1)[0] or d == m.rsplit(".", 1)[0]:
+                continue
+            if state.get(d) == 1:
+                raise AssertionError("import circle: " + " -> ".join([*stack, m, d]))
+            if d not in state:
+                visit(d, [*stack, m])
+        state[m] = 2
+
+    for m in sorted(g):
+        if m not in state:
+            visit(m, [])
+
+
+def test_layers_import_downward_only():
+    wrong = []
+    for name, deps in _graph().items():
+        for d in deps:
+            if _layer(d) > _layer(name):
+                wrong.append(f"{name} imports {d}")
+    assert not wrong, wrong
+
+
+def test_no_private_name_crosses_modules():
+    wrong = []
+    for name, path in MODULES.items():
+        tree = ast.parse(path.read_text())
+        imported = {}  # local name -> project module
+        for target, _names, _top, node in _imports(name, path):
+            for a in getattr(node, "names", []):
+                full = f"{target}.{a.name}"
+                if a.name.startswith("_") and not a.name.startswith("__"):
+                    wrong.append(f"{name} imports {full}")
+                if full in MODULES:
+                    imported[a.asname or a.name] = full
+        for node in ast.walk(tree):
+            if (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id in imported
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+            ):
+                wrong.append(f"{name} uses {imported[node.value.id]}.{node.attr}")
+    assert not wrong, wrong
+
+
+def test_project_imports_at_module_top_unless_a_comment_says_why():
+    wrong = []
+    for name, path in MODULES.items():
+        lines = path.read_text().splitlines()
+        for target, _names, top, node in _imports(name, path):
+            if top:
+                continue
+            if "#" not in lines[node.lineno - 1] and "#" not in lines[node.end_lineno - 1]:
+                wrong.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {target}")
+    assert not wrong, wrong
+
+
+@pytest.mark.parametrize("pkg", sorted(PACKAGES))
+def test_no_function_over_60_lines(pkg):
+    long = []
+    for path in PACKAGES[pkg].rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                n = node.end_lineno - node.lineno + 1
+                if n > MAX_FUNCTION_LINES:
+                    long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name} ({n} lines)")
+    assert not long, long
+
+
+def test_a_module_over_500_lines_says_why():
+    wrong = []
+    for path in MODULES.values():
+        text = path.read_text()
+        if len(text.splitlines()) > 500 and "lines:" not in ast.get_docstring(ast.parse(text)):
+            wrong.append(str(path.relative_to(ROOT)))
+    assert not wrong, wrong
+
+
+def test_only_the_engine_imports_lammps_and_only_the_store_h5py():
+    for name, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                mods = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+                mods += [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+                for m in mods:
+                    if m.split(".")[0] == "lammps":
+                        assert name.startswith("bagnoldwf.engine"), f"{name} imports lammps"
+                    if m.split(".")[0] == "h5py":
+                        assert name.startswith("bagnoldwf.store"), f"{name} imports h5py"
