@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import samples, scene
-from .model import D_SMALL, K_E, M_SMALL, Params
+from .model import D_SMALL, K_E, M_SMALL, RUN_STEPS_MAX, Params
 from .options import OUTPUTS, PAIR_BLOCKS, RunOptions
 
 # lammps_inputs/ at the top of the repository; bagnoldwf/lammps_inputs links to it, so a wheel
@@ -205,9 +205,20 @@ def schedule(
     cuts = sorted(flip_at | ckpt_at) + [nsteps]
     out, prev = [], 0
     for c in cuts:
-        out.append(Segment(c - prev, flip=c in flip_at, checkpoint=c in ckpt_at))
+        out += legs(Segment(c - prev, flip=c in flip_at, checkpoint=c in ckpt_at))
         prev = c
     return flip_first, out
+
+
+def legs(seg: Segment) -> list[Segment]:
+    """A segment as runs of at most model.RUN_STEPS_MAX steps (LAMMPS' run takes a 32-bit step
+    count); the flip and the checkpoint come after the last leg. The samples are the same: fix
+    print samples every sample_every steps of the run's step counter, across runs."""
+    n, out = seg.n, []
+    while n > RUN_STEPS_MAX:
+        out.append(Segment(RUN_STEPS_MAX))
+        n -= RUN_STEPS_MAX
+    return [*out, Segment(n, seg.flip, seg.checkpoint)]
 
 
 def _box(p: Params, start) -> tuple[float, float, float]:
@@ -238,7 +249,8 @@ def values(p: Params, start, files: dict[str, str]) -> dict[str, str]:
         "strain0": _num(0.0 if isinstance(start, RandomStart) else start.strain0),
         "sample_every": _num(p.sample_every),
         "thermo_every": _num(
-            p.sample_every * max(1, min(100, p.nsteps // (20 * p.sample_every) or 1))
+            p.sample_every
+            * max(1, min(100, p.nsteps // (20 * p.sample_every), RUN_STEPS_MAX // p.sample_every))
         ),
         "ke_max": _num(max(KE_FLOOR, KE_FACTOR * affine_ke)),
         "uel_max": _num(UEL_MAX),
@@ -301,9 +313,7 @@ def render_runs(
 ) -> str:
     """The run section: segments[first:] with their flips and checkpoints. checked (the pressure
     ensemble): a flip is tested after every segment instead of scheduled (scene.py)."""
-    out = [
-        "# --- run: segments between tilt flips (tilt -> tilt - Lx after the velocity shift) and checkpoints"
-    ]
+    out = ["# --- run: segments between tilt flips (tilt -> tilt - Lx) and checkpoints"]
     if checked:
         out += _CHECKED_FLIP if first == 0 else []
         for k in range(first, len(sched)):
@@ -332,7 +342,7 @@ def pressure_schedule(
     ckpt = set(range(checkpoint_every, p.nsteps, checkpoint_every)) if checkpoint_every else set()
     out, prev = [], 0
     for c in sorted(cut | ckpt) + [p.nsteps]:
-        out.append(Segment(c - prev, checkpoint=c in ckpt))
+        out += legs(Segment(c - prev, checkpoint=c in ckpt))
         prev = c
     return False, out
 
@@ -435,7 +445,7 @@ def render(
         names["movie_file"] = files.movie
     v = values(p, start, names)
     if "movie" in outputs:
-        v["movie_every"] = _num(max(1, round(MOVIE_STRAIN / (p.rate * p.dt))))
+        v["movie_every"] = _num(min(RUN_STEPS_MAX, max(1, round(MOVIE_STRAIN / (p.rate * p.dt)))))
     if pair == "plugin":
         v.update(plugin_values(p), plugin_lib=_path(files.plugin_lib, "plugin_lib"))
     v.update({k: _num(x) for k, x in scene.values(p).items()})

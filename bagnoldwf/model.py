@@ -7,6 +7,7 @@ tau_e = sqrt(m_s d_s^2 / k_e); strain rates in 1/tau_e. This module knows nothin
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -18,6 +19,9 @@ M_SMALL = 1.0  #: small-disk mass m_s (the mass unit)
 N_MIN = 16  #: below this the periodic box is smaller than a few particle diameters
 SEED_MAX = 2**31 - 1  #: LAMMPS seeds are positive 32-bit integers
 DT_ADVISED = 0.25  #: above this the CLI warns (accuracy, numerical heating in dense packings)
+#: LAMMPS takes the step count of one `run` and every N of a fix as 32-bit integers: a deck runs
+#: longer runs in legs of at most this many steps, and no sampling interval may exceed it
+RUN_STEPS_MAX = 2**31 - 1
 
 
 class ParameterError(ValueError):
@@ -47,6 +51,7 @@ def damping_kd(Q: float) -> float:
     return math.sqrt(M_SMALL * K_E) / (Q * D_SMALL)
 
 
+@functools.lru_cache(maxsize=256)  # a function of the pair types only: every Params checks it
 def pair_oscillator_dt_limit(
     Q: float, k: float = K_E / D_SMALL**2, mu: float = M_SMALL / 2
 ) -> float:
@@ -248,6 +253,15 @@ class Params:
             "strain",
             self.strain,
             f"strain/(rate*dt) <= 1e13 steps (got {steps:.3g}, dt={self.dt:g}, rate={self.rate:g})",
+        )
+        every = self.sample_strain / (self.rate * self.dt)
+        _check(
+            every <= RUN_STEPS_MAX,
+            "sample_strain",
+            self.sample_strain,
+            f"sample_strain <= {RUN_STEPS_MAX * self.rate * self.dt:.3g} at rate={self.rate:g}, "
+            f"dt={self.dt:g} (LAMMPS counts the steps between samples as a 32-bit integer: "
+            f"got {every:.3g} steps)",
         )
         _check(
             self.L > 2.0 * (self.size_ratio * D_SMALL + self.skin),

@@ -56,8 +56,8 @@ class RunOptions:
             raise ParameterError("outputs", self.outputs, f"a list of names from {sorted(OUTPUTS)}")
         object.__setattr__(self, "outputs", tuple(sorted(set(self.outputs))))
         cs = self.checkpoint_strain
-        if isinstance(cs, bool) or not isinstance(cs, (int, float)) or not cs > 0:
-            raise ParameterError("checkpoint_strain", cs, "checkpoint_strain > 0")
+        if isinstance(cs, bool) or not isinstance(cs, (int, float)) or not 0 < cs <= 1e4:
+            raise ParameterError("checkpoint_strain", cs, "0 < checkpoint_strain <= 1e4")
         r = self.ranks
         if isinstance(r, bool) or not isinstance(r, int) or not 1 <= r <= RANKS_MAX:
             raise ParameterError("ranks", r, f"an integer 1..{RANKS_MAX}")

@@ -67,6 +67,15 @@ EFFECTS = {
 }
 
 
+def rheology(p: Params) -> str:
+    """The flow law of a scene's dissipation: "Bagnold" (stress ~ rate^2, the coefficient
+    p/rate^2: CDn; CDt for nearly elastic collisions, Q > 1) or "Newtonian" (stress ~ rate, the
+    coefficient p/rate: RD; CDt at Q <= 1) (Vagberg, Olsson, Teitel, PRL 112, 208303 (2014))."""
+    if p.dissipation == "RD" or (p.dissipation == "CDt" and p.Q <= 1):
+        return "Newtonian"
+    return "Bagnold"
+
+
 class EffectError(ValueError):
     """An effect that the chosen formulation or output cannot give (names both)."""
 

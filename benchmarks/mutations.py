@@ -7,8 +7,9 @@ reports caught (the tests went red) or NOT CAUGHT. Nothing in the working tree i
 tree (tracked and untracked, not ignored files) is copied to a temporary folder, each mutation is
 applied there and undone before the next, and the copy is removed at the end, also after Ctrl-C
 or SIGTERM. The copy is imported first (PYTHONPATH), and a mutation of the compiled plugin builds
-into a temporary plugin cache of its own. A mutation whose text is not in the file (someone
-changed it) is reported as such, not as caught. Exit status 1 when any mutation was not caught.
+into a temporary plugin cache of its own. A mutation whose text or file is not there (someone
+changed it) is reported NOT APPLICABLE, never as caught. Exit status 1 when any mutation was not
+caught or no longer applies: a stale mutation checks nothing and must be brought up to date.
 """
 
 from __future__ import annotations
@@ -40,14 +41,14 @@ class Mutation:
 
 MUTATIONS = (
     Mutation(
-        "flip-le-shift-removed",
+        "flip-le-shift-added",
         "bagnoldwf/deck.py",
-        '_FLIP = [\n    "velocity        all set v_vxle NULL NULL units box",\n',
-        "_FLIP = [\n",
+        '_FLIP = ["change_box      all xy delta -${Lx} units box"]',
+        '_FLIP = [\n    "velocity        all set v_vxle NULL NULL units box",\n'
+        '    "change_box      all xy delta -${Lx} units box",\n]',
         ("tests/test_flip.py",),
-        "the Lees-Edwards velocity shift before the flip's change_box (issue 15, item 3); with "
-        "LAMMPS 2025.7.22 change_box shifts by itself, so this mutation is the fix and the strict "
-        "xfail of test_flip turns red",
+        "a Lees-Edwards velocity shift before the flip's change_box (issue 15, item 3): LAMMPS "
+        "2025.7.22's change_box shifts the images by itself, so a second shift is a wrong kick",
     ),
     Mutation(
         "final-le-shift-removed",
@@ -68,7 +69,7 @@ MUTATIONS = (
     ),
     Mutation(
         "plugin-damping-1pct",
-        "bagnoldwf/plugin/pair_bagnold.cpp",
+        "bagnoldwf/engine/plugin/pair_bagnold.cpp",
         "const double kdamp = kd;",
         "const double kdamp = 1.01 * kd;",
         ("tests/test_plugin.py",),
@@ -85,7 +86,7 @@ MUTATIONS = (
     ),
     Mutation(
         "accuracy-blocking-errors",
-        "bagnoldwf/accuracy.py",
+        "bagnoldwf/studies/accuracy/study.py",
         "    e = stats.estimate(x)\n    return {",
         "    e = stats.blocking(x)\n    return {",
         ("tests/test_accuracy.py",),
@@ -93,7 +94,7 @@ MUTATIONS = (
     ),
     Mutation(
         "accuracy-dt-squared",
-        "bagnoldwf/accuracy.py",
+        "bagnoldwf/studies/accuracy/study.py",
         'study["order"][q],\n',
         "2.0,\n",
         ("tests/test_accuracy.py",),
@@ -101,7 +102,7 @@ MUTATIONS = (
     ),
     Mutation(
         "accuracy-dt-fit-independent",
-        "bagnoldwf/accuracy.py",
+        "bagnoldwf/studies/accuracy/study.py",
         "vinv = np.linalg.inv(np.diag(e**2 - ref_err**2) + ref_err**2)",
         "vinv = np.diag(1.0 / e**2)",
         ("tests/test_accuracy.py",),
@@ -109,7 +110,7 @@ MUTATIONS = (
     ),
     Mutation(
         "accuracy-no-throughput-probe",
-        "bagnoldwf/accuracy_run.py",
+        "bagnoldwf/studies/accuracy/drive.py",
         "    entry = rescaled(entry, N, row, False)\n",
         "",
         ("tests/test_accuracy_run.py",),
@@ -118,7 +119,7 @@ MUTATIONS = (
     ),
     Mutation(
         "accuracy-noise-drives-dt",
-        "bagnoldwf/accuracy_recommend.py",
+        "bagnoldwf/studies/accuracy/recommend.py",
         "        if not resolved:\n            ok |=",
         "        if False:\n            ok |=",
         ("tests/test_accuracy.py",),
@@ -126,7 +127,7 @@ MUTATIONS = (
     ),
     Mutation(
         "accuracy-noise-drives-N",
-        "bagnoldwf/accuracy_recommend.py",
+        "bagnoldwf/studies/accuracy/recommend.py",
         '(status[r["N"]] == "unresolved" and r["N"] >= N_base)',
         "False",
         ("tests/test_accuracy.py",),
@@ -178,6 +179,8 @@ def _env(copy: Path, tmp: Path, m: Mutation | None = None) -> dict:
 def check(m: Mutation, copy: Path, tmp: Path, timeout: float) -> tuple[str, list[str]]:
     """Apply m in the copy, run each of its test files, undo it: (verdict, one line per file)."""
     f = copy / m.path
+    if not f.is_file():
+        return "NOT APPLICABLE", [f"{m.path} does not exist: the mutation must follow the code"]
     text = f.read_text()
     if text.count(m.old) != 1:
         return "NOT APPLICABLE", [f"text to mutate found {text.count(m.old)} times in {m.path}"]
@@ -236,7 +239,7 @@ def main(argv=None) -> int:
             if m.name not in names:
                 continue
             verdict, lines = check(m, copy, tmp, a.timeout)
-            missed += verdict == "NOT CAUGHT"
+            missed += verdict in ("NOT CAUGHT", "NOT APPLICABLE")  # a stale mutation fails too
             print(f"{verdict:15s} {m.name}: {m.why}", flush=True)
             for ln in lines:
                 print(f"{'':15s} {ln}", flush=True)

@@ -309,3 +309,29 @@ def test_dt_fit_counts_the_shared_reference_run():
         for r in hits:
             hits[r] += A.dt_order_fit(dts, y, e, 0.025, prior_order=1.0, ref_err=r)["resolved"]
     assert hits[ref] / 400 < 0.09 and hits[0.0] / 400 > 2 * hits[ref] / 400, hits
+
+
+def test_transient_warning_has_its_stated_false_alarm_rate_on_flat_data():
+    """Flat (stationary) series: the one test at the protocol's discard fires ~5 % of the time
+    (its family-wise level), the rule it replaced (any late row, each at 2 sigma) far more."""
+    rng = np.random.default_rng(11)
+    fired_new = fired_old = 0
+    trials = 200
+    for _ in range(trials):
+        n = 4000
+        rows = A.discard_scan(cols_from(ar1(n, 3.0, rng), ar1(n, 3.0, rng, 0.2, 0.01), 40.0), 1, 0)
+        res = {"discard": rows}
+        fired_new += any("remains" in s for s in R._transient_notes(res, 1e-9))
+        late = [r for r in rows["rows"] if r["discard"] >= A.DISCARD]
+        fired_old += any(r[f"{q}_significant"] for r in late for q in A.QUANTITIES)
+    # binomial: at 5 %, 200 trials give 10 +- 3; the old rule's correlated tests gave about twice
+    assert fired_new <= 20 < fired_old, (fired_new, fired_old)
+
+
+def test_transient_warning_fires_on_a_transient_left_after_the_discard():
+    rng = np.random.default_rng(12)
+    n = 4000
+    p = ar1(n, 3.0, rng) + 0.05 * np.exp(-np.arange(n) / 1500.0)  # still decaying at 20 %
+    rows = A.discard_scan(cols_from(p, ar1(n, 3.0, rng, 0.2, 0.01), 40.0), 1, 0)
+    notes = R._transient_notes({"discard": rows}, 1e-9)
+    assert len(notes) == 1 and "remains" in notes[0]

@@ -84,6 +84,9 @@ class MpiScaling:
     ranks_measured: tuple[int, ...] = (1, 2)
     load: str = ""  #: load averages and cores while measured (the numbers are only that good)
     measured: str = ""
+    #: measured while other processes left fewer free cores than ranks: a speed-up that says
+    #: more about the load than about MPI (a later save keeps a quieter measurement instead)
+    loaded: bool = False
 
     def __post_init__(self):
         if len(self.N) != len(self.speedup_2) or not self.N:
@@ -109,6 +112,7 @@ class MpiScaling:
             "ranks_measured": list(self.ranks_measured),
             "load": self.load,
             "measured": self.measured,
+            "loaded": self.loaded,
             "model": "t_step = N/(R R1(N)) + lam + kappa sqrt(N/R) for R > 1; beyond "
             f"{max(self.ranks_measured)} ranks an extrapolation",
         }
@@ -124,6 +128,7 @@ class MpiScaling:
             ranks_measured=tuple(int(r) for r in d.get("ranks_measured", (1, 2))),
             load=str(d.get("load", "")),
             measured=str(d.get("measured", "")),
+            loaded=bool(d.get("loaded", False)),
         )
 
 
@@ -358,7 +363,9 @@ def describe_scaling(m: MpiScaling) -> str:
         f"MPI model: t_step = N/(R R1(N)) + {m.lam:.3g} s + {m.kappa:.3g} s * sqrt(N/R) for R > 1, "
         f"+{m.launch_s:.2g} s per run to launch; fitted to ranks {list(m.ranks_measured)} at "
         f"N {list(m.N)} ({m.load}); beyond {max(m.ranks_measured)} ranks an extrapolation"
-    )
+        + ("; MEASURED UNDER LOAD (fewer free cores than ranks): recalibrate on an idle machine"
+           if m.loaded else "")
+    )  # fmt: skip
 
 
 def describe(m: CostModel) -> str:

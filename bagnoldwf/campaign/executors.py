@@ -31,8 +31,27 @@ import sys
 import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
+from ..model import ParameterError
+from ..options import RANKS_MAX
 from . import schedule
 from .protocol import run_chain, run_one
+
+#: the most local processes, loopback Dask workers or cores a sweep takes (a sanity bound)
+COUNT_MAX = 1_000_000
+
+
+def check_counts(workers=1, dask_local=None, cores=None, ranks=None, max_ranks=None) -> None:
+    """Refuse, naming the option, a count of processes, Dask workers, cores or ranks that is not
+    a positive integer (``ranks`` may also be "auto"; None: not given)."""
+    for name, v in (("workers", workers), ("dask_local", dask_local), ("cores", cores),
+                    ("max_ranks", max_ranks)):  # fmt: skip
+        if v is None and name != "workers":
+            continue
+        if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= COUNT_MAX:
+            raise ParameterError(name, v, f"an integer 1..{COUNT_MAX}")
+    if ranks is not None and ranks != "auto":
+        if isinstance(ranks, bool) or not isinstance(ranks, int) or not 1 <= ranks <= RANKS_MAX:
+            raise ParameterError("ranks", ranks, f"'auto' or an integer 1..{RANKS_MAX}")
 
 
 class SchedulerLost(OSError):

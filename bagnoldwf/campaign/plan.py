@@ -64,6 +64,9 @@ _SECTIONS = ("campaign", "grid", "strain", "run")
 _RUN = {"phi": float, "rate": float, "strain": float, "seed": int, "sample_strain": float,
         "start": str}  # fmt: skip
 _NAME = re.compile(r"^[A-Za-z0-9_.+-]{1,200}$")  #: a run name, as Params.name writes it
+#: the most runs one plan may hold: the paper's campaign (examples/paper.toml) is ~1,000;
+#: `sweep --pretend` prices 10,000 in about 3 s here
+MAX_RUNS = 100_000
 RECORD_FORMAT = "bagnoldwf-campaign-2"  #: campaign.json; "-1" (flat, before issue 12) is read too
 
 
@@ -149,7 +152,13 @@ class Plan:
         return Params(**{**kw, **grid})
 
     def chains(self) -> list[list[RunSpec]]:
-        """Independent chains, one per (phi, seed); within a chain rates descend."""
+        """Independent chains, one per (phi, seed); within a chain rates descend. Built once per
+        plan (every state point's Params is validated): later calls copy the lists."""
+        if "_chains" not in self.__dict__:
+            object.__setattr__(self, "_chains", self._build_chains())
+        return [list(ch) for ch in self.__dict__["_chains"]]
+
+    def _build_chains(self) -> list[list[RunSpec]]:
         out = []
         for seed in self.seeds:
             for phi in self.phis:
@@ -385,6 +394,13 @@ def from_dict(d: dict, text: str | None = None, base: Path | None = None) -> Pla
         opts = RunOptions(**{k: v for k, v in given.items() if k in OPTION_KINDS})
     except ParameterError as e:
         raise PlanError(f"plan key 'campaign.{e.name}'{_line(text, e.name)}: {e}") from e
+    size = len(seeds) * len(phis) * len(rates) + len(entries)
+    if size > MAX_RUNS:  # before a single state point is built
+        raise PlanError(
+            f"plan of {size} runs ({len(seeds)} seeds x {len(phis)} phi x {len(rates)} rates + "
+            f"{len(entries)} [[run]] entries): allowed at most {MAX_RUNS} runs per plan; split "
+            "it into plans of one store each, or coarsen grid.phi and grid.rates"
+        )
     plan = Plan(
         out=_out(c["out"], text, base),
         seeds=seeds,

@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from .. import store
-from . import schedule
+from . import executors, schedule
 from .plan import Plan, RunSpec
 from .pricing import pricer
 
@@ -35,6 +35,7 @@ def pretend(
     throughput; the default for one core). The line at the end names the source used.
     """
     stream = stream or sys.stdout
+    executors.check_counts(workers, None, cores, ranks, max_ranks)
     out = Path(plan.out)
     price = pricer(
         plan.options.pair, out, atom_steps_per_s=atom_steps_per_s, cost_model=cost_model,

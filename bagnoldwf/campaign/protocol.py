@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-from .. import store
+from .. import resources, store
 from ..engine import runner
 from ..errors import RunFailed
 from ..model import Params
@@ -133,19 +133,43 @@ def run_point(out, p: Params, start=None, options: RunOptions | None = None, *,
     """One state point into the one-point campaign store ``out`` (``out/runs/<name>.h5``; a
     killed run leaves its checkpoints in ``out/work/<name>`` and the same call resumes it).
     Returns (Result or None, run file): None when it was done already with these parameters."""
+    opts = options or RunOptions()
     camp = store.Campaign(out)
     target = camp.run_file(p.name)
+    # every refusal before the store is touched: nothing is written, no folder is left
+    p.check_summarizable()
+    resources.check(p.N, opts.ranks, area=p.L**2, phi=p.phi)
     if isinstance(start, (str, Path)):
         if Path(start).resolve() == target.resolve():
             raise ValueError(f"--from {start} is the file this run would write: use another --out")
         start = store.read_final(start)
+    if start is not None:
+        runner.check_start(p, start)
     camp.prepare()
     got = claim(camp, p, changed="refuse", force=force)
     if got == "done":
         return None, target
     if got == "locked":
         raise ValueError(f"{p.name} is running in another process (lock in {camp.work(p.name)})")
-    return run_in(camp, p, start, options or RunOptions(), progress), target
+    try:  # the store knows its state point: `bagnoldwf status` and `sweep` read the record
+        camp.write_record(plan_.record(point_plan(out, p, opts), _record_of(camp)))
+    except BaseException:
+        camp.release_lock(p.name)
+        raise
+    return run_in(camp, p, start, opts, progress), target
+
+
+def point_plan(out, p: Params, options: RunOptions) -> plan_.Plan:
+    """The plan of one state point (an explicit run entry), as a one-point store records it."""
+    d = p.as_dict()
+    fixed = {k: d[k] for k in plan_.PLAN_PARAMS}
+    entry = {k: d[k] for k in ("phi", "rate", "strain", "seed", "sample_strain")}
+    campaign = {"out": str(out), "seeds": [p.seed], **fixed, **options.as_dict()}
+    return plan_.from_dict({"campaign": campaign, "run": [entry]})
+
+
+def _record_of(camp: store.Campaign) -> dict | None:
+    return camp.read_record() if camp.has_record() else None
 
 
 def stored_result(path: str | Path) -> runner.Result:

@@ -125,22 +125,29 @@ class Dispatcher:
         self.stopped = [False] * len(chains)
         self.free = cores
         self.running: dict[str, tuple[int, float]] = {}  # name -> (ranks, predicted end)
+        # each chain's cost from its k-th run on, summed once (in the order remaining() sums)
+        self._rest = [
+            [sum(seconds[j.name] for j in ch[k:]) for k in range(len(ch) + 1)] for ch in chains
+        ]
+        # the ready chains (not running, not stopped, runs left), longest remaining first
+        self._heap = [(-self.remaining(c), c) for c, ch in enumerate(chains) if ch]
+        heapq.heapify(self._heap)
 
     def remaining(self, c: int) -> float:
-        return sum(self.seconds[j.name] for j in self.chains[c][self.next[c] :])
-
-    def _ready(self) -> list[int]:
-        return [
-            c
-            for c, ch in enumerate(self.chains)
-            if not (self.busy[c] or self.stopped[c]) and self.next[c] < len(ch)
-        ]
+        """Predicted seconds of chain c's runs not yet started."""
+        return self._rest[c][self.next[c]]
 
     def pick(self, now: float) -> list[Job]:
         """The runs to start now (their cores are taken)."""
         started = []
         shadow, spare = None, 0
-        for c in sorted(self._ready(), key=lambda c: (-self.remaining(c), c)):
+        # longest remaining chain first, popped from the heap of ready chains only while cores
+        # are free (a run needs one at least): a large plan costs log(chains) per started run
+        skipped = []
+        while self._heap and self.free > 0:
+            key = heapq.heappop(self._heap)
+            skipped.append(key)
+            c = key[1]
             j = self.chains[c][self.next[c]]
             r, t = self.ranks[j.name], self.seconds[j.name]
             if shadow is None:
@@ -154,6 +161,9 @@ class Dispatcher:
                     spare -= r
                 self._start(j, c, r, now + t)
                 started.append(j)
+        for key in skipped:
+            if not self.busy[key[1]]:  # examined, not started: still ready
+                heapq.heappush(self._heap, key)
         return started
 
     def _shadow(self, r: int, now: float) -> tuple[float, int]:
@@ -181,11 +191,14 @@ class Dispatcher:
             return []
         c = job.chain
         self.next[c] += 1
-        if self.sticky and self.next[c] < len(self.chains[c]):
+        if self.next[c] >= len(self.chains[c]):
+            return []
+        if self.sticky:
             j = self.chains[c][self.next[c]]
             if self.ranks[j.name] <= self.free:
                 self._start(j, c, self.ranks[j.name], now + self.seconds[j.name])
                 return [j]
+        heapq.heappush(self._heap, (-self.remaining(c), c))
         return []
 
     def idle(self) -> bool:

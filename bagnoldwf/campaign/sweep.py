@@ -39,6 +39,7 @@ def sweep(
     ranks and order of pretend's schedule on ``cores`` cores (cluster.run_assigned, with the
     stored cost model); ``cores`` alone: every run at ``ranks``, at most ``cores`` in use."""
     stream = stream or sys.stderr
+    executors.check_counts(workers, dask_local, cores, ranks, max_ranks)
     out = Path(plan.out).resolve()  # absolute: workers (mpiexec, remote Dask) see the same path
     if scheduler is not None and dask_local is not None:
         raise ValueError("give either --scheduler or --dask-local, not both")

@@ -16,6 +16,15 @@ from ..errors import RunFailed
 from . import accuracy, costmodel, crosscheck, propose, run, sweep
 
 COMMANDS = (run, sweep, propose, crosscheck, costmodel, accuracy)
+#: what --help says first: for a user, not a developer
+DESCRIPTION = (
+    "Shear bidisperse soft disks at the jamming transition in LAMMPS and measure their Bagnold "
+    "rheology (Vagberg, Olsson, Teitel, PRE 93, 052902 (2016)): one state point (run), a "
+    "campaign over a (phi, rate) grid in the paper's protocol (sweep, status, table, pack), "
+    "the next rates placed from the data (propose, sweep --closed-loop), and what accuracy "
+    "costs on this machine (accuracy, costmodel, crosscheck). `bagnoldwf COMMAND --help` "
+    "describes each command."
+)
 
 
 class Terminated(KeyboardInterrupt):
@@ -27,7 +36,7 @@ def _terminated(signum, frame):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="bagnoldwf", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="bagnoldwf", description=DESCRIPTION)
     sub = ap.add_subparsers(dest="command", required=True)
     for module in COMMANDS:
         module.register(sub)

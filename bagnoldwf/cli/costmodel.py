@@ -6,7 +6,7 @@ import sys
 
 from ..campaign.costmodel import CAL_PHI, CAL_RATE, describe, load, path
 from ..options import PAIR_BLOCKS, PAIRS
-from ..studies.calibration import DEFAULT_ATOM_STEPS, DEFAULT_SIZES, measure
+from ..studies.calibration import DEFAULT_ATOM_STEPS, DEFAULT_SIZES, check, measure
 
 
 def register(sub) -> None:
@@ -45,6 +45,7 @@ def _main_costmodel(a) -> int:
         print(describe(m))
         return 0
     sizes = [int(x) for x in a.sizes.split(",") if x.strip()]
+    check(sizes, a.atom_steps)  # before the first line is printed
     pairs = PAIR_BLOCKS if a.pair == "all" else (a.pair,)
     print(f"calibrating {', '.join(pairs)} at N = {sizes} (phi {CAL_PHI}, rate {CAL_RATE:g})")
     m, p = measure(sizes, pairs, a.atom_steps, where=a.file, stream=sys.stdout, mpi=not a.no_mpi)

@@ -20,7 +20,7 @@ from ..options import (
     defaults,
     field_kinds,
 )
-from ..scene import EFFECTS
+from ..scene import EFFECTS, rheology
 from ..store import read_final
 
 #: one line of help per field; a field not listed here (a new one) still gets its option, with
@@ -130,15 +130,18 @@ def _print_summary(s: dict, p: Params, path, meta: dict, as_json: bool) -> None:
         f"steady state over strain {s0:.4g}..{s['strain_end']:.4g} ({s['n_samples']} samples, "
         "elastic parts only):"
     )
-    for k, lab in (
-        ("p", "p"),
-        ("sigma", "sigma"),
-        ("mu", "mu"),
-        ("B_p", "B_p = p/rate^2"),
-        ("B_sigma", "B_sigma"),
-        ("z", "contacts/disk"),
-    ):
+    for k, lab in (("p", "p"), ("sigma", "sigma"), ("mu", "mu")):
         print(f"  {lab:16s} {s[k]:.6g} +- {s[k + '_err']:.2g}")
+    for lab, v, e in _coefficients(s, p):
+        print(f"  {lab:16s} {v:.6g} +- {e:.2g}")
+    print(f"  {'contacts/disk':16s} {s['z']:.6g} +- {s['z_err']:.2g}")
+    if "p_yy" in s:  # the pressure ensemble: phi is measured, p_yy held at its target
+        print(
+            f"  {'phi (measured)':16s} {s['phi']:.6g} +- {s['phi_err']:.2g}  (from {s['phi_start']:g})"
+        )
+        print(
+            f"  {'p_yy':16s} {s['p_yy']:.6g} +- {s['p_yy_err']:.2g}  (target {s['pressure_target']:g})"
+        )
     if not s["errors_converged"]:
         print(
             "  note: the run spans fewer than 50 autocorrelation times: the error bars are not "
@@ -147,6 +150,17 @@ def _print_summary(s: dict, p: Params, path, meta: dict, as_json: bool) -> None:
     print(
         f"  {meta['atom_steps_per_second'] / 1e6:.3g} M atom-steps/s, {meta['wall_seconds']:.3g} s wall"
     )
+
+
+def _coefficients(s: dict, p: Params) -> list[tuple[str, float, float]]:
+    """The rheology's coefficients of p and sigma: p/rate^2 for a Bagnold scene, p/rate for a
+    Newtonian one (scene.rheology)."""
+    if rheology(p) == "Bagnold":
+        return [("B_p = p/rate^2", s["B_p"], s["B_p_err"]),
+                ("B_sigma", s["B_sigma"], s["B_sigma_err"])]  # fmt: skip
+    r = p.rate
+    return [("eta_p = p/rate", s["p"] / r, s["p_err"] / r),
+            ("eta = sigma/rate", s["sigma"] / r, s["sigma_err"] / r)]  # fmt: skip
 
 
 def _main_run(a) -> int:
@@ -192,7 +206,9 @@ def register(sub) -> None:
         "--out", metavar="DIR", help="a one-point campaign store: write DIR/runs/<name>.h5"
     )
     r.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    r.add_argument("--no-progress", action="store_true")
+    r.add_argument(
+        "--no-progress", action="store_true", help="no progress line on stderr (for scripts)"
+    )
     r.add_argument("--force", action="store_true", help="with --out: replace an existing run file")
     r.set_defaults(func=_main_run)
     d = sub.add_parser("deck", help="print the complete LAMMPS deck (runs under a plain lmp)")

@@ -8,7 +8,7 @@ import sys
 from collections import Counter
 
 from .. import resources
-from ..campaign import loop, protocol, sweep
+from ..campaign import executors, loop, protocol, sweep
 from ..campaign import plan as P
 from ..campaign.plan import PLAN_PARAMS, PlanError
 from ..campaign.pretend import pretend
@@ -54,7 +54,9 @@ def _add_sweep(sub) -> None:
         help="start a loopback Dask LocalCluster of K workers",
     )
     s.add_argument("--retry-failed", action="store_true", help="run failed state points again")
-    s.add_argument("--no-progress", action="store_true")
+    s.add_argument(
+        "--no-progress", action="store_true", help="no progress lines on stderr (for scripts)"
+    )
     s.add_argument(
         "--closed-loop",
         "--adaptive",
@@ -79,16 +81,16 @@ def _add_store_commands(sub) -> None:
     t = sub.add_parser(
         "status", help="done / running / interrupted / failed / pending per state point"
     )
-    t.add_argument("store")
+    t.add_argument("store", help="campaign store folder (a plan's out, or run --out)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=_main_status)
     b = sub.add_parser("table", help="the analysis table of a campaign store")
-    b.add_argument("store")
+    b.add_argument("store", help="campaign store folder")
     b.add_argument("--csv", metavar="FILE", help="write CSV here (default: print)")
     b.set_defaults(func=_main_table)
     k = sub.add_parser("pack", help="copy a store without its work folders (optionally thinned)")
-    k.add_argument("store")
-    k.add_argument("dest")
+    k.add_argument("store", help="campaign store folder to copy")
+    k.add_argument("dest", help="folder of the copy (must not exist)")
     k.add_argument(
         "--thin",
         type=float,
@@ -148,10 +150,17 @@ def _plan(a):
 
 
 def _main_sweep(a) -> int:
+    executors.check_counts(a.workers, a.dask_local, a.cores, a.ranks, a.max_ranks)
     pl = _plan(a)
     if a.pretend:
         at_once = max(a.workers, a.dask_local or 1)
         pretend(pl, workers=at_once, ranks=a.ranks, cores=a.cores, max_ranks=a.max_ranks)
+        if a.closed_loop:
+            print(
+                "closed loop: the price above is the base plan's only; each later step's runs "
+                "come from a fit of the data before it, so no step can be priced before its "
+                "first fit (`bagnoldwf propose STORE --rate R` prices one step on a store)"
+            )
         why = (
             None
             if a.scheduler is not None

@@ -175,7 +175,7 @@ def run(
     if isinstance(start, (str, Path)):
         start = start_from(start)
     if start is not None:
-        _check_start(p, start)
+        check_start(p, start)
     wf = store.WorkFolder(workdir if workdir is not None else _tempdir(None))
     wf.path.mkdir(parents=True, exist_ok=True)
     try:
@@ -312,7 +312,8 @@ def deck_start(
     return deck.DataStart(deck_name, start.Lx, start.Ly, start.xy, start.strain)
 
 
-def _check_start(p: Params, start: Config) -> None:
+def check_start(p: Params, start: Config) -> None:
+    """Refuse (ValueError) a start state whose N or box does not fit the parameters."""
     if start.N != p.N:
         raise ValueError(f"start state has N={start.N}, parameters say N={p.N}")
     phi = packing_fraction(p.N, (start.Lx * start.Ly) ** 0.5, p.size_ratio)

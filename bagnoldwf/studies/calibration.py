@@ -13,6 +13,8 @@ how often the stress is sampled.
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import os
 import socket
 import subprocess
@@ -31,10 +33,11 @@ from ..campaign.costmodel import (
     PairCost,
     describe_scaling,
     fit_scaling,
+    load,
     save,
 )
 from ..engine import runner
-from ..model import Params
+from ..model import ParameterError, Params
 
 DEFAULT_SIZES = (256, 1024, 4096)
 #: atom-steps of the long calibration run per N (about 3 s at 7e6 atom-steps/s)
@@ -46,6 +49,24 @@ MPI_MIN_RUN_S = 10.0
 #: the 2-rank speed-up is measured at the calibrated N from this size up (a few hundred atoms per
 #: rank say nothing about the paper's N)
 MPI_MIN_N = 1024
+
+
+#: the most atom-steps of one long calibration run (about an hour at the plugin's speed)
+ATOM_STEPS_MAX = 1e11
+
+
+def check(sizes, atom_steps: float) -> None:
+    """Refuse, naming the option, calibration sizes that are no valid N or atom steps out of
+    range, before anything is measured."""
+    if not sizes:
+        raise ParameterError("sizes", list(sizes), "a comma list of at least one N")
+    for n in sizes:
+        Params(N=n, phi=CAL_PHI, rate=CAL_RATE)  # names N and its range
+    ok = isinstance(atom_steps, (int, float)) and 1e4 <= atom_steps <= ATOM_STEPS_MAX
+    if not ok:
+        raise ParameterError(
+            "atom_steps", atom_steps, f"1e4 <= atom_steps <= {ATOM_STEPS_MAX:g} per long run"
+        )
 
 
 def measure_process_overhead(repeats: int = 2) -> float:
@@ -124,6 +145,30 @@ def calibrate(
     return resolved, entry, po
 
 
+def busy(ranks: int = 2) -> bool:
+    """Whether other processes leave fewer free cores than ``ranks`` (the 1-minute load
+    average against the cores, with half a core of slack for the machine's own noise): a
+    speed-up measured then is the load's, not MPI's."""
+    try:
+        load1 = os.getloadavg()[0]
+    except OSError:
+        return False
+    return (os.cpu_count() or 1) - load1 < ranks - 0.5
+
+
+def keep_quieter(new: PairCost, old: PairCost | None) -> tuple[PairCost, str | None]:
+    """The entry to store: ``new``, except that a 2-rank scaling measured under load does not
+    replace an earlier one measured without (then the earlier scaling is kept, and a note says
+    so)."""
+    if new.mpi is None or not new.mpi.loaded or old is None or old.mpi is None or old.mpi.loaded:
+        return new, None
+    note = (
+        f"the 2-rank speed-up measured now ({new.mpi.load}) was under load: kept the quieter "
+        f"measurement of {old.mpi.measured} ({old.mpi.load})"
+    )
+    return dataclasses.replace(new, mpi=old.mpi), note
+
+
 def _load() -> str:
     """The machine's load while measuring (1, 5, 15 min load averages on so many cores)."""
     try:
@@ -136,7 +181,7 @@ def _load() -> str:
 def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, tmp) -> MpiScaling:
     """Per N the step time with 2 ranks (long against short run, as for one rank) and the
     extra launch cost of mpiexec; the scaling model fitted to them (cost model's docstring (campaign/costmodel.py))."""
-    load0 = _load()
+    load0, loaded = _load(), busy(2)
     t1, t2, launch, used = [], [], [], []
     keep = [k for k, N in enumerate(sizes) if N >= MPI_MIN_N] or [len(sizes) - 1]
     for N, r, o1 in ((sizes[k], thr[k], ovr[k]) for k in keep):
@@ -152,7 +197,7 @@ def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, 
         launch.append(t_a - short_steps * step2 - o1)
     # the launch cost of mpiexec beyond an embedded run's overhead: the median over N
     extra = sorted(launch)[len(launch) // 2]
-    return fit_scaling(
+    scaling = fit_scaling(
         used,
         t1,
         t2,
@@ -160,6 +205,7 @@ def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, 
         load=f"{load0} (before), {_load()} (after)",
         measured=time.strftime("%Y-%m-%dT%H:%M:%S"),
     )
+    return dataclasses.replace(scaling, loaded=loaded or busy(2))
 
 
 def _cal_params(N: int, steps: int, seed: int, dt: float = 0.1):
@@ -205,11 +251,17 @@ def measure(
     mpi: bool = True,
 ) -> tuple[CostModel, Path]:
     """Calibrate each pair path and store the result (merged with the file's other entries)."""
+    check(sizes, atom_steps)
     entries, po = {}, 0.0
+    stream = stream if stream is not None else sys.stderr
+    before = load(where, stream=io.StringIO())
     for pr in pairs:
         name, e, po = calibrate(
             sizes, pr, atom_steps, short_steps, stream=stream, repeats=repeats, mpi=mpi
         )
-        entries[name] = e
+        old = before.pairs.get(name) if before is not None else None
+        entries[name], note = keep_quieter(e, old)
+        if note:
+            print(f"  {name}: {note}", file=stream)
     m = CostModel(entries, po, socket.gethostname(), runner.lammps_version())
     return m, save(m, where)

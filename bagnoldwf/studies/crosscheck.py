@@ -38,7 +38,7 @@ from .. import deck, samples
 from .. import reference as R
 from ..configuration import Config
 from ..engine import runner
-from ..model import Params, packing_fraction
+from ..model import ParameterError, Params, packing_fraction
 from ..options import RunOptions
 
 #: First-step tolerances, relative to the largest force / pressure-tensor component. The floor is
@@ -336,13 +336,17 @@ def prepare(
     if not 1 <= every <= steps:
         raise ValueError(f"every must be in 1..steps={steps}, got {every}")
     if start is not None:  # a configuration of the user's own, e.g. a run's end state
-        cfg = start
-        N = cfg.N
-        ratio = float(cfg.diameters.max() / cfg.diameters.min())
-        phi = packing_fraction(N, math.sqrt(cfg.Lx * cfg.Ly), ratio)
+        N = start.N
+        ratio = float(start.diameters.max() / start.diameters.min())
+        phi = packing_fraction(N, math.sqrt(start.Lx * start.Ly), ratio)
     else:
         ratio = 1.4
-        cfg = start_state(N, phi, rate, seed=seed, tilt=tilt, dt=dt, Q=Q)
+    # each parameter by its own name first (the strain below is steps * rate * dt)
+    Params(
+        size_ratio=ratio, N=N, phi=phi, rate=rate, dt=dt, Q=Q, seed=seed, dissipation=dissipation
+    )
+    if not (isinstance(tilt, (int, float)) and -0.5 <= tilt <= 0.5):
+        raise ParameterError("tilt", tilt, "-0.5 <= tilt <= 0.5 (a fraction of Lx)")
     p = Params(
         size_ratio=ratio,
         N=N,
@@ -357,6 +361,10 @@ def prepare(
     )
     if p.nsteps != steps:
         raise ValueError(f"steps={steps} does not round-trip through strain/(rate dt)")
+    # the start after every parameter is checked (Params above names the one out of range)
+    cfg = (
+        start if start is not None else start_state(N, phi, rate, seed=seed, tilt=tilt, dt=dt, Q=Q)
+    )
     return cfg, p
 
 

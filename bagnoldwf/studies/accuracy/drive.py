@@ -13,6 +13,7 @@ fraction of it.
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import sys
 import time
@@ -28,10 +29,14 @@ from . import study as A
 PROBE_SHARE = 0.03  #: of the budget for the throughput probe at the study's state point
 
 
-def check(phi: float, rate: float, N: int, budget: float, target_err: float, sizes, dts) -> None:
+def check(
+    phi: float, rate: float, N: int, budget: float, target_err: float, sizes, dts, min_strain=1.0
+) -> None:
     """Refuse a study that cannot run, before any LAMMPS starts (ValueError naming the knob)."""
-    if not (budget > 0):
-        raise ValueError(f"budget={budget!r} out of range: allowed > 0 CPU seconds")
+    if not (isinstance(min_strain, (int, float)) and 0 < min_strain <= 1e4):
+        raise ValueError(f"min_strain={min_strain!r} out of range: allowed 0 < min_strain <= 1e4")
+    if not (0 < budget < math.inf):
+        raise ValueError(f"budget={budget!r} out of range: allowed > 0 CPU seconds, finite")
     if not (0 < target_err < 1):
         raise ValueError(f"target_err={target_err!r} out of range: allowed 0 < eps < 1")
     if len(set(dts)) < 2:
@@ -221,7 +226,7 @@ def study(
     stream=None,
 ) -> dict:
     """Run the accuracy study at (phi, rate) within ``budget`` CPU seconds; the result dict."""
-    check(phi, rate, N, budget, target_err, sizes, dts)
+    check(phi, rate, N, budget, target_err, sizes, dts, min_strain)
     stream = stream if stream is not None else sys.stderr
     pair = runner.resolve_pair(pair)  # may build the plugin once: not a cost of the study
     c0 = cpu_seconds()

@@ -194,22 +194,40 @@ def _discard_choice(res: dict, eps: float) -> float | None:
     return min(ok) if ok else None
 
 
+#: the one test of a transient left after the protocol's discard: the row f = DISCARD of the
+#: discard scan (mean over [f, 0.5] against the mean over [0.5, 1], two disjoint windows), p and
+#: sigma together at a family-wise 5 % two-sided (Bonferroni over the two: |z| > 2.24). The
+#: rows at larger f overlap it and each other: testing each at 2 sigma fired on flat data.
+TRANSIENT_Z = 2.24
+
+
 def _transient_notes(res: dict, eps: float) -> list[str]:
     """A transient still resolved after the protocol's discard says the run was too short; one
     that no discard fraction resolves or bounds says only what the budget could tell."""
     if _discard_choice(res, eps) is not None:
         return []
-    late = [r for r in res["discard"]["rows"] if r["discard"] >= DISCARD]
-    if any(r[f"{q}_significant"] for r in late for q in QUANTITIES):
+    rows = [r for r in res["discard"]["rows"] if math.isclose(r["discard"], DISCARD)]
+    if not rows:
+        return []
+    row = rows[0]
+    z = max(_z(row[f"{q}_bias"], row[f"{q}_bias_err"]) for q in QUANTITIES)
+    if z > TRANSIENT_Z:
         return [
-            f"a transient bias remains after discarding {DISCARD:g} of the long run: it had not "
+            f"a transient bias remains after discarding {DISCARD:g} of the long run ({z:.2g} "
+            f"standard errors, beyond {TRANSIENT_Z:g} for p and sigma together): it had not "
             "reached the steady state; a run from a random start must be longer than it"
         ]
-    bound = min((max(r[f"{q}_bound"] for q in QUANTITIES) for r in late), default=math.nan)
+    bound = max(row[f"{q}_bound"] for q in QUANTITIES)
     return [
         f"transient bias unresolved: no discard fraction shows one, |bias| < {bound:.1%} after "
         f"discarding {DISCARD:g} is all the budget resolved"
     ]
+
+
+def _z(bias: float, err: float) -> float:
+    if err > 0:
+        return abs(bias) / err
+    return math.inf if bias else 0.0
 
 
 def _tau(res: dict) -> float:

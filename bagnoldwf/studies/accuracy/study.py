@@ -55,7 +55,9 @@ def window(cols: dict, lo: float, hi: float, every: int = 1) -> dict[str, np.nda
     every ``every``-th sample."""
     s = np.asarray(cols["strain"])
     s0, span = s[0], s[-1] - s[0]
-    m = (s >= s0 + lo * span - 1e-12) & (s <= s0 + hi * span + 1e-12)
+    # the lower edge as samples.steady draws it (the same arithmetic, no tolerance), so that a
+    # window after the discard holds exactly the samples of the run's own summary
+    m = (s >= s0 + lo * span) & (s <= s0 + hi * span + 1e-12)
     return {
         "p": samples.pressure(cols)[m][::every],
         "sigma": samples.shear_stress(cols)[m][::every],
