@@ -8,10 +8,14 @@ Modules: ``paper`` (the paper's published values), ``errors``, ``table`` (readin
 (the iterated selection of note [39]), ``fit`` (starting values, the fit), ``result`` (FitResult
 and its status fields), ``bootstrap`` (parametric bootstrap intervals), ``profile`` (the omega/z
 profile), ``exponents`` (derived exponents), ``windows`` (the paper's default windows), ``scan``
-(window scans and the drift verdict), ``hardcore`` (Sec. V D laws), ``pressure_route``
-(constant-pressure laws), ``figures``, ``report_numbers``, ``report_markdown`` and ``report``
+(window scans and the drift verdict), ``rows`` (which rows a fit uses, with which errors),
+``realisations`` (the realisation scatter), ``finite_size`` (L/xi and the finite-size rule),
+``systematics`` (the spread over analysis choices), ``borrowed`` (omega/z from another fit),
+``hardcore`` (Sec. V D laws), ``pressure_route`` (constant-pressure laws), ``figures``,
+``figures_common``, ``figures_scan``, ``report_numbers``, ``report_markdown`` and ``report``
 (``bagnold-analysis report``: its numbers, its markdown, its files), ``synthetic`` (seeded
-validation tables), ``coverage`` (interval coverage study) and ``cli`` (``bagnold-analysis``).
+validation tables), ``coverage`` (interval coverage study), ``console`` (the CLI's text and
+progress) and ``cli`` (``bagnold-analysis``).
 """
 
 import importlib

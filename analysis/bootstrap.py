@@ -1,7 +1,11 @@
 """Parametric bootstrap errors of a scaling fit (issue 13).
 
 Each replica redraws every row of the table from its value and error, O* = O + dO N(0, 1)
-(the errors are honest Gaussian standard errors, MODEL.md), and is refitted with the same model,
+(the errors are honest Gaussian standard errors, MODEL.md); where a realisation term is active
+(:mod:`.realisations`) the realisations come first: each cell's relative scatter s* is drawn from
+its confidence distribution, then one realisation offset per row, s* |O| N(0, 1), then the
+noise of the run's own error (the fit itself weights by both in quadrature, :mod:`.rows`). The
+replica is refitted with the same model,
 window and iterated selection, starting from the best fit (warm start) and from each rival
 minimum its start search found (:attr:`.result.FitResult.rivals`: another omega/z of nearly equal
 chi2_dof, where the correction is weak), keeping the best of these as the fit itself does
@@ -23,7 +27,7 @@ fit's selection (:mod:`.profile`), and the intervals join it (:meth:`.result.Fit
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -37,6 +41,7 @@ LEVEL = 0.6827  # the 1-sigma content of a Gaussian
 _MAX_SELECTION_ITER = 6  # a replica starts at the best fit: its selection settles in a few steps
 _TOL = 1e-8  # LM tolerance of a replica: chi^2 to ~1e-6, far below its bootstrap spread of ~1
 _MIN_PER_WORKER = 8  # below this many replicas per process, forking costs more than it saves
+_CHUNKS_PER_WORKER = 4  # with a progress display: chunks per process (each reports when done)
 
 #: what a bootstrap fit with an unresolved correction says (see FitResult.interval; measured by
 #: benchmarks/bench_analysis_coverage.py, coverage.py)
@@ -97,12 +102,12 @@ def _replicas(job) -> np.ndarray:
     """Refit the replicas of one chunk of seeds; a failed replica is a row of NaN. ``fixed_draws``
     (name -> one value per seed, or None) holds a fixed parameter at its own value in each
     replica: a parameter taken from another fit, with that fit's bootstrap distribution."""
-    spec, starts, free, data, base, x_max, seeds, fixed_draws = job
+    spec, starts, free, data, base, x_max, seeds, fixed_draws, term = job
     ln_r = np.log(data.rate)
     out = np.full((len(seeds), starts[0].size), np.nan)
     for i, ss in enumerate(seeds):
         rng = np.random.default_rng(ss)
-        drawn = replace(data, value=data.value + data.error * rng.standard_normal(len(data)))
+        drawn = replace(data, value=_draw(data, term, rng))
         trials = []
         for theta in starts:  # the best fit, then its rival minima (FitResult.rivals)
             start = theta.copy()
@@ -116,6 +121,19 @@ def _replicas(job) -> np.ndarray:
     return out
 
 
+def _draw(data, term, rng) -> np.ndarray:
+    """One replica's values: realisations first (each cell's s*, then an offset per row), then
+    the runs' own noise; without an active term exactly O + dO N(0, 1), as before the term."""
+    if term is None or not term.active or data.rel is None:
+        return data.value + data.error * rng.standard_normal(len(data))
+    rel = data.rel.copy()
+    if term.measured:
+        s_star = term.draw(rng)
+        rel[data.cell >= 0] = s_star[data.cell[data.cell >= 0]]
+    value = data.value + rel * np.abs(data.value) * rng.standard_normal(len(data))
+    return value + data.noise * rng.standard_normal(len(data))
+
+
 def default_workers() -> int:
     """The cores this process may use."""
     try:
@@ -124,12 +142,27 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
-def run_replicas(jobs: list, workers: int) -> list[np.ndarray]:
-    """``_replicas`` over the jobs, in ``workers`` processes (1: in this process)."""
+def run_replicas(jobs: list, workers: int, progress=None) -> list[np.ndarray]:
+    """``_replicas`` over the jobs, in ``workers`` processes (1: in this process), in order;
+    ``progress(done, total)`` after each job (replicas done of all)."""
+    total = sum(len(j[6]) for j in jobs)
+    out, done = [None] * len(jobs), 0
     if workers <= 1 or len(jobs) <= 1:
-        return [_replicas(j) for j in jobs]
+        for k, j in enumerate(jobs):
+            out[k] = _replicas(j)
+            done += len(j[6])
+            if progress is not None:
+                progress(done, total)
+        return out
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(_replicas, jobs))
+        futures = {pool.submit(_replicas, j): k for k, j in enumerate(jobs)}
+        for fut in as_completed(futures):
+            k = futures[fut]
+            out[k] = fut.result()
+            done += len(jobs[k][6])
+            if progress is not None:
+                progress(done, total)
+    return out
 
 
 def bootstrap_fit(
@@ -140,29 +173,34 @@ def bootstrap_fit(
     workers: int | None = None,
     fixed_samples: dict | None = None,
     profile: bool = True,
+    progress=None,
 ) -> FitResult:
     """``fit`` with bootstrap errors from ``n`` replicas (``workers`` processes; default: all
     cores). A fit that did not converge is returned unchanged: it has no errors to give.
     ``fixed_samples`` (name -> array) gives a fixed parameter a distribution instead of a value:
     replica i holds it at the i-th value (cycled), so its uncertainty enters every interval.
     ``profile`` (a corrections fit with omega/z free): join each interval with the range along
-    the omega/z profile (:mod:`.profile`), which reaches where the replicas do not."""
+    the omega/z profile (:mod:`.profile`), which reaches where the replicas do not.
+    ``progress(done, total)``: called as the replicas finish (in chunks)."""
     if n < 2:
         raise AnalysisError(f"bootstrap needs at least 2 replicas, got {n}")
     if not fit.converged or fit.spec is None or fit.data is None:
-        return fit
+        why = f"bootstrap of {n} replicas skipped: the fit did not converge ({fit.message})"
+        return replace(fit, bootstrap_skipped=why)
     workers = default_workers() if workers is None else max(1, int(workers))
     workers = max(1, min(workers, n // _MIN_PER_WORKER))
     free = np.array([k not in fit.fixed for k in fit.names])
     base = window_mask(fit.data, fit.rate_max, fit.phi_min, fit.phi_max)
     seeds = np.random.SeedSequence(seed).spawn(n)
-    chunks = np.array_split(np.arange(n), workers)
+    # a few chunks per process, so that progress moves; a replica's result does not depend on it
+    n_chunks = min(n, workers * (_CHUNKS_PER_WORKER if progress is not None else 1))
+    chunks = np.array_split(np.arange(n), n_chunks)
     draws = _fixed_draws(fit, fixed_samples, n)
     starts = [np.asarray(fit.params, float), *fit.rivals]
     jobs = [(fit.spec, starts, free, fit.data, base, fit.x_max, [seeds[i] for i in c],
-             {k: v[c] for k, v in draws.items()} or None)
+             {k: v[c] for k, v in draws.items()} or None, fit.term)
             for c in chunks]  # fmt: skip
-    theta = np.concatenate(run_replicas(jobs, workers))
+    theta = np.concatenate(run_replicas(jobs, workers, progress))
     ok = np.all(np.isfinite(theta), axis=1)
     samples = np.array([with_derived(t, fit.names) for t in theta[ok]]).reshape(ok.sum(), -1)
     boot = Bootstrap(n, seed, fit.names + DERIVED, samples, int((~ok).sum()))

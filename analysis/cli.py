@@ -1,7 +1,9 @@
-"""``bagnold-analysis``: fit, scan, hardcore and figures over a state-point table.
+"""``bagnold-analysis``: fit, scan, finite-size, hardcore and figures over a state-point table.
 
 Exit status: 0 success; 1 the (single) fit did not converge (its JSON still says why);
 2 bad input (the message goes to stderr). With ``--json`` stdout holds exactly one JSON document.
+Long work (bootstrap replicas, scan windows, systematic variants) reports its progress on stderr:
+a bar redrawn in place in a terminal, whole lines in a file or a pipe; ``--quiet`` silences it.
 """
 
 from __future__ import annotations
@@ -13,16 +15,21 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from . import paper
+from .console import Progress, finite_size_text, fit_text
 from .errors import AnalysisError
 from .exponents import exponents_from_beta_y
+from .finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
 from .fit import F2_PRIOR, fit_scaling
 from .hardcore import I_MAX, hardcore_analysis
 from .report import README_BEGIN, README_END, write_report
 from .report_markdown import render_markdown
 from .report_numbers import DEFAULT_BOOTSTRAP
+from .rows import REALISATION_MODES, RowRules
 from .scan import DEFAULT_X_MAX, scan
+from .systematics import with_systematics
 from .table import load_table
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
@@ -62,43 +69,6 @@ def _emit(obj, as_json: bool, text: str):
         print(text)
 
 
-def _fit_text(d: dict) -> str:
-    keys = ["phi_J", "q", "inv_znu", "omega_z", "c1", "c2", "beta", "y", "omega_nu", "a", "b"]
-    lines = [
-        f"{d['observable']} / {d['model']}  rate_max={d['rate_max']}  x_max={d['x_max']}  "
-        f"phi in [{d['phi_min']}, {d['phi_max']}]  errors: {d['errors']}"
-    ]
-    for k in keys:
-        if k in d and d[k] is not None:
-            e = d[k + "_err"]
-            band = (
-                f"+- {e:.3g}  [{d[k + '_lo']:.6g}, {d[k + '_hi']:.6g}]"
-                if e is not None
-                else "+- n/a"
-            )
-            lines.append(f"  {k:9s} = {d[k]:.6g} {band}")
-    lines.append(
-        f"  chi2_dof = {d['chi2_dof']}  p-value = {d['chi2_pvalue']}  n_points = {d['n_points']}"
-    )
-    lines.append(
-        f"  converged = {d['converged']}  acceptable = {d['acceptable']} (p-value >= "
-        f"{d['p_accept']})  correction_resolved = {d['correction_resolved']} (omega/z > "
-        f"{d['resolved_sigma']:g} errors)  correction_needed = {d['correction_needed']} (chi2_dof "
-        f"{_gain(d['correction_gain'])} sqrt(2/dof) below the leading fit's; > {d['needed_gain']:g})"
-    )
-    if d["bootstrap"]:
-        bs = d["bootstrap"]
-        lines.append(f"  bootstrap: {bs['n']} replicas, seed {bs['seed']}, "
-                     f"{bs['failed_fraction']:.1%} failed")  # fmt: skip
-    lines.append(f"  {d['message']}")
-    lines += [f"  warning: {w}" for w in d["warnings"]]
-    return "\n".join(lines)
-
-
-def _gain(g) -> str:
-    return "n/a" if g is None else f"{g:.2f}"
-
-
 def _phi_window(a, table) -> tuple:
     """--phi-min/--phi-max if given, else --phi-window (default: the paper's, see windows.py)."""
     if a.phi_min is not None or a.phi_max is not None:
@@ -106,12 +76,21 @@ def _phi_window(a, table) -> tuple:
     return parse_phi_window(a.phi_window, table)
 
 
+def _rows(a) -> RowRules:
+    """The row rules of the command line (rows.py)."""
+    size = SizeRule(c=a.min_l_over_xi, A=a.xi_amplitude, inv_z=a.inv_z)
+    return RowRules(include_unconverged=a.include_unconverged, size=size,
+                    realisation=a.realisation, realisation_from=a.realisation_from,
+                    realisation_assumed=a.realisation_scatter)  # fmt: skip
+
+
 def _main_fit(a) -> int:
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
+    progress, rows = Progress(quiet=a.quiet), _rows(a)
     kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, order=a.order, order2=a.order2,
               drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
-              f2_prior=a.f2_prior)  # fmt: skip
+              f2_prior=a.f2_prior, rows=rows, progress=progress)  # fmt: skip
     source = None
     if a.omega_z_from_rate_max is not None:  # omega/z from a broader window, then this one
         if a.model != "corrections":
@@ -120,8 +99,10 @@ def _main_fit(a) -> int:
                              rate_max=a.omega_z_from_rate_max, **kw)  # fmt: skip
     r = fit_scaling(table, a.observable, a.model, rate_max=a.rate_max, start=_pairs(a.start),
                     fixed=_pairs(a.fix), omega_z_from=source, **kw)  # fmt: skip
+    if a.systematics != "off":
+        r = with_systematics(r, table, full=a.systematics == "all", rows=rows, progress=progress)
     d = r.to_dict()
-    _emit(d, a.json, _fit_text(d))
+    _emit(d, a.json, fit_text(d))
     return 0 if r.converged else 1
 
 
@@ -133,18 +114,28 @@ def _main_scan(a) -> int:
         rate_max=a.rate_max, x_max=a.x_max, phi_min=lo, phi_max=hi,
         order=a.order, order2=a.order2, drop_invalid=a.drop_invalid, threshold=a.threshold,
         fixed=_pairs(a.fix), bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
-        f2_prior=a.f2_prior,
+        f2_prior=a.f2_prior, rows=_rows(a), progress=Progress(quiet=a.quiet),
     )  # fmt: skip
     if a.out:
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
         res.to_frame().to_csv(out / "scan.csv", index=False)
         (out / "verdict.json").write_text(json.dumps(res.verdict, indent=1, allow_nan=False))
-        from .figures import fig_scan  # matplotlib-heavy: only where plots are asked for
+        from .figures import (  # matplotlib-heavy: only where plots are asked for
+            FigureSkipped,
+            fig_scan,
+        )
 
-        for m in {f.model for f in res.fits}:
+        not_drawn = []
+        for m in sorted({f.model for f in res.fits}):
             for which in ("params", "exponents") + (("omega",) if m == "corrections" else ()):
-                fig_scan(res, m, out / f"scan_{m}_{which}.png", which)
+                try:
+                    fig_scan(res, m, out / f"scan_{m}_{which}.png", which)
+                except FigureSkipped as exc:  # nothing to show: said once, not an error
+                    not_drawn.append(f"scan_{m}_{which}.png: {exc}")
+        if not_drawn:
+            print(f"figures not drawn, having nothing to show: {'; '.join(not_drawn)}",
+                  file=sys.stderr)  # fmt: skip
     verdict = "\n".join(res.verdict["summary"])
     if a.json:
         _emit(res.to_json_list(), True, "")
@@ -158,6 +149,44 @@ def _main_scan(a) -> int:
         print(df[cols].to_string(index=False))
         print("\nverdict:\n" + verdict)
     return 0
+
+
+def _finite_size_inv_z(table, a) -> tuple[float, str]:
+    """1/z of the finite-size study: given, else the leading fit of p (all rates, |x| <= 0.4,
+    the default phi window and rows) times nu, else the paper's 1/z nu times nu."""
+    if a.inv_z is not None:
+        return a.inv_z, "given"
+    lo, hi = parse_phi_window("auto", table)
+    f = fit_scaling(table, "p", "leading", x_max=DEFAULT_FIT_X_MAX, phi_min=lo, phi_max=hi,
+                    drop_invalid=True, rows=_rows(a))  # fmt: skip
+    if f.acceptable and f.error("inv_znu") < f.value("inv_znu"):
+        s = f.value("inv_znu")
+        return s * NU, f"the leading fit of p (all rates): 1/z nu = {s:.3g} times nu = {NU:g}"
+    return INV_Z_REF, f"the paper's 1/z nu times nu = {NU:g} (the leading fit of p: {f.message})"
+
+
+def _main_finite_size(a) -> int:
+    frames = [load_table(t) for t in a.tables]
+    table = load_table(pd.concat(frames, ignore_index=True))
+    rules = _rows(a)
+    table, _ = rules.converged(table, np.ones(len(table), bool))
+    inv_z, how = _finite_size_inv_z(table, a)
+    res = study(table, inv_z, rule=rules.size, phi=a.phi)
+    res.update(inv_z_source=how, table_N=sorted({float(n) for n in table.get("N", [])}))
+    _emit(res, a.json, finite_size_text(res))
+    return 0
+
+
+def _add_finite_size(sub) -> None:
+    s = sub.add_parser("finite-size", help="N-pairs at equal (phi, rate): A of xi, where they "
+                       "agree, and which (N, rate) the finite-size rule calls safe")  # fmt: skip
+    s.add_argument("tables", nargs="+", metavar="TABLE",
+                   help="one or more tables (joined): e.g. a campaign's and its check at another N")  # fmt: skip
+    s.add_argument("--phi", type=float, help="phi at which L is taken (default: the pairs' median)")
+    s.add_argument("--json", action="store_true")
+    _row_args(s)
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=_main_finite_size)
 
 
 def _main_hardcore(a) -> int:
@@ -207,12 +236,13 @@ def _main_figures(a) -> int:
         sc = scan(table, rate_max=a.scan_rate_max, x_max=a.scan_x_max, phi_min=lo, phi_max=hi,
                   drop_invalid=a.drop_invalid)  # fmt: skip
     pj = corr["p"].value("phi_J") if corr["p"].converged else None
+    hc, also = None, {}
     try:
         hc = hardcore_analysis(table, phi_J_scaling=pj)
-    except AnalysisError as exc:
-        print(f"hard-core figures skipped: {exc}", file=sys.stderr)
-        hc = None
-    paths = make_all(table, a.out, leading=leading, corrections=corr, scan=sc, hardcore=hc)
+    except AnalysisError as exc:  # said in make_all's one line with the other figures not drawn
+        also = {"fig14-16 (hard-core laws)": str(exc)}
+    paths = make_all(table, a.out, leading=leading, corrections=corr, scan=sc, hardcore=hc,
+                     also=also)  # fmt: skip
     _emit({"figures": [str(p) for p in paths]}, a.json, "\n".join(str(p) for p in paths))
     return 0
 
@@ -242,6 +272,31 @@ def _common(sp) -> None:
     sp.add_argument("--f2-prior", type=float, default=F2_PRIOR, metavar="W",
                     help=f"width of the prior on f2's exponent, b_n x_max^n ~ N(0, W^2) (default "
                          f"{F2_PRIOR:g}; 0: none)")  # fmt: skip
+    _row_args(sp)
+    sp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _row_args(sp) -> None:
+    """Which rows enter the fits and with which errors (rows.py)."""
+    g = sp.add_argument_group("rows")
+    g.add_argument("--include-unconverged", action="store_true",
+                   help="keep the rows with errors_converged = False (default: left out)")  # fmt: skip
+    g.add_argument("--min-l-over-xi", type=float, default=MIN_L_OVER_XI, metavar="C",
+                   help=f"finite-size rule: only rows with L/xi >= C (default {MIN_L_OVER_XI:g}, "
+                        "measured on the shipped N = 1024 / 4096 pairs; 0: every row)")  # fmt: skip
+    g.add_argument("--xi-amplitude", type=float, metavar="A",
+                   help=f"A of xi = A rate^(-1/z) (default: from the table's N-pairs where they "
+                        f"determine it, else {A_DEFAULT:g} at 1/z = {INV_Z_REF:.3g})")  # fmt: skip
+    g.add_argument("--inv-z", type=float, metavar="Z",
+                   help=f"1/z of xi (default: the fit's 1/z nu times nu = {NU:g})")  # fmt: skip
+    g.add_argument("--realisation", choices=REALISATION_MODES, default="auto",
+                   help="the realisation term: measured where state points have >= 2 seeds "
+                        "(auto), or off")  # fmt: skip
+    g.add_argument("--realisation-from", metavar="TABLE",
+                   help="measure the realisation term in another table (e.g. the union of two "
+                        "campaigns' seeds) and carry it to this one's rows")  # fmt: skip
+    g.add_argument("--realisation-scatter", type=float, metavar="REL",
+                   help="relative realisation scatter assumed where none is measured")  # fmt: skip
 
 
 def _add_fit(sub) -> None:
@@ -253,6 +308,9 @@ def _add_fit(sub) -> None:
     f.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
                    help=f"|x| cut (default {DEFAULT_FIT_X_MAX}; 'none' for no cut)")  # fmt: skip
     f.add_argument("--start", help="starting values, e.g. phi_J=0.843,inv_znu=0.3")
+    f.add_argument("--systematics", choices=("one", "all", "off"), default="one",
+                   help="the systematic interval: x_max, phi window and order of f1 varied one "
+                        "at a time (one, 6 more fits), in every combination (all, 26) or off")  # fmt: skip
     f.add_argument("--omega-z-from-rate-max", type=float, metavar="R",
                    help="corrections form: hold omega/z at the corrections fit of the window "
                         "rate_max R (broader: same x_max and phi window), its bootstrap "
@@ -336,7 +394,7 @@ def _add_report(sub) -> None:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="bagnold-analysis", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="cmd", required=True)
-    for add in (_add_fit, _add_scan, _add_hardcore, _add_figures, _add_report):
+    for add in (_add_fit, _add_scan, _add_finite_size, _add_hardcore, _add_figures, _add_report):
         add(sub)
     return p
 

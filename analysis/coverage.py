@@ -34,6 +34,14 @@ Where the bootstrap resolves a weak correction on a wrong branch (omega/z ~ 0.14
 well over-covered (weak/narrow 0.77-0.90, weak narrow<-broad 0.80-0.91), so it is not done.
 
 Such a fit carries :data:`.bootstrap.UNRESOLVED_WARNING` (``warned`` below counts it).
+
+Realisations and finite size (issue 27, :func:`campaign_coverage`): campaign-like tables
+(:func:`.synthetic.realistic_table`, N = 1024, a realisation scatter of 2-8 % and a finite-size
+correction 0.3 exp(-L/xi)) fitted with every new term, with one of them off, or with neither
+(``CAMPAIGN_RULES``). Measured with ``benchmarks/bench_analysis_coverage.py --campaign 100 30``
+(phi_J, q, 1/z nu, beta): both 0.73, 0.73, 0.61, 0.63; without the finite-size rule 0.00, 0.12,
+0.50, 0.40 (phi_J biased by the small-L rows); without the realisation term 0.13, 0.24, 0.22,
+0.17 (chi2_dof 15); with neither 0.00, 0.01, 0.15, 0.13.
 """
 
 from __future__ import annotations
@@ -44,8 +52,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from .bootstrap import UNRESOLVED_WARNING, default_workers
+from .finite_size import SizeRule
 from .fit import fit_scaling
-from .synthetic import TruthParameters, synthetic_table
+from .rows import RowRules
+from .synthetic import LEADING_TRUTH, TruthParameters, realistic_table, synthetic_table
 
 STRONG = TruthParameters()
 WEAK = TruthParameters(b_p=(1.5, 1.2, -0.4, 0.0), b_sigma=(0.4, 1.0, -0.3, 0.0))
@@ -110,4 +120,54 @@ def coverage(strength: str, window: str, n: int, n_boot: int, *, workers: int | 
         n_boot=n_boot,
         seconds=time.perf_counter() - t0,
     )
+    return res
+
+
+# ----------------------------------------------------------------------------- realisations, N
+
+#: the row rules a campaign-like table is fitted with: every new term, or one or none of them
+CAMPAIGN_RULES = {
+    "both": RowRules(),
+    "no finite-size rule": RowRules(size=SizeRule(c=0.0)),
+    "no realisation term": RowRules(realisation="off"),
+    "neither": RowRules(size=SizeRule(c=0.0), realisation="off"),
+}
+CAMPAIGN_CHECKED = ("phi_J", "q", "inv_znu", "beta")
+CAMPAIGN_X_MAX = 0.4
+
+
+def _one_campaign(job) -> dict | None:
+    rules, replica, n_boot = job
+    table = realistic_table(seed=20_000 + replica)
+    fit = fit_scaling(table, "p", "leading", x_max=CAMPAIGN_X_MAX, bootstrap=n_boot,
+                      seed=replica, workers=1, rows=CAMPAIGN_RULES[rules])  # fmt: skip
+    if not fit.converged:
+        return None
+    out = {"n_excluded": fit.rows["finite_size"]["n"], "n_points": fit.n_points,
+           "chi2_dof": fit.chi2_dof}  # fmt: skip
+    for k in CAMPAIGN_CHECKED:
+        lo, hi = fit.interval(k)
+        out[k] = bool(lo <= _truth_value(LEADING_TRUTH, k) <= hi)
+    return out
+
+
+def campaign_coverage(rules: str, n: int, n_boot: int, *, workers: int | None = None) -> dict:
+    """Coverage of the leading fit's 68 % bootstrap intervals on ``n`` campaign-like tables with
+    a realisation scatter and a finite-size correction (:func:`.synthetic.realistic_table`: N =
+    1024, rates 1e-3 to 1e-6, two seeds at |x| <= 0.3), fitted at |x| <= 0.4 over all rates with
+    the row rules ``CAMPAIGN_RULES[rules]``; plus the fraction converged, the mean number of rows
+    the finite-size rule left out, the mean chi2_dof and the time taken (s)."""
+    t0 = time.perf_counter()
+    jobs = [(rules, i, n_boot) for i in range(n)]
+    workers = default_workers() if workers is None else workers
+    if workers > 1:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            rows = list(pool.map(_one_campaign, jobs))
+    else:
+        rows = [_one_campaign(j) for j in jobs]
+    ok = [r for r in rows if r is not None]
+    res = {k: float(np.mean([r[k] for r in ok])) if ok else np.nan for k in CAMPAIGN_CHECKED}
+    res.update(converged=len(ok) / n, n=n, n_boot=n_boot, seconds=time.perf_counter() - t0,
+               n_excluded=float(np.mean([r["n_excluded"] for r in ok])) if ok else np.nan,
+               chi2_dof=float(np.mean([r["chi2_dof"] for r in ok])) if ok else np.nan)  # fmt: skip
     return res

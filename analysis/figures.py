@@ -1,150 +1,206 @@
-"""The paper's figures as files (matplotlib, Agg backend): Figs. 1-3, 5, 8, 13-16 and the scans
-(Figs. 4, 6, 7, 9-12). Each function takes data or results and a path, writes one PNG, returns it."""
+"""The paper's figures as files (matplotlib, Agg backend): Figs. 1-3, 5, 8, 13-17 here, the window
+scans (Figs. 4, 6, 7, 9-12) in :mod:`.figures_scan`. Each function takes data or results and a
+path, writes one PNG and returns its path; a figure with nothing to show raises
+:class:`.figures_common.FigureSkipped` instead of drawing empty axes.
+
+Each figure says what it marks and from which fit: the phi_J line's legend entry names its fit
+(:class:`.figures_common.Marked`), rates are written as the table has them (3.16e-6), and the
+collapse's caption gives its window and how that window was chosen. :func:`make_all` draws them
+all, with one phi_J for the whole set, and says in one line which it could not draw and why."""
 
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import matplotlib
 
-matplotlib.use("Agg")
+matplotlib.use("Agg")  # before pyplot: files only, never a window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
 
+from . import paper  # noqa: E402
+from .figures_common import (  # noqa: E402
+    GREY,
+    SHIPPED_FIGURES,
+    FigureSkipped,
+    Marked,
+    caption,
+    describe,
+    fit_window,
+    note,
+    phi_J_line,
+    rate_axis,
+    rate_colors,
+    rate_label,
+    save,
+)
+from .figures_scan import fig_scan  # noqa: E402
 from .fit import FitResult  # noqa: E402
 from .hardcore import LawFit  # noqa: E402
-from .scan import ScanResult  # noqa: E402
+
+__all__ = ["FigureSkipped", "Marked", "fig_collapse", "fig_finite_size", "fig_law", "fig_mu",
+           "fig_raw", "fig_rate_dependence", "fig_sampling", "fig_scan", "make_all"]  # fmt: skip
+#: the collapse window's rule when the caller does not say (``bagnold-analysis figures``)
+COLLAPSE_SELECTION = "the narrowest window with enough points (windows.collapse_rate_max)"
 
 
-def _rate_colors(rates):
-    rates = np.unique(rates)[::-1]
-    cmap = plt.get_cmap("viridis")
-    return {r: cmap(i / max(1, rates.size - 1)) for i, r in enumerate(rates)}
-
-
-def _save(fig, path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def _phi_J_line(ax, phi_J):
-    if phi_J is not None and np.isfinite(phi_J):
-        ax.axvline(phi_J, ls="--", color="k", lw=0.8, label=r"$\phi_J$")
-
-
-def fig_sampling(table, path, phi_J=None, inv_znu=None) -> Path:
-    """Fig. 1: the (phi, rate) state points, with |x| = 0.2, 0.4 contours if phi_J, 1/z nu given."""
-    fig, ax = plt.subplots(figsize=(5, 4))
-    ax.scatter(table["phi"], table["rate"], s=8, c="C0")
-    if phi_J is not None and inv_znu is not None:
+def fig_sampling(table, path, marked: Marked | None = None) -> Path:
+    """Fig. 1: the (phi, rate) state points, with the |x| = 0.2, 0.4 contours of ``marked``."""
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    ax.scatter(table["phi"], table["rate"], s=10, c="C0", label="state point")
+    if marked is not None:
         r = np.geomspace(table["rate"].min(), table["rate"].max(), 100)
         for xm, ls in ((0.2, ":"), (0.4, "-.")):
             for sgn in (-1, 1):
-                ax.plot(phi_J + sgn * xm * r**inv_znu, r, "k", ls=ls, lw=0.8,
+                ax.plot(marked.phi_J + sgn * xm * r**marked.inv_znu, r, "k", ls=ls, lw=0.8,
                         label=f"|x| = {xm}" if sgn > 0 else None)  # fmt: skip
-        _phi_J_line(ax, phi_J)
-        ax.legend(fontsize=7)
-    ax.set(yscale="log", xlabel=r"$\phi$", ylabel=r"$\dot\gamma$", title="state points (Fig. 1)")
-    return _save(fig, path)
+        phi_J_line(ax, marked)
+    rate_axis(ax, table["rate"].unique(), "y")
+    ax.set(xlabel=r"$\phi$", ylabel=r"$\dot\gamma$", title="state points (Fig. 1)")
+    title = None if marked is None else (rf"x = $(\phi - \phi_J)/\dot\gamma^{{1/z\nu}}$, "
+                                         f"1/z$\\nu$ = {marked.inv_znu:.3f} of the same fit")  # fmt: skip
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1), title=title,
+              title_fontsize=6)  # fmt: skip
+    return save(fig, path)
 
 
-def fig_raw(table, path, phi_J=None, bagnold=False) -> Path:
+def fig_raw(table, path, marked: Marked | None = None, bagnold: bool = False) -> Path:
     """Fig. 2 (p, sigma vs phi per rate) or, with ``bagnold``, Fig. 3 (B = O/rate^2 vs phi)."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    colors = _rate_colors(table["rate"])
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2))
+    colors = rate_colors(table["rate"])
     for ax, obs, lab in zip(axes, ("p", "sigma"), ("p", r"\sigma"), strict=True):
         for r, g in table.groupby("rate"):
             scale = r**2 if bagnold else 1.0
             ax.errorbar(g["phi"], g[obs] / scale, g[f"{obs}_err"] / scale, fmt="o-", ms=3, lw=0.8,
-                        color=colors[r], label=f"{r:.0e}")  # fmt: skip
-        _phi_J_line(ax, phi_J)
+                        color=colors[r], label=rate_label(r))  # fmt: skip
+        phi_J_line(ax, marked)
         ylab = rf"$B_{{{lab}}} = {lab}/\dot\gamma^2$" if bagnold else rf"${lab}$"
         ax.set(yscale="log", xlabel=r"$\phi$", ylabel=ylab)
-    axes[1].legend(title=r"$\dot\gamma$", fontsize=6, ncol=2)
-    fig.suptitle("Bagnold coefficients (Fig. 3)" if bagnold else "raw stresses (Fig. 2)")
-    return _save(fig, path)
+    axes[1].legend(title=r"$\dot\gamma$", fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
+    fig.suptitle("Bagnold coefficients (Fig. 3): rate independent in the Bagnold regime"
+                 if bagnold else "raw elastic stresses (Fig. 2)")  # fmt: skip
+    fig.tight_layout()
+    return save(fig, path)
 
 
-def _fit_window(table, f: FitResult):
-    keep = np.ones(len(table), bool)
-    if f.rate_max is not None:
-        keep &= table["rate"].to_numpy() <= f.rate_max * (1 + 1e-9)
-    if f.phi_min is not None:
-        keep &= table["phi"].to_numpy() >= f.phi_min - 1e-12
-    if f.phi_max is not None:
-        keep &= table["phi"].to_numpy() <= f.phi_max + 1e-12
-    return table[keep]
+def _used(f: FitResult, rows) -> np.ndarray:
+    """Which of ``rows`` the fit used: its own selection where it carries one (the |x| <= x_max
+    selection and any row rule of the fit), else |x| <= x_max."""
+    if f.data is not None and f.selected.size == len(f.data) and f.selected.any():
+        key = {(round(float(p), 9), float(r)) for p, r in
+               zip(f.data.phi[f.selected], f.data.rate[f.selected], strict=True)}  # fmt: skip
+        return np.array([(round(float(p), 9), float(r)) in key
+                         for p, r in zip(rows["phi"], rows["rate"], strict=True)], bool)  # fmt: skip
+    x = (rows["phi"] - f.value("phi_J")) / rows["rate"] ** f.value("inv_znu")
+    return (np.abs(x) <= (f.x_max or np.inf)).to_numpy()
 
 
-def fig_collapse(fits: dict[str, FitResult], table, path) -> Path:
-    """Fig. 5: O/rate^q vs x with the leading fit's phi_J, q, 1/z nu and the fitted f1."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
-    for ax, obs in zip(axes, ("p", "sigma"), strict=True):
-        f = fits.get(obs)
-        if f is None or not np.all(np.isfinite(f.params[:3])):
-            ax.set_title(f"{obs}: no fit")
-            continue
-        pj, q, s = f.params[:3]
-        g = _fit_window(table, f)  # as Fig. 5: only the data of the fit's rate and phi window
-        colors = _rate_colors(g["rate"])
-        xs_all, ys_all = [], []
-        for r, gg in g.groupby("rate"):
-            x = (gg["phi"] - pj) / r**s
-            y = gg[obs] / r**q
-            ax.errorbar(x, y, gg[f"{obs}_err"] / r**q, fmt="o", ms=3,
-                        color=colors[r], label=f"{r:.0e}")  # fmt: skip
-            xs_all += list(x)
-            ys_all += list(y)
-        xs_all, ys_all = np.asarray(xs_all), np.asarray(ys_all)
-        good = bool(f.converged and getattr(f, "acceptable", True))
-        inwin = np.abs(xs_all) <= (f.x_max or np.inf)
-        if f.model == "leading" and inwin.any():
-            # the fitted f1 only where it was fitted: over the selected data, never extrapolated
-            xs = np.linspace(xs_all[inwin].min(), xs_all[inwin].max(), 200)
-            ax.plot(
-                xs,
-                np.exp(np.polynomial.polynomial.polyval(xs, f.params[3:])),
-                "k-" if good else "r--",
-                lw=1,
-                label="fit $f_1$" if good else "fit $f_1$ (rejected)",
-            )
-        if f.x_max:
-            for sgn in (-1, 1):
-                ax.axvline(sgn * f.x_max, ls="--", color="gray", lw=0.8)
-        b = f.derived.get("beta", (np.nan, np.nan))
-        verdict = "" if good else ("NOT CONVERGED: " if not f.converged else "POOR FIT: ")
-        ax.set_title(
-            f"{verdict}{obs}: $\\phi_J$={pj:.5f} q={q:.3f} 1/z$\\nu$={s:.3f} $\\beta$={b[0]:.2f}"
-            f" ($\\chi^2_{{dof}}$={f.chi2_dof:.2f})", fontsize=8, color="k" if good else "r",
-        )  # fmt: skip
-        ax.set(yscale="log", xlabel=r"$x = (\phi-\phi_J)/\dot\gamma^{1/z\nu}$",
-               ylabel=rf"${obs if obs == 'p' else chr(92) + 'sigma'}/\dot\gamma^q$")  # fmt: skip
-        fin = np.isfinite(ys_all) & (ys_all > 0)
-        if fin.any():  # limits from the data, not from a fitted curve
-            ax.set_ylim(ys_all[fin].min() / 3, ys_all[fin].max() * 3)
-            span = max(np.abs(xs_all).max(), f.x_max or 0) * 1.05
-            ax.set_xlim(-span, span)
-        ax.legend(fontsize=6, ncol=2)
-    f = next((f for f in fits.values() if f is not None), None)
-    window = (
-        ""
-        if f is None
-        else (f": rate <= {f.rate_max:g}, |x| <= {f.x_max:g}" if f.rate_max and f.x_max else "")
-    )
-    fig.suptitle(f"scaling collapse, leading form Eq. (11) (Fig. 5){window}")
-    return _save(fig, path)
+def _collapse_points(ax, f, table, obs) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The window's points against x, filled where the fit used them, open elsewhere; returns
+    every point's x and y and whether the fit used it."""
+    pj, q, s = f.params[:3]
+    g = fit_window(table, f)
+    colors = rate_colors(g["rate"])
+    xs, ys, us = [], [], []
+    for r, gg in sorted(g.groupby("rate"), key=lambda t: -t[0]):
+        x = ((gg["phi"] - pj) / r**s).to_numpy()
+        y, e = (gg[obs] / r**q).to_numpy(), (gg[f"{obs}_err"] / r**q).to_numpy()
+        used = _used(f, gg)
+        lab = rate_label(r)  # on the filled points, or on the open ones where none is filled
+        ax.errorbar(x[used], y[used], e[used], fmt="o", ms=3.5, color=colors[r],
+                    label=lab if used.any() else None)  # fmt: skip
+        ax.errorbar(x[~used], y[~used], e[~used], fmt="o", ms=3.5, mfc="none",
+                    color=colors[r], alpha=0.5, label=None if used.any() else lab)  # fmt: skip
+        xs += list(x)
+        ys += list(y)
+        us += list(used)
+    return np.asarray(xs), np.asarray(ys), np.asarray(us, bool)
 
 
-def fig_rate_dependence(table, path, q: float, phi_J=None) -> Path:
-    """Fig. 8: O/rate^q vs rate for each phi near phi_J (log-log)."""
+def _collapse_panel(ax, f: FitResult, table, obs: str, span: float) -> None:
+    xs, ys, used = _collapse_points(ax, f, table, obs)
+    good = bool(f.converged and f.acceptable)
+    if f.model == "leading" and used.any():  # f1 only where it was fitted, never extrapolated
+        x = np.linspace(xs[used].min(), xs[used].max(), 200)
+        ax.plot(x, np.exp(np.polynomial.polynomial.polyval(x, f.params[3:])),
+                "k-" if good else "r--", lw=1,
+                label="fitted $f_1$" if good else "fitted $f_1$ (REJECTED fit)")  # fmt: skip
+    if f.x_max:
+        ax.axvspan(-span, -f.x_max, color="0.93", lw=0, zorder=0)
+        ax.axvspan(f.x_max, span, color="0.93", lw=0, zorder=0)
+    b = f.derived.get("beta", (np.nan, np.nan))
+    verdict = "" if good else ("NOT CONVERGED: " if not f.converged else "REJECTED: ")
+    ax.set_title(f"{verdict}{obs}: $\\phi_J$ = {f.value('phi_J'):.5f}, q = {f.value('q'):.3f}, "
+                 f"1/z$\\nu$ = {f.value('inv_znu'):.3f}, $\\beta$ = {b[0]:.2f}\n"
+                 f"$\\chi^2_{{dof}}$ = {f.chi2_dof:.2f}, {f.n_points} points",
+                 fontsize=8, color="k" if good else "r")  # fmt: skip
+    ax.set(yscale="log", xlabel=r"$x = (\phi-\phi_J)/\dot\gamma^{1/z\nu}$",
+           ylabel=rf"${obs if obs == 'p' else chr(92) + 'sigma'}/\dot\gamma^q$")  # fmt: skip
+    ax.set_xlim(-span, span)
+    shown = (np.abs(xs) <= span) & np.isfinite(ys) & (ys > 0)
+    if shown.any():
+        ax.set_ylim(ys[shown].min() / 2, ys[shown].max() * 2)
+    if (~shown).sum():
+        note(ax, f"{int((~shown).sum())} points beyond |x| = {span:.2g} not shown", GREY,
+             "lower right", 6)  # fmt: skip
+    handles, _ = ax.get_legend_handles_labels()
+    handles.append(Line2D([], [], marker="o", ls="none", mfc="none", color="k", ms=4,
+                          label="open: not in the fit's selection"))  # fmt: skip
+    ax.legend(handles=handles, fontsize=6, ncol=2, title=r"$\dot\gamma$ (filled: fitted)",
+              title_fontsize=6)  # fmt: skip
+
+
+def _collapse_span(f: FitResult, table) -> float:
+    """Half the x range of a panel: its window's points and x_max, at most 3 x_max (beyond
+    that the points are counted, not drawn); one range for both panels."""
+    xm = f.x_max or 0.4
+    g = fit_window(table, f)
+    x = np.abs((g["phi"] - f.value("phi_J")) / g["rate"] ** f.value("inv_znu")).to_numpy()
+    return float(min(3 * xm, max(1.15 * xm, 1.1 * (x.max() if x.size else 0))))
+
+
+def fig_collapse(fits: dict[str, FitResult], table, path, selection: str | None = None) -> Path:
+    """Fig. 5: O/rate^q against x with each panel's leading fit (phi_J, q, 1/z nu, f1) over the
+    data of its window; ``selection`` says how the window was chosen (the caption names it, the
+    window and each panel's phi_J)."""
+    ok = {o: f for o, f in fits.items()
+          if f is not None and f.converged and np.all(np.isfinite(f.params[:3]))}  # fmt: skip
+    if not ok:
+        why = "; ".join(f"{o}: {f.message.split(';')[0]}" for o, f in fits.items() if f is not None)
+        raise FigureSkipped(f"no leading fit converged ({why or 'no fit'})")
+    span = max(_collapse_span(f, table) for f in ok.values())
+    fig, axes = plt.subplots(1, len(ok), figsize=(5.4 * len(ok), 4.3), squeeze=False)
+    for ax, (obs, f) in zip(axes[0], ok.items(), strict=True):
+        _collapse_panel(ax, f, table, obs, span)
+    fig.suptitle("scaling collapse, leading form Eq. (11) (Fig. 5)")
+    fig.tight_layout()
+    windows = "\n".join(f"{o}: {describe(f)}, {f.phi_min or -np.inf:.5f} <= phi <= "
+                        f"{f.phi_max or np.inf:.5f}: phi_J = {f.value('phi_J'):.5f}"
+                        for o, f in ok.items())  # fmt: skip
+    missing = "".join(f"\nNo {o} panel: {fits[o].message.split(';')[0]}."
+                      for o in ("p", "sigma") if o not in ok and fits.get(o) is not None)  # fmt: skip
+    caption(fig, f"Each panel is its own fit, in {selection or COLLAPSE_SELECTION}:\n{windows}"
+                 f"{missing}\nFilled: the points the fit used (its |x| selection and row rules); open: the "
+                 f"rest of its window; grey ground: |x| > x_max, where the leading form is not "
+                 f"claimed to collapse the data.")  # fmt: skip
+    return save(fig, path)
+
+
+def fig_rate_dependence(table, path, marked: Marked | None = None) -> Path:
+    """Fig. 8: O/rate^q against rate at the 12 phi nearest phi_J (log-log), q of ``marked``
+    (Table I's without a fit)."""
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     phis = np.unique(table["phi"])
-    centre = phi_J if phi_J is not None else np.median(phis)
+    centre = marked.phi_J if marked is not None else np.median(phis)
+    q = marked.q if marked is not None else paper.TABLE_I["q"][0]
+    qsrc = (
+        f"q of the {marked.source}; the 12 phi nearest its phi_J = {centre:.5f}"
+        if marked is not None
+        else "q of Table I: no fit of this table converged; the 12 phi nearest the median phi"
+    )
     phis = phis[np.argsort(np.abs(phis - centre))[:12]]  # the 12 phi nearest phi_J, as in Fig. 8
     cmap = plt.get_cmap("coolwarm")
     for ax, obs in zip(axes, ("p", "sigma"), strict=True):
@@ -152,174 +208,212 @@ def fig_rate_dependence(table, path, q: float, phi_J=None) -> Path:
             g = table[np.isclose(table["phi"], ph)].sort_values("rate")
             ax.errorbar(g["rate"], g[obs] / g["rate"] ** q, g[f"{obs}_err"] / g["rate"] ** q,
                         fmt="o-", ms=3, lw=0.8, color=cmap(i / max(1, len(phis) - 1)),
-                        label=f"{ph:.5f}")  # fmt: skip
-        ax.set(xscale="log", yscale="log", xlabel=r"$\dot\gamma$",
-               ylabel=f"{obs}/rate^q (q = {q:.3f})")  # fmt: skip
+                        label=f"{ph:.5g}")  # fmt: skip
+        rate_axis(ax, table["rate"].unique())
+        ax.set(yscale="log", xlabel=r"$\dot\gamma$", ylabel=f"{obs} / rate^q")
     axes[1].legend(title=r"$\phi$", fontsize=6, ncol=2)
-    fig.suptitle("Fig. 8: correction to scaling seen at fixed phi")
-    return _save(fig, path)
+    fig.suptitle(f"Fig. 8: correction to scaling seen at fixed phi (q = {q:.3f})")
+    fig.tight_layout()
+    caption(fig, f"q = {q:.3f}, {qsrc}.")
+    return save(fig, path)
 
 
-def fig_mu(table, path, phi_J=None) -> Path:
-    """Fig. 13: mu = sigma/p vs phi per rate."""
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    colors = _rate_colors(table["rate"])
+def fig_mu(table, path, marked: Marked | None = None) -> Path:
+    """Fig. 13: mu = sigma/p against phi per rate."""
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    colors = rate_colors(table["rate"])
     for r, g in table.groupby("rate"):
         ax.errorbar(g["phi"], g["mu"], g["mu_err"], fmt="o-", ms=3, lw=0.8, color=colors[r],
-                    label=f"{r:.0e}")  # fmt: skip
-    _phi_J_line(ax, phi_J)
+                    label=rate_label(r))  # fmt: skip
+    phi_J_line(ax, marked)
     ax.set(xlabel=r"$\phi$", ylabel=r"$\mu = \sigma/p$", title="macroscopic friction (Fig. 13)")
-    ax.legend(fontsize=6, ncol=2)
-    return _save(fig, path)
+    ax.legend(fontsize=6, ncol=2, title=r"$\dot\gamma$", title_fontsize=6)
+    return save(fig, path)
 
 
-_SCAN_PANELS = {
-    "params": (("chi2_dof", r"$\chi^2_{dof}$"), ("phi_J", r"$\phi_J$"), ("q", "q"),
-               ("inv_znu", r"$1/z\nu$")),
-    "exponents": (("beta", r"$\beta$"), ("y", "y")),
-    "omega": (("omega_z", r"$\omega/z$"), ("omega_nu", r"$\omega\nu$")),
-}  # fmt: skip
+def _law_dilatancy(ax, fit, pts) -> None:
+    ax.errorbar(pts["phi"], pts["I"], pts["I_err"], fmt="o", ms=4, label="hard-core points")
+    pj, a, C = fit.params
+    ph_end = pj - (0.1 * pts["I"].min() / C) ** a  # a decade below the smallest I, not I = 0
+    ph = np.linspace(pts["phi"].min(), max(ph_end, pts["phi"].max()), 200)
+    ax.plot(ph, C * (pj - ph) ** (1 / a), "k-",
+            label=f"fit: $\\phi_J$ = {pj:.5f}, a = {a:.3f} $\\pm$ {fit.stderr[1]:.3f}")  # fmt: skip
+    ax.plot([], [], " ", label=f"paper: a = {paper.HARDCORE['a'][0]} $\\pm$ "
+                               f"{paper.HARDCORE['a'][1]} (N = {paper.N})")  # fmt: skip
+    ax.set(yscale="log", xlabel=r"$\phi$", ylabel=r"$I = \dot\gamma/\sqrt{p}$",
+           title="dilatancy law (Fig. 15): a biased high (Sec. V D)")  # fmt: skip
 
 
-def fig_scan(scan: ScanResult, model: str, path, which: str = "params") -> Path:
-    """Figs. 4/6 (leading) and 9/10 (corrections): chi2_dof and phi_J, q, 1/z nu vs rate_max,
-    one curve per x_max, p left, sigma right; ``which='exponents'``: Figs. 7/11; 'omega': Fig. 12.
-    Open symbols: fits flagged not converged."""
-    panels = _SCAN_PANELS[which]
-    df = scan.to_frame()
-    df = df[df["model"] == model]
-    fig, axes = plt.subplots(len(panels), 2, figsize=(9, 2.3 * len(panels)), squeeze=False)
-    xms = sorted(df["x_max"].dropna().unique())
-    for j, obs in enumerate(("p", "sigma")):
-        d = df[df["observable"] == obs]
-        for i, (col, lab) in enumerate(panels):
-            ax = axes[i, j]
-            for k, xm in enumerate(xms):
-                g = d[d["x_max"] == xm].sort_values("rate_max")
-                if col not in g:
-                    continue
-                v = g[col].astype(float)
-                fin = np.isfinite(v)  # inf/NaN (failed fits) cannot go on a log axis
-                if col == "chi2_dof":
-                    fin &= (v > 0) & (v < 1e12)
-                g = g[fin]
-                ok = g["converged"].astype(bool)
-                err = g.get(f"{col}_err")
-                if err is not None:  # no error bar where it is undefined or dwarfs the value
-                    e = err.astype(float)
-                    err = e.where(np.isfinite(e) & (e < 10 * np.abs(g[col].astype(float))), np.nan)
-                off = 1 + 0.04 * (k - len(xms) / 2)  # spread the x_max curves apart a little
-                ax.errorbar(g["rate_max"][ok] * off, g[col][ok],
-                            None if err is None else err[ok].astype(float), fmt="o-", ms=4,
-                            color=f"C{k}", label=f"$x_{{max}}$={xm:g}")  # fmt: skip
-                ax.plot(g["rate_max"][~ok] * off, g[col][~ok], "o", mfc="none", color=f"C{k}")
-            ax.set_xscale("log")
-            if col == "chi2_dof":
-                ax.set_yscale("log")
-                ax.axhline(1, color="k", lw=0.6)
-            ax.set_ylabel(lab)
-            if i == len(panels) - 1:
-                ax.set_xlabel(r"$\dot\gamma_{max}$")
-        axes[0, j].set_title(f"{obs}, {model} form")
-    axes[0, 1].legend(fontsize=7)
-    return _save(fig, path)
+def _law_friction_phi(ax, fit, pts) -> None:
+    ax.errorbar(pts["phi"], pts["mu"], pts["mu_err"], fmt="o", ms=4, label="hard-core points")
+    pj, wn, mj, C = fit.params
+    ph = np.linspace(pts["phi"].min(), pj, 200)
+    fixed = " (fixed: scaling fit)" if "fixed at" in fit.message else ""
+    ax.plot(ph, mj + C * (pj - ph) ** wn, "k-",
+            label=f"fit: $\\phi_J$ = {pj:.5f}{fixed}, $\\omega\\nu$ = {wn:.2f} $\\pm$ "
+                  f"{fit.stderr[1]:.2f}")  # fmt: skip
+    ax.set(xlabel=r"$\phi$", ylabel=r"$\mu$", title="friction law, Eq. (32) (Fig. 16)")
+
+
+def _law_friction_rate(ax, fit, pts) -> None:
+    ax.errorbar(pts["rate"], pts["mu"], pts["mu_err"], fmt="o", ms=4, label=fit.rule)
+    h1, h2, w = fit.params
+    r = np.geomspace(pts["rate"].min(), pts["rate"].max(), 200)
+    ax.plot(r, h1 + h2 * r**w, "k-", label=f"fit: $\\omega/z$ = {w:.3f} $\\pm$ {fit.stderr[2]:.3f}")
+    v, e = paper.HARDCORE["omega_z_mu"]
+    ax.plot([], [], " ", label=f"paper: $\\omega/z$ = {v} $\\pm$ {e} at $\\phi$ = "
+                               f"{paper.HARDCORE['phi_mu']}")  # fmt: skip
+    rate_axis(ax, pts["rate"].unique())
+    phi = pts["phi"].iloc[0] if len(pts) else np.nan
+    ax.set(xlabel=r"$\dot\gamma$", ylabel=r"$\mu$",
+           title=rf"$\mu$ against rate at $\phi$ = {phi:.5g}, Eq. (38) (Fig. 14)")  # fmt: skip
 
 
 def fig_law(fit: LawFit, path) -> Path:
-    """Fig. 15 (I vs phi), Fig. 16 (mu vs phi, hard-core points) or Fig. 14 (mu vs rate)."""
-    fig, ax = plt.subplots(figsize=(5.5, 4))
-    pts = fit.points
-    ok = fit.converged and np.all(np.isfinite(fit.params))
-    if fit.law == "dilatancy":
-        ax.errorbar(pts["phi"], pts["I"], pts["I_err"], fmt="o", ms=4, label="hard-core points")
-        if ok:
-            pj, a, C = fit.params
-            # stop the curve a decade below the smallest measured I, not at I = 0
-            ph_end = pj - (0.1 * pts["I"].min() / C) ** a
-            ph = np.linspace(pts["phi"].min(), max(ph_end, pts["phi"].max()), 200)
-            ax.plot(ph, C * (pj - ph) ** (1 / a), "k-",
-                    label=f"$\\phi_J$={pj:.5f}, a={a:.3f}$\\pm${fit.stderr[1]:.3f}")  # fmt: skip
-        ax.set(yscale="log", xlabel=r"$\phi$", ylabel=r"$I = \dot\gamma/\sqrt{p}$",
-               title="dilatancy law (Fig. 15): a biased high (Sec. V D)")  # fmt: skip
-    elif fit.law == "friction_phi":
-        ax.errorbar(pts["phi"], pts["mu"], pts["mu_err"], fmt="o", ms=4, label="hard-core points")
-        if ok:
-            pj, wn, mj, C = fit.params
-            ph = np.linspace(pts["phi"].min(), pj, 200)
-            ax.plot(ph, mj + C * (pj - ph) ** wn, "k-",
-                    label=f"$\\phi_J$={pj:.5f}" + (" (fixed, scaling fit)" if "fixed at" in fit.message else "")
-                    + f", $\\omega\\nu$={wn:.2f}$\\pm${fit.stderr[1]:.2f}")  # fmt: skip
-        ax.set(xlabel=r"$\phi$", ylabel=r"$\mu$", title="friction law, Eq. (32) (Fig. 16)")
-    else:
-        ax.errorbar(pts["rate"], pts["mu"], pts["mu_err"], fmt="o", ms=4, label=fit.rule)
-        if ok:
-            h1, h2, w = fit.params
-            r = np.geomspace(pts["rate"].min(), pts["rate"].max(), 200)
-            ax.plot(r, h1 + h2 * r**w, "k-",
-                    label=f"$\\omega/z$={w:.3f}$\\pm${fit.stderr[2]:.3f}")  # fmt: skip
-        ax.set(xscale="log", xlabel=r"$\dot\gamma$", ylabel=r"$\mu$",
-               title=r"$\mu$ vs rate, Eq. (38) (Fig. 14)")  # fmt: skip
-    if not ok:
-        ax.text(0.05, 0.9, f"fit failed: {fit.message[:60]}", transform=ax.transAxes, fontsize=7,
-                color="red")  # fmt: skip
+    """Fig. 15 (I vs phi), Fig. 16 (mu vs phi, hard-core points) or Fig. 14 (mu vs rate); a law
+    the data do not determine raises :class:`FigureSkipped` (its points are in the report)."""
+    if not (fit.converged and np.all(np.isfinite(fit.params))):
+        phis = fit.points["phi"].nunique() if fit.points is not None and len(fit.points) else 0
+        raise FigureSkipped(f"{fit.law} law not determined by the data ({fit.n_points} hard-core "
+                            f"points at {phis} phi): {fit.message.split(';')[0]}")  # fmt: skip
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    draw = {"dilatancy": _law_dilatancy, "friction_phi": _law_friction_phi}
+    draw.get(fit.law, _law_friction_rate)(ax, fit, fit.points)
     ax.legend(fontsize=7)
-    return _save(fig, path)
+    return save(fig, path)
+
+
+def _per_point(df, o):
+    """Mean, error and realisation spread of ``o`` per (phi, rate) (several seeds -> one row)."""
+    g = df.groupby(["phi", "rate"])
+    out = g[o].agg(["mean", "min", "max", "count"]).reset_index()
+    # independent realisations: the error of their mean from their own errors
+    out["err"] = (g[f"{o}_err"].apply(lambda e: float(np.sqrt((e**2).sum())) / len(e))).to_numpy()
+    return out
+
+
+def _fss_panels(axes, table, companion, o, phis) -> int:
+    """One observable: both sizes against rate (top), their ratio (bottom); returns the largest
+    number of realisations at one state point."""
+    colors = plt.get_cmap("tab10")
+    most = 1
+    for i, phi in enumerate(phis):
+        a, b = (_per_point(d[np.isclose(d["phi"], phi, rtol=0, atol=1e-9)], o)
+                for d in (table, companion))  # fmt: skip
+        for d, mk, ls in ((a, "o", "-"), (b, "s", "--")):
+            axes[0].errorbar(d["rate"], d["mean"], d["err"], marker=mk, ls=ls, ms=4, color=colors(i),
+                             mfc="none" if mk == "s" else colors(i))  # fmt: skip
+            many = d["count"] > 1
+            if many.any():  # the spread of the realisations, where there are several
+                axes[0].vlines(d["rate"][many], d["min"][many], d["max"][many], color=colors(i),
+                               lw=4, alpha=0.25)  # fmt: skip
+            most = max(most, int(d["count"].max()) if len(d) else 1)
+        m = a.merge(b, on="rate", suffixes=("_n", "_4n"))
+        ratio = m["mean_4n"] / m["mean_n"]
+        err = ratio * np.hypot(m["err_4n"] / m["mean_4n"], m["err_n"] / m["mean_n"])
+        axes[1].errorbar(m["rate"], ratio, err, fmt="s-", ms=4, color=colors(i), mfc="none",
+                         label=f"$\\phi$ = {phi:g}")  # fmt: skip
+    return most
 
 
 def fig_finite_size(table, companion, path) -> Path:
-    """Fig. 17: p and sigma against rate at the companion table's phi, for both N."""
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
+    """Fig. 17: p and sigma against rate at the companion table's phi for both N (top) and the
+    ratio O(larger N) / O(smaller N) with its error (bottom), on a linear scale that shows a 20 %
+    difference."""
     phis = sorted(companion["phi"].unique())
-    colors = plt.get_cmap("tab10")
-    for ax, o in zip(axes, ("p", "sigma"), strict=True):
-        for i, phi in enumerate(phis):
-            for df, marker, ls in ((table, "o", "-"), (companion, "s", "--")):
-                d = df[np.isclose(df["phi"], phi, rtol=0, atol=1e-9)].sort_values("rate")
-                if d.empty:
-                    continue
-                n = int(d["N"].iloc[0])
-                ax.errorbar(d["rate"], d[o], yerr=d[f"{o}_err"], marker=marker, ls=ls, ms=4,
-                            color=colors(i), mfc="none" if marker == "s" else colors(i),
-                            label=f"phi={phi:g}, N={n}")  # fmt: skip
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("rate")
-        ax.set_ylabel(o)
-    axes[0].legend(fontsize=7)
-    fig.suptitle("finite-size check (Fig. 17)")
-    return _save(fig, path)
+    n0, n1 = int(table["N"].iloc[0]), int(companion["N"].iloc[0])
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.6), sharex="col",
+                             gridspec_kw={"height_ratios": (3, 2)})  # fmt: skip
+    most = 1
+    for j, o in enumerate(("p", "sigma")):
+        most = max(most, _fss_panels(axes[:, j], table, companion, o, phis))
+        axes[0, j].set(yscale="log", ylabel=o if o == "p" else r"$\sigma$")
+        axes[1, j].axhline(1, color="k", lw=0.7)
+        axes[1, j].set_ylabel(f"{o}(N = {n1}) / {o}(N = {n0})")
+        rate_axis(axes[1, j], companion["rate"].unique())
+        axes[1, j].set_xlabel(r"$\dot\gamma$")
+    kinds = [Line2D([], [], marker="o", color="k", ms=4, label=f"N = {n0} (filled, solid)"),
+             Line2D([], [], marker="s", ls="--", mfc="none", color="k", ms=4,
+                    label=f"N = {n1} (open, dashed)")]  # fmt: skip
+    axes[0, 0].legend(handles=kinds, fontsize=7)
+    axes[1, 1].legend(fontsize=7, ncol=2)
+    fig.suptitle(f"finite-size check (Fig. 17): N = {n1} against N = {n0}")
+    fig.tight_layout()
+    spread = ("one realisation per state point: no realisation spread to draw" if most == 1
+              else "bars: the range of the realisations at a state point")  # fmt: skip
+    caption(fig, f"Error bars: one standard error (Sokal's windowing); {spread}.")
+    return save(fig, path)
+
+
+def marked_fit(leading: dict, corrections: dict) -> Marked | None:
+    """The one phi_J a set of figures marks: the corrections fit of p where it is acceptable and
+    determines omega/z, else the leading fit of p (acceptable first), else none."""
+    c, lead = corrections.get("p"), leading.get("p")
+    for f in (c if c is not None and c.acceptable and c.correction_determined else None, lead):
+        if f is not None and f.converged:
+            return Marked.of(f)
+    return None
+
+
+def _scan_figures(out, scan, bootstrap_fits) -> list:
+    """(file, label, draw) of every scan figure of the forms the scan fitted."""
+    names = {"leading": ("04_06", "07", None), "corrections": ("09_10", "11", "12")}
+    jobs = []
+    for m in ("leading", "corrections"):
+        if m not in {f.model for f in scan.fits}:
+            continue
+        for n, which in zip(names[m], ("params", "exponents", "omega"), strict=True):
+            if n is not None:
+                name = f"fig{n}_scan_{m}{'' if which == 'params' else '_' + which}.png"
+                jobs.append((name, lambda n=name, m=m, w=which: fig_scan(
+                    scan, m, out / n, w, bootstrap_fits)))  # fmt: skip
+    return jobs
 
 
 def make_all(table, out: str | os.PathLike, *, leading: dict, corrections: dict, scan,
-             hardcore: dict | None) -> list[Path]:  # fmt: skip
-    """Write every figure into ``out``; returns the paths."""
+             hardcore: dict | None, bootstrap_fits=(), collapse_selection: str | None = None,
+             skipped: dict | None = None, also: dict | None = None) -> list[Path]:  # fmt: skip
+    """Write every figure that has something to show into ``out``; returns their paths.
+
+    ``leading`` are the collapse's fits (Fig. 5), ``corrections`` the corrections fits whose p
+    may mark phi_J (:func:`marked_fit`), ``bootstrap_fits`` the report's bootstrapped fits whose
+    intervals the scan figures draw. A figure that cannot be drawn goes into ``skipped`` (file
+    name -> why); without ``skipped`` one line on stderr says which and why (``also``: more
+    figures the caller could not even start, name -> why), and where the shipped campaign's
+    figures are."""
     out = Path(out)
-    cands = [f for f in (corrections.get("p"), leading.get("p")) if f is not None and f.converged]
-    best = cands[0] if cands else None
-    pj = best.value("phi_J") if best is not None else None
-    s = best.value("inv_znu") if best is not None else None
-    q = best.value("q") if best is not None else 0.4
-    paths = [
-        fig_sampling(table, out / "fig01_state_points.png", pj, s),
-        fig_raw(table, out / "fig02_raw_p_sigma.png", pj),
-        fig_raw(table, out / "fig03_bagnold.png", pj, bagnold=True),
-        fig_collapse(leading, table, out / "fig05_collapse_leading.png"),
-        fig_rate_dependence(table, out / "fig08_O_over_rate_q.png", q, pj),
-        fig_mu(table, out / "fig13_mu_vs_phi.png", pj),
-    ]
+    mk = marked_fit(leading, corrections)
+    jobs = [
+        ("fig01_state_points.png", lambda: fig_sampling(table, out / "fig01_state_points.png", mk)),
+        ("fig02_raw_p_sigma.png", lambda: fig_raw(table, out / "fig02_raw_p_sigma.png", mk)),
+        ("fig03_bagnold.png", lambda: fig_raw(table, out / "fig03_bagnold.png", mk, True)),
+        ("fig05_collapse_leading.png", lambda: fig_collapse(
+            leading, table, out / "fig05_collapse_leading.png", collapse_selection)),
+        ("fig08_O_over_rate_q.png", lambda: fig_rate_dependence(
+            table, out / "fig08_O_over_rate_q.png", mk)),
+        ("fig13_mu_vs_phi.png", lambda: fig_mu(table, out / "fig13_mu_vs_phi.png", mk)),
+    ]  # fmt: skip
     if scan is not None:
-        models = {f.model for f in scan.fits}
-        names = {"leading": ("04_06", "07", None), "corrections": ("09_10", "11", "12")}
-        for m in ("leading", "corrections"):
-            if m not in models:
-                continue
-            a, b, c = names[m]
-            paths.append(fig_scan(scan, m, out / f"fig{a}_scan_{m}.png", "params"))
-            paths.append(fig_scan(scan, m, out / f"fig{b}_scan_{m}_exponents.png", "exponents"))
-            if c:
-                paths.append(fig_scan(scan, m, out / f"fig{c}_scan_{m}_omega.png", "omega"))
-    if hardcore:
-        paths.append(fig_law(hardcore["friction_rate"], out / "fig14_mu_vs_rate.png"))
-        paths.append(fig_law(hardcore["dilatancy"], out / "fig15_dilatancy.png"))
-        paths.append(fig_law(hardcore["friction_phi"], out / "fig16_friction_phi.png"))
+        jobs += _scan_figures(out, scan, bootstrap_fits)
+    for law, name in (("friction_rate", "fig14_mu_vs_rate.png"), ("dilatancy",
+                      "fig15_dilatancy.png"), ("friction_phi", "fig16_friction_phi.png")):  # fmt: skip
+        if hardcore:
+            jobs.append((name, lambda law=law, name=name: fig_law(hardcore[law], out / name)))
+    paths, why = [], {}
+    for name, draw in jobs:
+        try:
+            paths.append(draw())
+        except FigureSkipped as exc:
+            why[name] = str(exc)
+    why.update(also or {})
+    if skipped is not None:
+        skipped.update(why)
+    elif why:
+        groups: dict = {}
+        for n, w in why.items():
+            groups.setdefault(w, []).append(n.split("_")[0])
+        print(f"{len(why)} of {len(jobs) + len(also or {})} figures not drawn, having nothing to show ("
+              + "; ".join(f"{', '.join(ns)}: {w}" for w, ns in groups.items())
+              + f"); the shipped campaign's figures, whose fits converge: {SHIPPED_FIGURES}*.png",
+              file=sys.stderr)  # fmt: skip
     return paths

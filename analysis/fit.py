@@ -4,6 +4,9 @@ The residuals are (O_model - O)/dO over the selected rows (:mod:`.lsq`), with th
 selection of note [39] (:mod:`.selection`); the result and its status fields are described in
 :mod:`.result`, resampling errors in :mod:`.bootstrap`.
 
+Rows: every fit applies the row rules of :mod:`.rows`; where the realisation term is active the
+result also carries the same fit without it (``FitResult.without``), both intervals quotable.
+
 Starting values: for the leading form a grid over (phi_J, 1/z nu) on which ln O = q ln rate + P(x)
 is *linear* in (q, a_n) and solved exactly; the best few distinct grid points start LM fits
 (multistart). The corrections form starts from the leading fit of the same window, with several
@@ -18,11 +21,22 @@ import numpy as np
 
 from . import lsq
 from .bootstrap import bootstrap_fit
+from .borrowed import borrowed_omega_z, omega_z_samples, with_borrowed_errors
 from .errors import AnalysisError
 from .models import make_model
-from .result import P_ACCEPT, RESOLVED_SIGMA, FitResult, unneeded_message, unresolved_message
+from .realisations import RealisationTerm
+from .result import (
+    MIN_RATES,
+    P_ACCEPT,
+    RESOLVED_SIGMA,
+    FitResult,
+    rows_warnings,
+    unneeded_message,
+    unresolved_message,
+)
+from .rows import RowRules, obs_window, under_size_rule
 from .selection import Trial, fit_with_selection, select, trial_rank, window_mask
-from .table import load_table, observable_data
+from .table import ObservableData, load_table, observable_data
 
 __all__ = ["FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
 
@@ -97,7 +111,12 @@ def grid_starts(data, ln_r, base, x_max, order, n_starts, fixed) -> list[np.ndar
 def _corrections_starts(model, lead: FitResult, data, ln_r, start) -> list[np.ndarray]:
     """From the leading fit: a_n refitted linearly at order1, b_0 by linear LS, b_n = 0."""
     phi_J, q, s = lead.value("phi_J"), lead.value("q"), lead.value("inv_znu")
-    sel = lead.selected if lead.selected.sum() > model.order1 + 2 else np.ones(len(data), bool)
+    same = lead.selected.size == len(data)  # a leading fit of other rows: start from all
+    sel = (
+        lead.selected
+        if same and lead.selected.sum() > model.order1 + 2
+        else np.ones(len(data), bool)
+    )
     phi, lr, O, err = data.phi[sel], ln_r[sel], data.value[sel], data.error[sel]
     _, a, _ = _linear_log_fit(phi, lr, np.log(O), O / err, phi_J, s, model.order1, q_fixed=q)
     x = (phi - phi_J) * np.exp(-s * lr)
@@ -160,6 +179,8 @@ def fit_scaling(
     workers: int | None = None,
     omega_z_from: FitResult | None = None,
     f2_prior: float | None = F2_PRIOR,
+    rows: RowRules | None = None,
+    progress=None,
 ) -> FitResult:
     """Fit ``observable`` (p or sigma) to Eq. (11)/(35), (18)/(36) or (47) in one data window.
 
@@ -168,36 +189,94 @@ def fit_scaling(
     ``fixed`` holds parameters at given values (e.g. q and inv_znu of a theory, App. B).
     ``leading`` may pass an existing leading fit of the same window to start the corrections fit.
     ``bootstrap`` > 0 replaces the covariance errors by those of that many parametric bootstrap
-    replicas (:mod:`.bootstrap`; ``seed``, ``workers`` processes, default all cores).
+    replicas (:mod:`.bootstrap`; ``seed``, ``workers`` processes, default all cores;
+    ``progress(done, total, label)`` hears of them).
     ``omega_z_from`` (corrections form): a converged corrections fit of a broader window whose
     omega/z this fit holds, with its distribution: each bootstrap replica takes one of that fit's
     bootstrap values of omega/z (or a Gaussian draw from its covariance error), so that the
     uncertainty of omega/z enters every interval (:func:`omega_z_note` says so on the result).
     ``f2_prior`` (corrections form): the width of the prior on f2's exponent (:data:`F2_PRIOR`;
-    None or 0: none, the plain least squares of the paper).
+    None or 0: none, the plain least squares of the paper). ``rows``: :mod:`.rows`, module doc.
     Invalid input raises :class:`AnalysisError`; numerical failure gives ``converged=False``.
     """
     table = load_table(table)
     _check_args(observable, rate_max, x_max, phi_min, phi_max, n_starts, bootstrap)
-    mdl = _model(model, order, order2, f2_prior, x_max)
+    rules = _same_rows_as(leading, RowRules() if rows is None else rows)
+    window = dict(rate_max=rate_max, x_max=x_max, phi_min=phi_min, phi_max=phi_max)
+    spec = _spec(model, order, order2, f2_prior, start, fixed, omega_z_from, observable=observable,
+                 window=window, leading=leading, n_starts=n_starts, drop_invalid=drop_invalid,
+                 max_iter=max_selection_iter)  # fmt: skip
+    table, unconverged = rules.converged(table, obs_window(table, window))
+    term = rules.term(table, observable)
+    res, kept, size = under_size_rule(table, rules.size, obs_window(table, window),
+                                      lambda rows: _point_fit(rows, term, spec), observable)  # fmt: skip
+    boot = dict(n=bootstrap, seed=seed, workers=workers, progress=progress)
+    out = _finish(res, boot, omega_z_from, "bootstrap")
+    if term.active and res.converged and rules.twin:  # the same rows, the runs' own errors alone
+        twin = _point_fit(kept, RealisationTerm(observable, (), None, "off"), spec)
+        out = replace(out, without=_finish(twin, boot, omega_z_from, "bootstrap without the "
+                                           "realisation term"))  # fmt: skip
+    return _with_rows(out, {"unconverged": unconverged, "finite_size": size}, term)
+
+
+def _same_rows_as(leading: FitResult | None, rules: RowRules) -> RowRules:
+    """The rules with the finite-size cut of ``leading`` (its A and 1/z), so that a corrections
+    or log fit started from a leading fit compares with it on the same rows."""
+    size = (leading.rows or {}).get("finite_size") if leading is not None else None
+    if not size or not size.get("active") or rules.size.inv_z is not None:
+        return rules
+    return replace(rules, size=replace(rules.size, inv_z=size["inv_z"], A=size["A"]))
+
+
+def _spec(model, order, order2, f2_prior, start, fixed, omega_z_from, **kw) -> dict:
+    """What every fit of fit_scaling's rows shares: the model, starts, held parameters (omega/z
+    taken from ``omega_z_from``), window and options."""
+    mdl = _model(model, order, order2, f2_prior, kw["window"]["x_max"])
     start, fixed = _known(mdl, start), _known(mdl, fixed)
     if omega_z_from is not None:
-        fixed = {**fixed, "omega_z": _borrowed_omega_z(mdl, omega_z_from, fixed)}
-    data = _observable_data(table, observable, mdl, drop_invalid)
-    window = dict(rate_max=rate_max, x_max=x_max, phi_min=phi_min, phi_max=phi_max)
-    free = np.array([n not in fixed for n in mdl.names])
-    ctx = dict(mdl=mdl, observable=observable, free=free, fixed=fixed, window=window, data=data)
-    lead_kw = dict(table=table, n_starts=n_starts, drop_invalid=drop_invalid, order=order)
-    res = _best_fit(ctx, start, leading, lead_kw, max_selection_iter)
+        fixed = {**fixed, "omega_z": borrowed_omega_z(mdl, omega_z_from, fixed)}
+    return dict(mdl=mdl, start=start, fixed=fixed, order=order, omega_z_from=omega_z_from, **kw)
+
+
+def _with_rows(out: FitResult, record: dict, term) -> FitResult:
+    """``out`` with its rows record (the realisation term over the rows it selected) and the
+    warnings the record calls for."""
+    used = out.data.take(out.selected) if out.selected.any() else out.data
+    record = {**record, "realisation": term.describe(used)}
+    return replace(out, rows=record, warnings=out.warnings + rows_warnings(record, out))
+
+
+def _point_fit(table, term, spec) -> FitResult:
+    """The fit of these rows with the realisation term ``term`` (no bootstrap)."""
+    mdl, obs = spec["mdl"], spec["observable"]
+    data = _observable_data(table, obs, mdl, spec["drop_invalid"])
+    if term.active:
+        data = term.apply(data)
+    free = np.array([n not in spec["fixed"] for n in mdl.names])
+    ctx = dict(mdl=mdl, observable=obs, free=free, fixed=spec["fixed"], window=spec["window"],
+               data=data)  # fmt: skip
+    lead_kw = dict(table=table, n_starts=spec["n_starts"], drop_invalid=spec["drop_invalid"],
+                   order=spec["order"], rows=RowRules.fixed(term))  # fmt: skip
+    res = _best_fit(ctx, spec["start"], spec["leading"], lead_kw, spec["max_iter"])
     if isinstance(res, str):
-        return _failed(res, **ctx)
-    if omega_z_from is None:
-        return bootstrap_fit(res, bootstrap, seed=seed, workers=workers) if bootstrap else res
-    res = _with_borrowed_errors(res, mdl, omega_z_from)
-    if not bootstrap:
+        return replace(_failed(res, **ctx), term=term)
+    if spec["omega_z_from"] is not None:
+        res = with_borrowed_errors(res, mdl, spec["omega_z_from"])
+    return replace(res, term=term)
+
+
+def _finish(res: FitResult, boot: dict, omega_z_from, label: str) -> FitResult:
+    """``res`` with its bootstrap, if one is asked for (a fit that did not converge says it was
+    skipped and why)."""
+    n = boot["n"]
+    if not n:
         return res
-    return bootstrap_fit(res, bootstrap, seed=seed, workers=workers,
-                         fixed_samples={"omega_z": _omega_z_samples(omega_z_from, bootstrap, seed)})  # fmt: skip
+    prog = None if boot["progress"] is None else (lambda d, t: boot["progress"](d, t, label))
+    fixed = None
+    if omega_z_from is not None and res.converged:
+        fixed = {"omega_z": omega_z_samples(omega_z_from, n, boot["seed"])}
+    return bootstrap_fit(res, n, seed=boot["seed"], workers=boot["workers"],
+                         fixed_samples=fixed, progress=prog)  # fmt: skip
 
 
 def _model(model: str, order, order2, f2_prior, x_max):
@@ -213,6 +292,9 @@ def _model(model: str, order, order2, f2_prior, x_max):
 
 
 def _observable_data(table, observable: str, mdl, drop_invalid: bool):
+    if len(table) == 0:  # every row left out by the row rules: a fit with no points, not a crash
+        empty = np.zeros(0)
+        return ObservableData(observable, empty, empty, empty, empty, 0, empty)
     data = observable_data(table, observable, drop_invalid=drop_invalid)
     if mdl.key == "log" and np.any(data.rate >= 1):
         raise AnalysisError("the log form Eq. (47) needs rate < 1 (|ln rate| > 0)")
@@ -242,52 +324,6 @@ def _best_fit(ctx: dict, start, leading, lead_kw, max_iter) -> FitResult | str:
         if res.converged and res.correction_resolved and res.correction_needed is False:
             res = replace(res, message=unneeded_message(res.correction_gain, "covariance"))
     return res
-
-
-def _with_borrowed_errors(res: FitResult, mdl, src: FitResult) -> FitResult:
-    """``res`` with omega/z held at ``src``'s: the covariance errors of omega/z (and of what is
-    derived from it) are the source fit's, and a note says so."""
-    iw, ew = mdl.names.index("omega_z"), src.error("omega_z")
-    stderr, cov = res.stderr.copy(), res.cov.copy()
-    stderr[iw], cov[iw, iw] = ew, ew**2
-    res = replace(res, stderr=stderr, cov=cov, warnings=res.warnings + (omega_z_note(src),))
-    if res.converged and res.correction_resolved is False:
-        res = replace(res, message=unresolved_message(res.value("omega_z"), ew, "covariance"))
-    return res
-
-
-def _borrowed_omega_z(mdl, src: FitResult, fixed: dict) -> float:
-    if mdl.key != "corrections":
-        raise AnalysisError("omega_z_from applies to the corrections form only")
-    if "omega_z" in fixed:
-        raise AnalysisError("omega_z is both fixed and taken from another fit")
-    if src.model != "corrections" or not src.converged or not np.isfinite(src.value("omega_z")):
-        raise AnalysisError(f"omega_z_from needs a converged corrections fit ({src.message})")
-    return src.value("omega_z")
-
-
-def _omega_z_samples(src: FitResult, n: int, seed: int) -> np.ndarray:
-    """The source fit's bootstrap values of omega/z, else n Gaussian draws from its error."""
-    if src.boot is not None:
-        col = src.boot.samples[:, src.boot.names.index("omega_z")]
-        col = col[np.isfinite(col)]
-        if col.size >= 2:
-            return col
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 13]))
-    return src.value("omega_z") + src.error("omega_z") * rng.standard_normal(n)
-
-
-def omega_z_note(src: FitResult) -> str:
-    """What a fit with omega/z taken from ``src`` says about it."""
-    lo, hi = src.interval("omega_z")
-    return (
-        f"omega/z held at {src.value('omega_z'):.3g} [{lo:.3g}, {hi:.3g}] ({src.errors}) from the "
-        f"corrections fit of {src.observable} at rate_max {src.rate_max}, x_max {src.x_max}; its "
-        "distribution enters the bootstrap intervals (with --bootstrap), not the covariance ones. "
-        "Measured on synthetic tables (narrow window rate_max 1e-5, omega/z from rate_max 1e-4): "
-        "the 68 % intervals covered the truth in 64-73 % of replicas with a strong correction and "
-        "in 65-75 % with a weak one (benchmarks/bench_analysis_coverage.py)"
-    )
 
 
 def _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_iter):
@@ -356,13 +392,13 @@ def _leading_starts(mdl, data, ln_r, base, start, fixed, n_starts, x_max):
 
 
 def _leading_of(mdl, data, start, fixed, window, lead_kw) -> FitResult:
-    """The leading fit of the same window that starts a corrections or log fit."""
+    """The leading fit of the same window (and rows) that starts a corrections or log fit."""
     return fit_scaling(
         lead_kw["table"], data.observable, "leading", **window,
         start={k: v for k, v in start.items() if k in _CORE},
         fixed={k: v for k, v in fixed.items() if k in _CORE},
         n_starts=lead_kw["n_starts"], drop_invalid=lead_kw["drop_invalid"],
-        order=(lead_kw["order"] if mdl.key == "log" else None),
+        order=(lead_kw["order"] if mdl.key == "log" else None), rows=lead_kw["rows"],
     )  # fmt: skip
 
 
@@ -421,6 +457,11 @@ def _result(t: Trial, *, mdl, observable, free, fixed, window, data) -> FitResul
         warnings.append(
             f"chi2_dof = {res.chi2_dof:.2f} (p-value {res.chi2_pvalue:.1e}): the form does not "
             "describe the data in this window (or the errors are underestimated)"
+        )
+    if ok and res.n_rates < MIN_RATES and not {"q", "inv_znu"} <= set(fixed):
+        warnings.append(
+            f"the fitted points hold {res.n_rates} rate(s): with q and 1/z nu free a fit needs "
+            f">= {MIN_RATES} (f1 absorbs what the exponents should say); not acceptable"
         )
     if ok and not (data.phi.min() <= th[0] <= data.phi.max()):
         warnings.append(f"phi_J = {th[0]:.5f} lies outside the phi range of the data")

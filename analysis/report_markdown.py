@@ -4,7 +4,8 @@
 :func:`render_summary` the README's Results table, each beside the paper's values
 (:mod:`.paper`). Each value is rounded to two significant digits of its error
 (:func:`fmt_interval`), so the text does not depend on the last bits of a platform's linear
-algebra.
+algebra; a fit that did not converge, whose parameters are undetermined, is printed without
+digits (``-`` in a table, "undetermined" for a hard-core law).
 """
 
 from __future__ import annotations
@@ -24,6 +25,10 @@ LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "
 # ----------------------------------------------------------------------------- cells
 
 
+#: an interval end beyond this (in the units of any scaling parameter) is shown as unbounded
+UNBOUNDED = 1e3
+
+
 def fmt_interval(d: dict | None) -> str:
     """'v [lo, hi]' rounded to two significant digits of the half width."""
     if not d or d.get("value") is None:
@@ -34,6 +39,8 @@ def fmt_interval(d: dict | None) -> str:
     dec = max(0, 1 - int(np.floor(np.log10(e))))
     if d.get("lo") is None:
         return f"{v:.{dec}f} ± {e:.{dec}f}"
+    if not abs(d["hi"]) < UNBOUNDED:  # the bootstrap ran off to where the data say nothing
+        return f"{v:.{dec}f} [{d['lo']:.{dec}f}, unbounded]"
     return f"{v:.{dec}f} [{d['lo']:.{dec}f}, {d['hi']:.{dec}f}]"
 
 
@@ -46,6 +53,8 @@ def _status(r) -> str:
         s = f"rejected: chi2 p-value {r['chi2_pvalue']:.1e} < {r['p_accept']:g}"
     elif not r["selection_settled"]:
         s = "rejected: the |x| selection did not settle"
+    elif r.get("n_rates") is not None and r["n_rates"] < r.get("min_rates", 0):
+        s = f"rejected: {r['n_rates']} rates with q and 1/znu free (needs {r['min_rates']})"
     else:
         s = "rejected: 1/znu <= 0"
     if r.get("omega_z") and r["omega_z"]["value"] is not None and r["omega_z"]["value"] <= 0:
@@ -107,6 +116,10 @@ def _vd(d, n) -> dict:
 
 
 def _law(d, names) -> str:
+    if not d.get("converged"):  # its parameters are nowhere in particular: no digits (issue 30)
+        why = (d.get("message") or "").split(";")[0]
+        return (f"{', '.join(LABELS.get(n, n) for n in names)} undetermined: the fit does not "
+                f"converge ({why}; n = {d['n_points']})")  # fmt: skip
     parts = []
     for n in names:
         v, e = d.get(n), d.get(f"{n}_err")

@@ -28,20 +28,27 @@ from . import paper
 from .errors import AnalysisError
 from .fit import fit_scaling
 from .hardcore import I_MAX, hardcore_analysis, hardcore_points
-from .result import P_ACCEPT
+from .result import MIN_RATES, P_ACCEPT
 from .scan import THRESHOLD_SIGMA, agreement_verdict, drift_verdict, scan, summarize
 from .table import load_table
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
-MIN_RATES = 3  # a window needs three rates to separate q from the scaling function
 DEFAULT_BOOTSTRAP = 100
 LEAD_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y")
 CORR_PARAMS = LEAD_PARAMS + ("omega_z", "omega_nu")
 PAPER_MATCH_FACTOR = 3.0  # a window of ours is compared with the paper's within this factor
-HARDCORE_FIGURES = (("friction_rate", "Fig. 14", "fig14_mu_vs_rate.png"),
-                    ("dilatancy", "Fig. 15", "fig15_dilatancy.png"),
-                    ("friction_phi", "Fig. 16", "fig16_friction_phi.png"))  # fmt: skip
+#: the paper's name of each figure file, for the list of those not drawn
+FIGURE_LABELS = {"fig01_state_points.png": "Fig. 1", "fig02_raw_p_sigma.png": "Fig. 2",
+                 "fig03_bagnold.png": "Fig. 3", "fig05_collapse_leading.png": "Fig. 5",
+                 "fig08_O_over_rate_q.png": "Fig. 8", "fig13_mu_vs_phi.png": "Fig. 13",
+                 "fig04_06_scan_leading.png": "Figs. 4, 6",
+                 "fig07_scan_leading_exponents.png": "Fig. 7",
+                 "fig09_10_scan_corrections.png": "Figs. 9, 10",
+                 "fig11_scan_corrections_exponents.png": "Fig. 11",
+                 "fig12_scan_corrections_omega.png": "Fig. 12",
+                 "fig14_mu_vs_rate.png": "Fig. 14", "fig15_dilatancy.png": "Fig. 15",
+                 "fig16_friction_phi.png": "Fig. 16"}  # fmt: skip
 FSS_FIGURE = "fig17_finite_size.png"
 #: the paper's figures the report does not draw, and why
 NOT_DRAWN = {
@@ -90,18 +97,35 @@ def _fit_record(f, names, command) -> dict:
         "chi2_dof": _num(f.chi2_dof), "chi2_pvalue": _num(f.chi2_pvalue),
         "n_points": int(f.n_points), "errors": f.errors, "message": f.message,
         "selection_settled": bool(f.selection_settled), "p_accept": P_ACCEPT,
+        "n_rates": int(f.n_rates) if f.converged else None, "min_rates": MIN_RATES,
         "command": command,
     }  # fmt: skip
     if f.model == "corrections":
         rec["correction_resolved"] = f.correction_resolved
         rec["correction_needed"] = f.correction_needed
         rec["correction_determined"] = f.correction_determined
-    for n in names:
-        v = f.value(n)
+    for n in names:  # a fit that did not converge determines nothing: no digits (issue 30)
+        v = f.value(n) if f.converged else np.nan
         lo, hi = f.interval(n) if f.converged else (np.nan, np.nan)
         rec[n] = {"value": _num(v), "lo": _num(lo), "hi": _num(hi),
                   "err": _num(f.error(n)) if f.converged else None}  # fmt: skip
     return rec
+
+
+def _law_record(law) -> dict:
+    """A hard-core law as ``bagnold-analysis hardcore`` gives it, without the digits of a law
+    that did not converge: where the fit fails (a flat valley, a singular Jacobian) its
+    parameters land anywhere along the valley, differently on another CPU, and say nothing;
+    they are null and listed as ``undetermined``."""
+    d = law.to_dict()
+    if law.converged:
+        return d
+    gone = [n for n in (*law.names, *law.derived) if d.get(n) is not None]
+    for n in gone:
+        d[n] = d[f"{n}_err"] = None
+    d["chi2_dof"] = None
+    d["undetermined"] = list(law.names) + list(law.derived)
+    return d
 
 
 def _paper_leading(obs, rm) -> dict | None:
@@ -227,37 +251,54 @@ def hardcore_numbers(table, table_arg) -> dict:
     out = {"determined": True, "command": cmd, "phi_J_scaling": _num(pj),
            "phi_J_scaling_source": pj_source, "errors": "covariance"}  # fmt: skip
     for k, v in res.items():
-        out[k] = v.to_dict()
+        out[k] = _law_record(v)
     out["phi_mu"] = float(res["friction_rate"].points["phi"].iloc[0]) if len(
         res["friction_rate"].points) else None  # fmt: skip
     return out, res
 
 
-def draw_figures(table, out, lead_kw, hc, scan_res) -> tuple[list[str], dict]:
-    """make_all with the collapse of the narrowest window with enough points (as the paper's
-    Fig. 5 and ``bagnold-analysis figures``)."""
-    from .figures import fig_law, make_all  # matplotlib-heavy: only where figures are drawn
+def _narrowest_acceptable(fits, obs, determined=False):
+    """The acceptable fit of ``obs`` with the smallest rate_max (for the corrections form, one
+    that determines omega/z), as the README's Results table picks it; None if there is none."""
+    ok = [f for f in fits if f.observable == obs and f.acceptable and f.rate_max is not None
+          and (not determined or f.correction_determined)]  # fmt: skip
+    return min(ok, key=lambda f: f.rate_max) if ok else None
 
-    leading, corr = {}, {}
+
+def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=(), corr_fits=()):
+    """make_all with the collapse (Fig. 5) of the narrowest acceptable window of each observable,
+    the fit the README's Results table quotes (where none is acceptable, the narrowest window
+    with enough points, as ``bagnold-analysis figures``), its phi_J marked on every figure, and
+    the bootstrap intervals of ``lead_fits`` and ``corr_fits`` on the scan figures. Returns the
+    file names drawn and the paper's figures not drawn, with why."""
+    from .figures import make_all  # matplotlib-heavy: only where figures are drawn
+
+    leading, corr, selection = {}, {}, []
     for obs in ("p", "sigma"):
-        broad = fit_scaling(table, obs, "leading", **lead_kw)
-        corr[obs] = fit_scaling(table, obs, "corrections", leading=broad, **lead_kw)
-        rm = collapse_rate_max(table, broad, obs) if broad.converged else None
-        leading[obs] = broad if rm is None else fit_scaling(
-            table, obs, "leading", rate_max=rm, **{**lead_kw, "x_max": COLLAPSE_X_MAX})  # fmt: skip
-    paths = make_all(table, out, leading=leading, corrections=corr, scan=scan_res, hardcore=None)
+        f = _narrowest_acceptable(lead_fits, obs)
+        if f is None:
+            broad = fit_scaling(table, obs, "leading", **lead_kw)
+            rm = collapse_rate_max(table, broad, obs) if broad.converged else None
+            f = broad if rm is None else fit_scaling(
+                table, obs, "leading", rate_max=rm, **{**lead_kw, "x_max": COLLAPSE_X_MAX})  # fmt: skip
+            selection.append(f"{obs}: no acceptable window; the narrowest with enough points")
+        else:
+            selection.append("the narrowest acceptable window of the report (the README's Results "
+                             "table quotes it)")  # fmt: skip
+        leading[obs] = f
+        c = _narrowest_acceptable(corr_fits, obs, determined=True)
+        if c is not None:
+            corr[obs] = c
+    skipped: dict = {}
+    paths = make_all(table, out, leading=leading, corrections=corr, scan=scan_res, hardcore=hc,
+                     bootstrap_fits=tuple(lead_fits) + tuple(corr_fits),
+                     collapse_selection="; ".join(dict.fromkeys(selection)),
+                     skipped=skipped)  # fmt: skip
     not_drawn = dict(NOT_DRAWN)
     if hc is None:
         not_drawn["Figs. 14-16"] = "no point of the table is in the hard-core limit"
-        return [Path(p).name for p in paths], not_drawn
-    for law, fig, name in HARDCORE_FIGURES:
-        f = hc[law]
-        if f.converged:  # a law the data cannot fit is not drawn: its points alone are in the text
-            paths.append(fig_law(f, Path(out) / name))
-        else:
-            phis = f.points["phi"].nunique() if f.points is not None and len(f.points) else 0
-            not_drawn[fig] = (f"{law} law not determined by the data ({f.n_points} hard-core "
-                              f"points at {phis} phi): {f.message.split(';')[0]}")  # fmt: skip
+    for name, why in skipped.items():
+        not_drawn[FIGURE_LABELS.get(name, name)] = why
     return [Path(p).name for p in paths], not_drawn
 
 
@@ -268,9 +309,10 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
     finite-size check against that companion table (Fig. 17)."""
     table = load_table(table_path)
     table_arg = table_arg or str(table_path)
-    sc, lead_fits, _ = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
-                                       workers=workers, corrections=corrections)  # fmt: skip
-    ref = next((f for f in reversed(lead_fits[: len(sc["rate_max_grid"])]) if f.converged), None)
+    sc, lead_fits, corr_fits = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
+                                               workers=workers, corrections=corrections)  # fmt: skip
+    # the narrowest acceptable leading window of p: the phi_J the README's table quotes
+    ref = next((f for f in reversed(lead_fits[: len(sc["rate_max_grid"])]) if f.acceptable), None)
     phi_J_ref = ref.value("phi_J") if ref is not None else float(np.median(table["phi"]))
     hc, hc_res = hardcore_numbers(table, table_arg)
     nums = {
@@ -280,7 +322,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
         "n_phi": int(table["phi"].nunique()),
         "bootstrap": int(bootstrap), "seed": int(seed), "x_max": X_MAX, **sc,
         "bagnold": {**bagnold_numbers(table, phi_J_ref),
-                    "phi_J_from": "leading fit of p at the smallest converged rate_max"},
+                    "phi_J_from": "leading fit of p at the smallest acceptable rate_max"},
         "hardcore": hc,
     }  # fmt: skip
     if with_scan:
@@ -293,9 +335,8 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
     if out is not None:
         lead_kw = dict(x_max=X_MAX, phi_min=sc["phi_window"][0], phi_max=sc["phi_window"][1],
                        drop_invalid=True)  # fmt: skip
-        names, not_drawn = draw_figures(
-            table, out, lead_kw, hc_res, scan_res if with_scan else None
-        )
+        names, not_drawn = draw_figures(table, out, lead_kw, hc_res,
+                                        scan_res if with_scan else None, lead_fits, corr_fits)  # fmt: skip
         if fss is not None:
             from .figures import fig_finite_size  # matplotlib-heavy (see draw_figures)
 

@@ -4,8 +4,9 @@ Status fields, each meaning one thing:
 
 * ``converged``: the optimiser found a minimum with a finite, non-singular Jacobian (and the
   iterated selection of note [39] ended, stable or cycling); a converged fit always has errors.
-* ``acceptable``: converged, the chi^2 p-value is at least ``P_ACCEPT``, the selection settled and
-  1/z nu > 0: the form describes the data in this window within their errors.
+* ``acceptable``: converged, the chi^2 p-value is at least ``P_ACCEPT``, the selection settled,
+  1/z nu > 0 and, with free exponents, at least ``MIN_RATES`` rates among the points: the form
+  describes the data in this window within their errors, and the exponents are its own.
 * ``correction_resolved`` (corrections form only): omega/z > ``RESOLVED_SIGMA`` times its error.
 * ``correction_needed`` (corrections form with the leading fit of the same window): the
   corrections form describes the window's data better than the leading form, its chi2_dof lower
@@ -24,7 +25,15 @@ Status fields, each meaning one thing:
 
 Errors are ``"covariance"`` ((J^T J)^-1 of the best fit, linear propagation to the exponents) or,
 after :func:`.bootstrap.bootstrap_fit`, ``"bootstrap"``: the central 68 % of the parametric
-bootstrap replicas as ``X_lo``, ``X_hi`` and the half width ``X_err``.
+bootstrap replicas as ``X_lo``, ``X_hi`` and the half width ``X_err``; ``"none"`` for a fit that
+did not converge (a bootstrap asked of it is skipped, and ``bootstrap_skipped`` says why).
+
+Beside the statistical interval a fit carries what its rows were (``rows``: the rows left out
+for unconverged errors and for finite size, and the realisation term, :mod:`.rows`), the same fit
+without the realisation term where that term is active (``without``), the spread over analysis
+choices where :func:`.systematics.with_systematics` measured it (``systematics``), and, where a
+central value lies outside its own 68 % interval, the modes of its replicas
+(:meth:`FitResult.multimodal`): such a parameter has no single interval to quote.
 """
 
 from __future__ import annotations
@@ -35,9 +44,14 @@ import numpy as np
 from scipy import stats
 
 from .exponents import derived_exponents, derived_with_gradients
+from .rows import describe_excluded, describe_rates
 from .table import ObservableData
 
 P_ACCEPT = 0.01  # chi2 p-value below this: the form (or the errors) fail in this window
+#: with free exponents a fit needs this many distinct rates: with two, f1 absorbs what q and
+#: 1/z nu should say (a synthetic N = 256 grid at 1e-3 and 3e-4: phi_J = 0.857 +- 0.005, truth
+#: 0.842, at chi2/dof 0.24; the shipped table's rate_max 1e-4 under the finite-size rule)
+MIN_RATES = 3
 RESOLVED_SIGMA = 2.0  # omega/z this many errors above 0: the correction to scaling is resolved
 #: the corrections form is needed where its chi2_dof is below the leading fit's by more than this
 #: many sqrt(2/dof). Measured on coverage.py's tables, narrow window: strong correction 1.7-3.6
@@ -85,6 +99,11 @@ class FitResult:
     #: end points of the start search other than the best: distinct minima (corrections form,
     #: another omega/z) from which every bootstrap replica starts too (:mod:`.bootstrap`)
     rivals: tuple = field(default=(), repr=False)
+    term: object = field(default=None, repr=False)  # the :class:`.realisations.RealisationTerm`
+    rows: dict = field(default_factory=dict, repr=False)  # what the row rules did (.rows)
+    without: object = field(default=None, repr=False)  # the same fit without the realisation term
+    systematics: dict | None = field(default=None, repr=False)  # .systematics.with_systematics
+    bootstrap_skipped: str | None = None  # why a bootstrap asked for was not run
 
     @property
     def dof(self) -> int:
@@ -99,13 +118,22 @@ class FitResult:
         return float(stats.chi2.sf(self.chi2, self.dof)) if self.dof > 0 else np.nan
 
     @property
+    def n_rates(self) -> int:
+        """Distinct rates among the fitted points."""
+        if self.data is None or not self.selected.any():
+            return 0
+        return int(np.unique(self.data.rate[self.selected]).size)
+
+    @property
     def acceptable(self) -> bool:
-        """Converged, p-value >= P_ACCEPT, selection settled and 1/z nu > 0."""
+        """Converged, p-value >= P_ACCEPT, selection settled, 1/z nu > 0 and, with q or 1/z nu
+        free, at least MIN_RATES distinct rates among the points."""
         return bool(
             self.converged
             and self.selection_settled
             and self.chi2_pvalue >= P_ACCEPT
             and self.value("inv_znu") > 0
+            and (self.n_rates >= MIN_RATES or {"q", "inv_znu"} <= set(self.fixed))
         )
 
     @property
@@ -155,7 +183,24 @@ class FitResult:
 
     @property
     def errors(self) -> str:
-        return "covariance" if self.boot is None else "bootstrap"
+        if self.boot is not None:
+            return "bootstrap"
+        return "covariance" if self.converged else "none"
+
+    def multimodal(self) -> dict:
+        """name -> its modes, for each parameter or exponent whose central value lies outside
+        its own 68 % interval (bootstrap fits only): the replicas then fall into separate groups
+        (:func:`modes`) and the quotable result is those groups, not an interval."""
+        if self.boot is None or not self.converged:
+            return {}
+        out = {}
+        for name in self.names + DERIVED:
+            v, (lo, hi) = self.value(name), self.interval(name)
+            if not (np.isfinite(v) and np.isfinite(lo) and np.isfinite(hi)) or lo <= v <= hi:
+                continue
+            col = self.boot.samples[:, self.boot.names.index(name)]
+            out[name] = {"value": float(v), "lo": float(lo), "hi": float(hi), "modes": modes(col)}
+        return out
 
     def value(self, name: str) -> float:
         if name in self.names:
@@ -227,11 +272,32 @@ class FitResult:
             target[f"{n}_lo"], target[f"{n}_hi"] = _num(lo), _num(hi)
         out.update(self._status_dict())
         out["coefficients"] = coeffs
+        out.update(self._rows_dict())
         return out
+
+    def _rows_dict(self) -> dict:
+        """The rows record, the intervals without the realisation term, the systematic spread
+        and the multimodal parameters (module doc)."""
+        w = self.without
+        without = None
+        if w is not None:
+            without = {"errors": w.errors, "converged": w.converged}
+            for n in _SHARED + ("omega_z", "omega_nu"):
+                if n in self.names + DERIVED and w.converged:
+                    lo, hi = w.interval(n)
+                    without[n] = {"value": _num(w.value(n)), "lo": _num(lo), "hi": _num(hi)}
+        return {
+            "rows": self.rows,
+            "realisation_term": realisation_status(self.rows),
+            "without_realisation": without,
+            "systematic": self.systematics,
+            "multimodal": self.multimodal(),
+            "bootstrap_skipped": self.bootstrap_skipped,
+        }
 
     def _status_dict(self) -> dict:
         b = self.boot
-        return dict(
+        return dict(n_rates=self.n_rates, min_rates=MIN_RATES,
             chi2=_num(self.chi2), dof=self.dof, chi2_dof=_num(self.chi2_dof),
             chi2_pvalue=_num(self.chi2_pvalue), p_accept=P_ACCEPT, n_points=self.n_points,
             converged=self.converged, acceptable=self.acceptable,
@@ -247,6 +313,76 @@ class FitResult:
             profile=None if self.profile is None else self.profile.summary(),
             spans_leading=self.spans_leading,
         )  # fmt: skip
+
+
+MODE_MIN_WEIGHT = 0.15  #: a mode holds at least this fraction of the replicas
+
+
+def modes(samples) -> list[dict]:
+    """The modes of replica values: peaks of a Gaussian kernel density (0.7 of Silverman's
+    bandwidth, which over-smooths two separate groups) holding at least MODE_MIN_WEIGHT of the
+    replicas each, as value, weight and the range of their replicas."""
+    x = np.asarray(samples, float)
+    x = x[np.isfinite(x)]
+    if x.size < 10 or np.ptp(x) == 0:
+        return [{"value": float(np.median(x)), "weight": 1.0}] if x.size else []
+    kde = stats.gaussian_kde(x, bw_method=lambda k: 0.7 * k.silverman_factor())
+    grid = np.linspace(x.min(), x.max(), 512)
+    d = kde(grid)
+    peaks = [i for i in range(len(d)) if (i == 0 or d[i] > d[i - 1]) and
+             (i == len(d) - 1 or d[i] >= d[i + 1])]  # fmt: skip
+    cuts = [grid[0] - 1] + [grid[a + int(np.argmin(d[a:b + 1]))]
+                            for a, b in zip(peaks[:-1], peaks[1:], strict=True)] + [grid[-1] + 1]  # fmt: skip
+    out = []
+    for i, p in enumerate(peaks):
+        inside = (x > cuts[i]) & (x <= cuts[i + 1])
+        w = float(inside.mean())
+        if w >= MODE_MIN_WEIGHT:
+            out.append({"value": float(grid[p]), "weight": w,
+                        "range": [float(x[inside].min()), float(x[inside].max())]})  # fmt: skip
+    return out
+
+
+def realisation_status(rows: dict) -> str:
+    """'measured', 'partly measured', 'assumed', 'unmeasured' or 'off' (from a rows record)."""
+    r = rows.get("realisation") if rows else None
+    if not r or r.get("source") == "off":
+        return "off"
+    n = r["rows"]
+    if n["unmeasured"] == 0 and n["assumed"] == 0:
+        return "measured" if n["measured"] + n["carried"] else "unmeasured"
+    if n["measured"] + n["carried"] == 0:
+        return "assumed" if n["assumed"] else "unmeasured"
+    return "partly measured"
+
+
+def rows_warnings(rows: dict, fit: FitResult) -> tuple:
+    """What the row rules left out or could not measure, as warnings (see :mod:`.rows`)."""
+    out = []
+    u = rows["unconverged"]
+    if u["n"]:
+        out.append(f"{u['n']} row(s) with errors_converged = False left out "
+                   f"({describe_excluded(u['at'])}); --include-unconverged keeps them")  # fmt: skip
+    f = rows["finite_size"]
+    if f.get("note"):
+        out.append(f["note"])
+    elif f["n"]:
+        out.append(
+            f"the finite-size rule L/xi >= {f['c']:g} (xi = A rate^(-1/z), {f['A_source']}; "
+            f"1/z = {f['inv_z']:.3g} from {f['inv_z_source']}) left out {f['n']} row(s) of this "
+            f"window: {describe_excluded(f['at'])}; --min-l-over-xi 0 keeps them"
+        )
+    r = rows["realisation"]
+    n = r["rows"]
+    if n["unmeasured"]:
+        out.append(
+            f"realisation term unmeasured for {n['unmeasured']} of {sum(n.values())} fitted rows "
+            f"({describe_rates(r['unmeasured_at'])}): no state point of that N and rate range "
+            "has two seeds, so the intervals there count the runs' own errors only (four N = 1024 "
+            "realisations spread by 15-39 % near phi_J at 1e-5, MODEL.md); give "
+            "--realisation-from TABLE or --realisation-scatter REL"
+        )
+    return tuple(out)
 
 
 def with_derived(theta: np.ndarray, names: tuple) -> np.ndarray:

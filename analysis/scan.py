@@ -18,7 +18,8 @@ four.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -26,6 +27,8 @@ import pandas as pd
 from .bootstrap import bootstrap_fit
 from .errors import AnalysisError
 from .fit import F2_PRIOR, FitResult, fit_scaling
+from .result import realisation_status
+from .rows import RowRules
 from .table import load_table
 
 DEFAULT_X_MAX = (0.15, 0.2, 0.3, 0.4)
@@ -57,6 +60,11 @@ class ScanResult:
         for f in self.fits:
             d = f.to_dict()
             d.pop("coefficients")
+            rec = d.pop("rows") or {}
+            d["left_out_finite_size"] = (rec.get("finite_size") or {}).get("n")
+            d["left_out_unconverged"] = (rec.get("unconverged") or {}).get("n")
+            for k in ("without_realisation", "systematic", "multimodal"):
+                d[k] = json.dumps(d[k], allow_nan=False) if d[k] else ""
             d["warnings"] = "; ".join(d["warnings"])
             d["fixed"] = ",".join(d["fixed"])
             rows.append(d)
@@ -74,6 +82,13 @@ def _value_err(f: FitResult, name: str):
 def _errors_kind(fits) -> str:
     kinds = sorted({getattr(f, "errors", "covariance") for f in fits})
     return "+".join(kinds) if kinds else "none"
+
+
+def errors_statement(fits) -> str:
+    """Which errors a verdict rests on: their kind and the realisation term's status."""
+    fits = [f for f in fits if f.converged]
+    terms = sorted({realisation_status(f.rows) for f in fits})
+    return f"{_errors_kind(fits)} errors, realisation term {'/'.join(terms) or 'off'}"
 
 
 def drift_verdict(fits, threshold: float = THRESHOLD_SIGMA) -> list[dict]:
@@ -142,8 +157,11 @@ def agreement_verdict(fits, threshold: float = THRESHOLD_SIGMA) -> list[dict]:
     return out
 
 
-def summarize(drift: list[dict], agree: list[dict], threshold: float) -> list[str]:
-    """Plain sentences: per model and observable, which parameters drift; p vs sigma."""
+def summarize(
+    drift: list[dict], agree: list[dict], threshold: float, errors: str = ""
+) -> list[str]:
+    """Plain sentences: per model and observable, which parameters drift; p vs sigma.
+    ``errors``: :func:`errors_statement` of the fits, quoted in the first line."""
     lines = []
     used = [d for d in drift if d.get("rate_max")]
     if used:
@@ -152,7 +170,7 @@ def summarize(drift: list[dict], agree: list[dict], threshold: float) -> list[st
         lines.append(
             f"verdicts rest on the converged windows rate_max = {', '.join(f'{r:g}' for r in rms)}"
             f" and x_max = {', '.join(f'{x:g}' for x in xms)}, with "
-            f"{'/'.join(sorted({d['error_kind'] for d in used}))} errors"
+            + (errors or f"{'/'.join(sorted({d['error_kind'] for d in used}))} errors")
         )
     keyset = sorted({(d["model"], d["observable"]) for d in drift})
     for model, obs in keyset:
@@ -228,6 +246,8 @@ def scan(
     seed: int = 0,
     workers: int | None = None,
     f2_prior: float | None = F2_PRIOR,
+    rows: RowRules | None = None,
+    progress=None,
 ) -> ScanResult:
     """Fit every (observable, model, rate_max, x_max) and state drift and agreement verdicts.
 
@@ -235,7 +255,9 @@ def scan(
     start from the leading fit of the same window (Sec. V B, App. B), computed once and shared.
     ``order``/``order2`` apply to the model they name only when a single model is scanned.
     ``bootstrap`` > 0 gives every fit bootstrap errors (seed ``seed`` + the fit's index), so the
-    drift and agreement verdicts rest on them. ``f2_prior``: as for :func:`.fit.fit_scaling`.
+    drift and agreement verdicts rest on them (and say which errors they used, with the
+    realisation term's status). ``f2_prior``, ``rows``: as for :func:`.fit.fit_scaling`.
+    ``progress(done, total, label)``: after each window's fits and each fit's bootstrap.
     """
     table = load_table(table)
     for m in models:
@@ -245,22 +267,37 @@ def scan(
     xms = [None if x is None else float(x) for x in x_max]
     if not rms or not xms:
         raise AnalysisError("scan needs at least one rate_max and one x_max")
+    windows = [(obs, xm, rm) for obs in observables for xm in xms
+               for rm in sorted(rms, reverse=True)]  # fmt: skip
     fits = []
-    for obs in observables:
-        for xm in xms:
-            for rm in sorted(rms, reverse=True):
-                kw = dict(rate_max=rm, x_max=xm, phi_min=phi_min, phi_max=phi_max,
-                          drop_invalid=drop_invalid)  # fmt: skip
-                fits += _window_fits(table, obs, models, kw, order, order2, fixed, f2_prior)
+    for k, (obs, xm, rm) in enumerate(windows):
+        kw = dict(rate_max=rm, x_max=xm, phi_min=phi_min, phi_max=phi_max,
+                  drop_invalid=drop_invalid, rows=rows)  # fmt: skip
+        fits += _window_fits(table, obs, models, kw, order, order2, fixed, f2_prior)
+        if progress is not None:
+            progress(k + 1, len(windows), "scan windows")
     if bootstrap:
-        fits = [bootstrap_fit(f, bootstrap, seed=seed + i, workers=workers)
+        fits = [_bootstrapped(f, bootstrap, seed + i, workers, progress, i, len(fits))
                 for i, f in enumerate(fits)]  # fmt: skip
+    return ScanResult(tuple(fits), verdicts(fits, threshold))
+
+
+def verdicts(fits, threshold: float = THRESHOLD_SIGMA) -> dict:
+    """The one drift verdict and the p/sigma agreement of a set of fits, with the errors they
+    rest on named (:func:`errors_statement`)."""
     drift = drift_verdict(fits, threshold)
     agree = agreement_verdict(fits, threshold)
-    verdict = {
-        "threshold_sigma": threshold,
-        "summary": summarize(drift, agree, threshold),
-        "drift": drift,
-        "agreement": agree,
-    }
-    return ScanResult(tuple(fits), verdict)
+    errors = errors_statement(fits)
+    return {"threshold_sigma": threshold, "errors": errors,
+            "summary": summarize(drift, agree, threshold, errors), "drift": drift,
+            "agreement": agree}  # fmt: skip
+
+
+def _bootstrapped(f: FitResult, n, seed, workers, progress, i, total) -> FitResult:
+    """A scan fit (and its twin without the realisation term) with bootstrap errors."""
+    out = bootstrap_fit(f, n, seed=seed, workers=workers)
+    if f.without is not None:
+        out = replace(out, without=bootstrap_fit(f.without, n, seed=seed, workers=workers))
+    if progress is not None:
+        progress(i + 1, total, "scan bootstraps")
+    return out

@@ -11,6 +11,10 @@ Two kinds of scaling function are offered:
 * ``"log"``: exactly the logarithmic form of App. B, Eq. (47), with f of Eq. (35) (coefficients
   ``a_p``/``a_sigma``) and the exponents ``c1``, ``c2`` of ``TruthParameters``; no omega/z term.
 
+:func:`realistic_table` adds what a real campaign has and the scaling forms do not: realisations
+as an axis (a realisation scatter, two seeds near phi_J) and a finite-size correction
+O_N = O_inf (1 + c exp(-L/xi)), on a grid like the shipped N = 1024 campaign (issue 27).
+
 The default parameters are deliberately *not* the paper's Table I.
 """
 
@@ -22,6 +26,7 @@ import numpy as np
 import pandas as pd
 
 from . import paper
+from .finite_size import AREA_PER_DISK
 from .models import corrections_form, log_form, scaling_variable
 
 RATES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8)
@@ -146,3 +151,100 @@ def synthetic_table(
     df["N"] = paper.N
     df["strain"] = np.clip(10.0 * (rate / 1e-5) ** 0.3, 0.5, 30.0)
     return df.sort_values(["phi", "rate"]).reset_index(drop=True)
+
+
+# ----------------------------------------------------------------------------- realisations, N
+
+
+#: truth without a correction to scaling (f2 = 0): the leading form contains it exactly
+LEADING_TRUTH = TruthParameters(b_p=(0.0, 0.0, 0.0, 0.0), b_sigma=(0.0, 0.0, 0.0, 0.0))
+#: a campaign like the shipped one: N = 1024, rates 1e-3 .. 1e-6, the phi window narrowing
+CAMPAIGN_RATES = (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
+CAMPAIGN = Sampling(rates=CAMPAIGN_RATES, phi_min=0.826, phi_max=0.858, coarse_step=0.002,
+                    fine_step=0.001, fine_halfwidth=0.004, rel_err_fast=0.005,
+                    rel_err_slow=0.02)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FiniteSize:
+    """O_N = O_inf (1 + amplitude exp(-L/xi)), xi = A rate^(-1/z), 1/z = (1/z nu) nu_true: the
+    finite-size form issue 27 names (L of :func:`.finite_size.box_side`; lengths in d_s)."""
+
+    amplitude: float = 0.3
+    A: float = 0.3
+    nu: float = 1.15
+
+
+@dataclass(frozen=True)
+class Realisations:
+    """Relative realisation scatter s(rate) = s_ref (rate/rate_ref)^(-slope), at most s_max; the
+    state points with |x_true| <= x_multi get ``n_seeds`` seeds, the others one."""
+
+    s_ref: float = 0.03
+    rate_ref: float = 1e-4
+    slope: float = 0.2
+    s_max: float = 0.3
+    n_seeds: int = 2
+    x_multi: float = 0.3
+
+    def scatter(self, rate) -> np.ndarray:
+        return np.minimum(self.s_ref * (np.asarray(rate, float) / self.rate_ref) ** -self.slope,
+                          self.s_max)  # fmt: skip
+
+
+def realistic_table(
+    truth: TruthParameters = LEADING_TRUTH,
+    sampling: Sampling = CAMPAIGN,
+    *,
+    N: int = 1024,
+    finite_size: FiniteSize | None = FiniteSize(),
+    realisations: Realisations | None = Realisations(),
+    check_N: int | None = None,
+    check_x: float = 0.1,
+    x_sample_max: float = 1.0,
+    seed: int = 0,
+) -> pd.DataFrame:
+    """A table with realisations as an axis and a finite-size correction (issue 27): one row
+    per (N, phi, rate, seed), the truth (kind "polynomial": Eq. 18, f2 = 0 in LEADING_TRUTH)
+    times the finite-size factor, plus a realisation offset s(rate) O N(0, 1) per row, plus
+    the noise of its quoted error (rel_err as :func:`synthetic_table`); the quoted errors are the
+    runs' own, without the realisation term, as a real run's. ``check_N``: the points with
+    |x_true| <= check_x are run at that N as well (N-pairs for the finite-size study)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 27]))
+    phis = _phi_grid(sampling, truth.phi_J)
+    phi, rate = (g.ravel() for g in np.meshgrid(phis, np.asarray(sampling.rates, float)))
+    x = scaling_variable(phi, rate, truth.phi_J, truth.inv_znu)
+    keep = np.abs(x) <= x_sample_max
+    phi, rate, x = phi[keep], rate[keep], x[keep]
+    rows = [(N, p, r, 1) for p, r in zip(phi, rate, strict=True)]
+    if realisations is not None:
+        rows += [(N, p, r, k) for p, r, xx in zip(phi, rate, x, strict=True)
+                 for k in range(2, realisations.n_seeds + 1) if abs(xx) <= realisations.x_multi]  # fmt: skip
+    if check_N is not None:
+        rows += [(check_N, p, r, 1) for p, r, xx in zip(phi, rate, x, strict=True)
+                 if abs(xx) <= check_x]  # fmt: skip
+    df = pd.DataFrame(rows, columns=["N", "phi", "rate", "seed"])
+    lr = np.log(df["rate"].to_numpy())
+    lo, hi = np.log(min(sampling.rates)), np.log(max(sampling.rates))
+    t = (hi - lr) / (hi - lo) if hi > lo else np.zeros_like(lr)
+    rel = sampling.rel_err_fast * (sampling.rel_err_slow / sampling.rel_err_fast) ** t
+    for obs in ("p", "sigma"):
+        true = _true_values("polynomial", truth, df["phi"], df["rate"], obs)
+        if finite_size is not None:
+            true = true * (1.0 + finite_size.amplitude * _finite_size_g(df, truth, finite_size))
+        s = realisations.scatter(df["rate"]) if realisations is not None else 0.0
+        value = true * (1.0 + s * rng.standard_normal(len(df)))
+        df[f"{obs}_err"] = rel * np.abs(true)
+        df[obs] = value + df[f"{obs}_err"] * rng.standard_normal(len(df))
+    df["mu"] = df["sigma"] / df["p"]
+    df["mu_err"] = np.abs(df["mu"]) * np.hypot(rel, rel)
+    df["strain"] = 10.0
+    df["errors_converged"] = True
+    return df.sort_values(["phi", "rate", "N", "seed"]).reset_index(drop=True)
+
+
+def _finite_size_g(df: pd.DataFrame, truth: TruthParameters, fs: FiniteSize) -> np.ndarray:
+    """exp(-L/xi) of each row (see FiniteSize)."""
+    L = np.sqrt(df["N"].to_numpy(float) * AREA_PER_DISK / df["phi"].to_numpy(float))
+    xi = fs.A * df["rate"].to_numpy(float) ** (-truth.inv_znu * fs.nu)
+    return np.exp(-L / xi)

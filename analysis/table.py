@@ -1,14 +1,16 @@
 """Reading and validating the state-point table of ``shared/MODEL.md``.
 
-One row per state point (phi, rate) with columns ``phi, rate, p, p_err, sigma, sigma_err`` and
-optionally ``N, strain, mu, mu_err``. Units: d_s = 1, k_e = 1, m_s = 1, so rates are in 1/tau_e and
-stresses in k_e/d_s^2. ``p`` and ``sigma`` are the elastic pressure and shear stress of Eq. (9).
+One row per run, (N, phi, rate, seed), with columns ``phi, rate, p, p_err, sigma, sigma_err`` and
+optionally ``N, strain, mu, mu_err, seed, errors_converged``: a state point run with several seeds
+(independent realisations) keeps one row per seed, so that the fits see the realisation scatter
+(:mod:`.realisations`). Units: d_s = 1, k_e = 1, m_s = 1, so rates are in 1/tau_e and stresses in
+k_e/d_s^2. ``p`` and ``sigma`` are the elastic pressure and shear stress of Eq. (9).
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -16,7 +18,9 @@ import pandas as pd
 from .errors import AnalysisError
 
 REQUIRED = ("phi", "rate", "p", "p_err", "sigma", "sigma_err")
-OPTIONAL = ("N", "strain", "mu", "mu_err")
+OPTIONAL = ("N", "strain", "mu", "mu_err", "seed")
+#: the rows of one run: a second row with the same key is a duplicate, not a realisation
+KEY = ("N", "phi", "rate", "seed")
 OBSERVABLES = ("p", "sigma", "mu")
 
 
@@ -29,17 +33,13 @@ def load_table(source: str | os.PathLike | pd.DataFrame) -> pd.DataFrame:
     If ``mu`` is absent it is computed as sigma/p with an error propagated as if p and sigma were
     uncorrelated (an over-estimate: they are positively correlated in a real run).
 
-    Returns a new DataFrame sorted by (phi, rate); the input is never modified.
+    ``errors_converged`` (optional) is read as a boolean (True/False, 1/0); :mod:`.rows` leaves
+    the rows whose errors did not converge out of the fits by default. Two rows with the same
+    (N, phi, rate, seed) are refused: one run, two results.
+
+    Returns a new DataFrame sorted by (phi, rate, N, seed); the input is never modified.
     """
-    if isinstance(source, pd.DataFrame):
-        df = source.copy()
-    else:
-        try:
-            df = pd.read_csv(source)
-        except FileNotFoundError as exc:
-            raise AnalysisError(f"table file not found: {source}") from exc
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-            raise AnalysisError(f"cannot parse table {source} as CSV: {exc}") from exc
+    df = source.copy() if isinstance(source, pd.DataFrame) else _read_csv(source)
     df.columns = [str(c).strip() for c in df.columns]
     missing = [c for c in REQUIRED if c not in df.columns]
     if missing:
@@ -62,6 +62,9 @@ def load_table(source: str | os.PathLike | pd.DataFrame) -> pd.DataFrame:
     if bad_phi.any():
         rows = list(df.index[bad_phi][:5])
         raise AnalysisError(f"phi must be finite and in (0, 1); bad rows {rows} (first 5 shown)")
+    if "errors_converged" in df.columns:
+        df["errors_converged"] = _booleans(df["errors_converged"])
+    _check_duplicates(df)
     if "mu" not in df.columns:
         df["mu"] = df["sigma"] / df["p"]
         df["mu_err"] = np.abs(df["mu"]) * np.hypot(
@@ -69,12 +72,66 @@ def load_table(source: str | os.PathLike | pd.DataFrame) -> pd.DataFrame:
         )
     elif "mu_err" not in df.columns:
         raise AnalysisError("table has a 'mu' column but no 'mu_err'")
-    return df.sort_values(["phi", "rate"], kind="stable").reset_index(drop=True)
+    order = [c for c in ("phi", "rate", "N", "seed") if c in df.columns]
+    return df.sort_values(order, kind="stable").reset_index(drop=True)
+
+
+def _read_csv(source) -> pd.DataFrame:
+    """The CSV file ``source``; a missing file, a directory or an unreadable file refused by name."""
+    path = os.fspath(source)
+    if os.path.isdir(path):
+        raise AnalysisError(f"table {path!r} is a directory, not a CSV file: give its table.csv")
+    try:
+        return pd.read_csv(path)
+    except FileNotFoundError as exc:
+        raise AnalysisError(f"table file not found: {source}") from exc
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise AnalysisError(f"cannot parse table {source} as CSV: {exc}") from exc
+    except OSError as exc:  # a device, a permission, a FIFO
+        raise AnalysisError(f"cannot read table {source}: {exc}") from exc
+
+
+def _booleans(col: pd.Series) -> pd.Series:
+    """A column of True/False (or 1/0, yes/no) as booleans; anything else refused by name."""
+    words = {"true": True, "false": False, "1": True, "0": False, "1.0": True, "0.0": False,
+             "yes": True, "no": False}  # fmt: skip
+    out = col.map(
+        lambda v: bool(v) if isinstance(v, (bool, np.bool_)) else words.get(str(v).lower())
+    )
+    bad = out.isna()
+    if bad.any():
+        raise AnalysisError(
+            f"column 'errors_converged' must be True or False; bad rows {list(col.index[bad][:5])} "
+            "(first 5 shown)"
+        )
+    return out.astype(bool)
+
+
+def _check_duplicates(df: pd.DataFrame) -> None:
+    key = [c for c in KEY if c in df.columns]
+    dup = df.duplicated(key, keep=False)
+    if dup.any():
+        rows = list(df.index[dup][:5])
+        raise AnalysisError(
+            f"{int(dup.sum())} rows repeat a run's key {key} (rows {rows}, first 5 shown): a "
+            "state point run with several seeds needs a seed column that tells them apart"
+        )
+
+
+def realisation_counts(table: pd.DataFrame) -> pd.Series:
+    """Seeds per state point (N, phi, rate): how many independent realisations each has."""
+    key = [c for c in ("N", "phi", "rate") if c in table.columns]
+    return table.groupby(key).size()
 
 
 @dataclass(frozen=True)
 class ObservableData:
-    """The rows of one observable that a fit may use, as float arrays of equal length."""
+    """The rows of one observable that a fit may use, as float arrays of equal length.
+
+    ``error`` is what the fit weights by: the run's own error ``noise`` and, where a realisation
+    term is measured (:mod:`.realisations`), the realisation scatter ``rel * |value|`` added in
+    quadrature. ``cell`` is the index of the term's cell that gave ``rel`` (-1: none), through
+    which the bootstrap draws that cell's scatter from its uncertainty."""
 
     observable: str
     phi: np.ndarray
@@ -82,9 +139,24 @@ class ObservableData:
     value: np.ndarray
     error: np.ndarray
     n_dropped: int
+    N: np.ndarray | None = None
+    noise: np.ndarray | None = None
+    rel: np.ndarray | None = None
+    cell: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.phi.size
+
+    @property
+    def noise_error(self) -> np.ndarray:
+        """The runs' own errors, without any realisation term."""
+        return self.error if self.noise is None else self.noise
+
+    def take(self, mask: np.ndarray) -> ObservableData:
+        """The rows where ``mask`` is True."""
+        arrays = {k: (None if getattr(self, k) is None else getattr(self, k)[mask])
+                  for k in ("phi", "rate", "value", "error", "N", "noise", "rel", "cell")}  # fmt: skip
+        return replace(self, **arrays)
 
 
 def observable_data(
@@ -117,6 +189,7 @@ def observable_data(
         )
     if ok.sum() == 0:
         raise AnalysisError(f"no valid rows for observable {observable!r}")
+    N = table["N"].to_numpy(float)[ok] if "N" in table.columns else None
     return ObservableData(
         observable=observable,
         phi=table["phi"].to_numpy(float)[ok],
@@ -124,4 +197,5 @@ def observable_data(
         value=value[ok],
         error=error[ok],
         n_dropped=n_bad,
+        N=N,
     )

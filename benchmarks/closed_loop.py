@@ -68,7 +68,7 @@ def closed_loop(effort: float, rng) -> pd.DataFrame:
     s = uniform_strain(effort)
     rows = [measure(phi, r, s, rng) for r in RATES[:2] for phi in GRID]
     base = Params(N=N)
-    settings = P.Settings(x_max=X_MAX, dx=0.1, target_err=TARGET / math.sqrt(effort),
+    settings = P.Settings(x_max=X_MAX, dx=0.1, target_err=TARGET / math.sqrt(effort), min_l_over_xi=0,
                           strain_min=1e-3, strain_max=1e3)  # fmt: skip
     for rate in RATES[2:]:
         table = pd.DataFrame(rows)

@@ -91,7 +91,9 @@ def test_not_converged_fit_is_returned_unchanged_and_has_no_errors():
     t = synthetic_table(seed=41)
     r = fit_scaling(t, "p", "corrections", rate_max=2e-8, bootstrap=10)
     assert not r.converged and r.boot is None
-    assert r.to_dict()["phi_J_err"] is None and r.to_dict()["errors"] == "covariance"
+    # no errors at all, and the skipped bootstrap says so and why (issue 30 item 12)
+    assert r.to_dict()["phi_J_err"] is None and r.to_dict()["errors"] == "none"
+    assert "bootstrap of 10 replicas skipped: the fit did not converge" in r.bootstrap_skipped
 
 
 def test_omega_z_from_a_broader_window_carries_its_distribution(boot):

@@ -76,3 +76,85 @@ def test_fit_bootstrap_json_has_intervals_for_everything(csv, capsys):
         assert None not in (d[k], d[f"{k}_err"], d[f"{k}_lo"], d[f"{k}_hi"]), k
     assert {"converged", "acceptable", "correction_resolved", "p_accept"} <= set(d)
     assert d["phi_min"] is not None and d["phi_max"] is not None  # the paper-like phi window
+
+
+# ----------------------------------------------------------------------------- issues 27, 29, 30
+
+
+def test_fit_of_a_directory_is_refused_by_name(tmp_path, capsys):
+    """issue 30 item 8: an IsADirectoryError traceback before."""
+    assert main(["fit", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "is a directory" in err and str(tmp_path) in err and "Traceback" not in err
+
+
+def test_a_skipped_bootstrap_says_so_and_why(csv, capsys):
+    """issue 30 item 12: a fit that does not converge printed "errors: covariance"."""
+    rc = main(["fit", csv, "--model", "corrections", "--rate-max", "2e-8", "--bootstrap", "8",
+               "--quiet"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert rc == 1
+    assert "errors: none (bootstrap of 8 replicas skipped: the fit did not converge" in out
+    assert main(["fit", csv, "--rate-max", "2e-8", "--bootstrap", "8", "--json", "--quiet"]) == 1
+    d = json.loads(capsys.readouterr().out)
+    assert d["errors"] == "none" and "skipped" in d["bootstrap_skipped"]
+
+
+def test_progress_goes_to_stderr_in_lines_and_quiet_silences_it(csv, capsys):
+    """issue 29 item 4: whole lines in a file or pipe (a bar in a terminal), nothing with
+    --quiet; stdout keeps exactly its one JSON document."""
+    args = ["fit", csv, "--rate-max", "1e-5", "--x-max", "0.3", "--bootstrap", "16", "--workers",
+            "1", "--systematics", "off", "--json"]  # fmt: skip
+    assert main(args) == 0
+    cap = capsys.readouterr()
+    json.loads(cap.out)
+    lines = [ln for ln in cap.err.splitlines() if ln.startswith("bootstrap")]
+    assert lines and lines[-1] == "bootstrap: 16/16" and "\r" not in cap.err
+    assert main([*args, "--quiet"]) == 0
+    assert "bootstrap" not in capsys.readouterr().err
+
+
+def test_progress_draws_a_bar_in_a_terminal():
+    import io
+
+    from bagnold_analysis.cli import Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    s = Tty()
+    bar = Progress(s)
+    for k in range(1, 5):
+        bar(k, 4, "scan windows")
+    assert s.getvalue().count("\r") == 4 and s.getvalue().endswith("4/4\n")
+
+
+def test_fit_text_quotes_the_systematic_interval_and_the_rows(csv, capsys):
+    assert main(["fit", csv, "--rate-max", "1e-5", "--x-max", "0.3", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "systematic [" in out and "systematic: one at a time" in out
+    assert "rows: 0 with unconverged errors left out" in out and "realisation term" in out
+
+
+def test_finite_size_command(tmp_path, capsys):
+    from bagnold_analysis.synthetic import FiniteSize, realistic_table
+
+    t = realistic_table(seed=2, realisations=None, check_N=4096, check_x=0.3,
+                        finite_size=FiniteSize(amplitude=0.5, A=0.5))  # fmt: skip
+    path = tmp_path / "t.csv"
+    t.to_csv(path, index=False)
+    assert main(["finite-size", str(path), "--json", "--inv-z", "0.3335"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["observables"]["p"]["amplitude"]["determined"]
+    assert {s["N"] for s in d["safe"]} >= {1024.0, 4096.0}
+    assert set(d["safe_rate"]) >= {"1024", "4096", "262144"}
+    assert main(["finite-size", str(path), "--inv-z", "0.3335"]) == 0
+    assert "the rule is met at rates >=" in capsys.readouterr().out
+
+
+def test_scan_verdict_names_its_errors(csv, capsys):
+    main(["scan", csv, "--observable", "p", "--model", "leading", "--rate-max", "1e-4,1e-5",
+          "--x-max", "0.4", "--quiet"])  # fmt: skip
+    out = capsys.readouterr().out
+    assert "with covariance errors, realisation term unmeasured" in out

@@ -15,7 +15,16 @@ the noise: coverage ~0), not by chance (P(k < 2 of 12) = 3e-4 per parameter, <= 
 """
 
 import pytest
-from bagnold_analysis.coverage import CHECKED, TRUTHS, TWO_STAGE, WINDOWS, coverage
+from bagnold_analysis.coverage import (
+    CAMPAIGN_CHECKED,
+    CAMPAIGN_RULES,
+    CHECKED,
+    TRUTHS,
+    TWO_STAGE,
+    WINDOWS,
+    campaign_coverage,
+    coverage,
+)
 from scipy.stats import binom
 
 N_SMALL, BOOT_SMALL = 12, 16
@@ -42,3 +51,37 @@ def test_full_coverage(strength, window):
     assert r["warned"] == pytest.approx(1 - r["resolved"]), r
     for k in CHECKED:
         assert FULL_LOW <= r[k] <= FULL_HIGH, (k, r)
+
+
+# ----------------------------------------------------------------------------- issue 27
+
+N_CAMPAIGN, BOOT_CAMPAIGN = 16, 16
+P_CAMPAIGN = 0.683 * (BOOT_CAMPAIGN - 1) / (BOOT_CAMPAIGN + 1)
+CAMPAIGN_LOW = binom.ppf(1e-3, N_CAMPAIGN, P_CAMPAIGN) / N_CAMPAIGN  # 4 of 16
+
+
+def test_small_campaign_coverage_with_and_without_the_new_terms():
+    """Tables with a realisation scatter and a finite-size correction: with both terms the
+    intervals cover (each parameter above the 0.1 % binomial quantile of the nominal level);
+    without them phi_J's intervals cover far less: measured at 100 x 30, 0.73 with both, 0.00
+    with neither (the second assertion allows 4 of 16)."""
+    both = campaign_coverage("both", N_CAMPAIGN, BOOT_CAMPAIGN, workers=1)
+    neither = campaign_coverage("neither", N_CAMPAIGN, BOOT_CAMPAIGN, workers=1)
+    assert both["converged"] == neither["converged"] == 1.0
+    for k in CAMPAIGN_CHECKED:
+        assert CAMPAIGN_LOW <= both[k] <= 1.0, (k, both)
+    assert neither["phi_J"] <= 0.25, (neither, both)
+    assert both["n_excluded"] > 0 == neither["n_excluded"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rules", list(CAMPAIGN_RULES))
+def test_full_campaign_coverage(rules):
+    """100 tables (benchmarks/bench_analysis_coverage.py --campaign 100 30): both terms in the
+    band for every parameter; each term off visibly below it for phi_J or beta."""
+    r = campaign_coverage(rules, N_FULL, BOOT_FULL)
+    if rules == "both":
+        for k in CAMPAIGN_CHECKED:
+            assert FULL_LOW <= r[k] <= FULL_HIGH, (k, r)
+    else:
+        assert min(r["phi_J"], r["beta"]) < 0.45, r

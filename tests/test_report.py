@@ -12,6 +12,7 @@ the whole command, bootstrap and scan included, regenerates the block exactly.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -130,9 +131,47 @@ def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
         for law in ("dilatancy", "friction_phi", "friction_rate"):
             new, was = hc[law], numbers["hardcore"][law]
             assert new["n_points"] == was["n_points"], law
+            assert new["converged"] == was["converged"], law
+            if not was["converged"]:  # undetermined: no digits to compare (issue 30)
+                assert new["undetermined"] == was["undetermined"], law
+                continue
             for k, v in was.items():
                 if isinstance(v, float) and not k.endswith("_err"):
                     assert _close(new[k], v, 1e-4), (law, k)
+
+
+def _unconverged(numbers):
+    """Every fit and law of numbers.json that did not converge."""
+    fits = [r for k in ("leading", "corrections") for r in numbers.get(k, []) if not r["converged"]]
+    hc = numbers["hardcore"]
+    laws = [hc[k] for k in ("dilatancy", "friction_phi", "friction_rate")
+            if hc.get("determined") and not hc[k]["converged"]]  # fmt: skip
+    return fits, laws
+
+
+def test_nothing_undetermined_carries_digits(numbers):
+    """A fit that did not converge lands anywhere on its flat valley, differently on another CPU
+    (issue 30): numbers.json holds no value for it and the report prints none."""
+    fits, laws = _unconverged(numbers)
+    for r in fits:
+        names = (
+            report_numbers.CORR_PARAMS
+            if r["model"] == "corrections"
+            else report_numbers.LEAD_PARAMS
+        )
+        assert all(r[n] == {"value": None, "lo": None, "hi": None, "err": None} for n in names), r
+    for d in laws:
+        assert d["chi2_dof"] is None and d["undetermined"], d["law"]
+        assert all(d[n] is None and d[f"{n}_err"] is None for n in d["undetermined"]), d["law"]
+    block = report_markdown.render_markdown(numbers)
+    for d in laws:
+        line = next(x for x in block.splitlines() if f"(Fig. {_FIG[d['law']]})" in x)
+        assert "undetermined" in line, line
+        law = line.split(f"(Fig. {_FIG[d['law']]}):", 1)[1].split("Paper:")[0]
+        assert not re.search(r"= -?\d", re.sub(r"\bn = \d+", "", law)), line  # n: a count
+
+
+_FIG = {"dilatancy": 15, "friction_phi": 16, "friction_rate": 14}
 
 
 def test_render_and_replace_block_round_trip(numbers):
@@ -146,8 +185,8 @@ def test_render_and_replace_block_round_trip(numbers):
 
 
 def test_rate_max_grid_leaves_three_rates():
-    t = pd.DataFrame({"rate": [1e-3, 1e-4, 1e-5, 1e-6] * 2})
-    assert report_numbers.rate_max_grid(t.assign(phi=0.84, p=1.0, p_err=0.1, sigma=1.0,
+    t = pd.DataFrame({"rate": [1e-3, 1e-4, 1e-5, 1e-6] * 2, "phi": [0.84] * 4 + [0.85] * 4})
+    assert report_numbers.rate_max_grid(t.assign(p=1.0, p_err=0.1, sigma=1.0,
                                                   sigma_err=0.1)) == [1e-3, 1e-4]  # fmt: skip
 
 

@@ -1,8 +1,9 @@
 """The closed loop over rates: run, fit, propose the next rate, run it (``sweep --closed-loop``).
 
-This module composes: the store's table (table.table) and plan record, a fit (propose.fit_from_table
-or the values given), the planner (propose.propose), a plan of explicit runs (plan.Plan.runs) and
-the sweep itself. Each step's fit and proposal are recorded in the store (store.Campaign.write_step)
+This module composes: the store's table (table.table) and plan record, a fit
+(planfit.fit_from_table: acceptable fits only, or the values given), the planner
+(propose.propose, which chooses N and seeds), a plan of explicit runs (plan.Plan.runs, at the
+chosen N) and the sweep itself. Each step's fit and proposal are recorded in the store (store.Campaign.write_step)
 before it runs, so a killed loop resumes: it first sweeps every recorded step again (finished runs
 are skipped, the interrupted one resumes from its checkpoint) and only then proposes a new rate.
 
@@ -70,28 +71,33 @@ def cost_function(pl: Plan, out):
 
 
 def proposal_plan(pl: Plan, prop: P.Proposal) -> Plan:
-    """The plan of explicit runs that carries out a proposal on the same store."""
+    """The plan of explicit runs that carries out a proposal on the same store (at the N the
+    planner chose: one N per proposal, as one rate has one N)."""
     entries = tuple(
         RunEntry(
             phi=r.phi,
             rate=r.rate,
             strain=round(r.strain, 4),
-            seed=pl.seeds[0],
+            seed=r.seed,
             sample_strain=float(f"{r.sample_strain:.3g}"),
             start=r.start,
         )  # fmt: skip
         for r in prop.runs
     )
-    return dataclasses.replace(pl, phis=(), rates=(), strains={}, rule=None, runs=entries)
+    Ns = {r.N for r in prop.runs if r.N}
+    params = {**pl.params, "N": Ns.pop()} if len(Ns) == 1 else pl.params
+    return dataclasses.replace(pl, phis=(), rates=(), strains={}, rule=None, runs=entries,
+                               params=params)  # fmt: skip
 
 
-def fit_for(tab, x_max: float, phi_J=None, inv_znu=None) -> P.FitUsed:
-    """The values given (both or neither), else the leading fit of the table."""
+def fit_for(tab, x_max: float, phi_J=None, inv_znu=None, rate: float | None = None) -> P.FitUsed:
+    """The values given (both or neither), else the first acceptable fit of the table
+    (:func:`.planfit.fit_from_table`; with ``rate``, one whose phi_J error fits the window)."""
     if (phi_J is None) != (inv_znu is None):
         raise P.ProposalError("give both --phi-J and --inv-znu, or neither")
     if phi_J is not None:
         return P.FitUsed(phi_J, 0.0, inv_znu, 0.0, "given on the command line")
-    return P.fit_from_table(tab, x_max)
+    return P.fit_from_table(tab, x_max, rate=rate)
 
 
 def propose_from_store(
@@ -99,9 +105,10 @@ def propose_from_store(
 ) -> tuple[P.Proposal, Plan]:
     """``bagnoldwf propose``: the proposal for ``rate`` from the store's table and ``fit`` (the
     leading fit of the table when None), and the plan of explicit runs that carries it out."""
+    P.check_rate(rate)
     pl = base_plan(out)
     tab = table(out)
-    fit = fit or P.fit_from_table(tab, settings.x_max)
+    fit = fit or P.fit_from_table(tab, settings.x_max, rate=rate)
     cost, src = cost_function(pl, out)
     settings = dataclasses.replace(settings, discard=Params(**pl.params).discard)
     prop = P.propose(tab, fit, rate, base_params(pl), cost, settings)
@@ -150,7 +157,7 @@ def closed_loop(
         why = _stop(limits, rate, _spent(pl.out))
         fit = None
         if why is None:
-            fit = fit_for(tab, settings.x_max, *given)
+            fit = fit_for(tab, settings.x_max, *given, rate=rate)
             if limits.target_phi_J_err is not None and fit.phi_J_err <= limits.target_phi_J_err:
                 why = f"phi_J error {fit.phi_J_err:.2g} <= target {limits.target_phi_J_err:g}"
         if why is None:

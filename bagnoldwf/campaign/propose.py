@@ -23,10 +23,18 @@ x = (phi - phi_J) / rate^(1/znu) stays small, and the strain per run grows near 
   tau loses no information and keeps run files small.
 * **Budget.** With a CPU budget, the points of largest |x| go first (with the ancestors that only
   they needed), until the proposal fits.
+* **The fit.** Only an acceptable fit, whose phi_J error fits inside the window it would place;
+  on a coarse first grid a widened window or the paper's exponents, said so (:mod:`.planfit`).
+* **System size.** N at the new rate is the smallest of the store's N x 4^k with L/xi >= c
+  (``min_l_over_xi``; xi = A rate^(-1/z) of ``bagnold_analysis.finite_size``, L at phi_J): a
+  chain at a new N starts at the largest rate of the ladder, as every chain does.
+* **Seeds.** Where the realisation scatter measured at that N (``bagnold_analysis.realisations``)
+  exceeds the target error, every point gets a second seed: strain cannot reduce it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -35,6 +43,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..model import ParameterError, Params
+from .planfit import MIN_FIT_POINTS, FitUsed, ProposalError, check_window, fit_from_table
+
+__all__ = ["FitUsed", "MIN_FIT_POINTS", "ProposalError", "Proposal", "ProposedRun", "Settings",
+           "check_rate", "fit_from_table", "propose"]  # fmt: skip
 
 if TYPE_CHECKING:  # tables are DataFrames; pandas itself costs the CLI half a second to import
     import pandas as pd
@@ -42,22 +54,11 @@ if TYPE_CHECKING:  # tables are DataFrames; pandas itself costs the CLI half a s
 S_MIN, S_MAX = -1.0, 0.5  #: clip of the fitted exponent of C(rate) (see the module docstring)
 TARGET_SAMPLES = 400  #: kept samples per run at least, for the autocorrelation estimate
 PHI_DECIMALS = 5  #: proposed phi values are rounded to this many decimals
-MIN_FIT_POINTS = 8  #: the narrowest rate window a fit is tried in holds at least this many rows
-
-
-class ProposalError(ValueError):
-    """A proposal that cannot be made: the message says what is missing."""
-
-
-@dataclass(frozen=True)
-class FitUsed:
-    """The phi_J and 1/(z nu) the proposal rests on, and where they came from."""
-
-    phi_J: float
-    phi_J_err: float
-    inv_znu: float
-    inv_znu_err: float
-    source: str
+#: the widest window the planner places: the scaling forms are expansions in x (the paper fits
+#: |x| <= 0.4 and shows its collapse out to |x| = 1)
+X_MAX_MOST = 2.0
+#: N is chosen from N_base * 4^k up to this (the paper's N)
+MAX_N = 262144
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,8 @@ class ProposedRun:
     cpu_s: float
     sample_strain: float
     role: str  #: "window" (a point of the new rate) or "ancestor" (a larger-rate link of a chain)
+    N: int = 0  #: the system size (0: the base Params' N)
+    seed: int = 1
 
 
 @dataclass(frozen=True)
@@ -184,8 +187,24 @@ def sample_interval(tau: float, strain: float, discard: float) -> float:
     return float(min(0.5 * tau, most))
 
 
-def _chain_phis(table: pd.DataFrame, rate: float) -> list[float]:
-    return sorted({float(p) for p in table.loc[np.isclose(table["rate"], rate), "phi"]})
+def _chain_phis(table: pd.DataFrame, rate: float, N: int, seed: int) -> list[float]:
+    """The phi with a run at ``rate``, N and seed: the chains a new rate continues."""
+    m = np.isclose(table["rate"], rate) & (_col(table, "N", N) == N)
+    m &= _col(table, "seed", seed) == seed
+    return sorted({float(p) for p in table.loc[m, "phi"]})
+
+
+def _col(table: pd.DataFrame, name: str, default) -> np.ndarray:
+    """A column of the table, or ``default`` for every row where it has none."""
+    if name in table.columns:
+        return table[name].fillna(default).to_numpy()
+    return np.full(len(table), default)
+
+
+def check_rate(rate) -> None:
+    """A rate the planner can place points at: a finite number with 0 < rate < 1 (1/tau_e)."""
+    if not (_is_number(rate) and 0 < rate < 1):
+        raise ParameterError("rate", rate, "a finite number, 0 < rate < 1 (1/tau_e)")
 
 
 @dataclass(frozen=True)
@@ -196,7 +215,10 @@ class Settings:
     x_max: the window |x| <= x_max; dx: the spacing of the points in x; target_err: the
     relative error on p and sigma each run gets the strain for; budget_cpu: CPU seconds the
     proposal may cost (None: no limit); strain_min, strain_max: the bounds of a run's strain;
-    discard: the fraction of a run discarded before averaging (the store's plan sets it)."""
+    discard: the fraction of a run discarded before averaging (the store's plan sets it);
+    min_l_over_xi: the finite-size rule L/xi >= c by which N is chosen at the new rate (0: the
+    store's N; the default is bagnold_analysis.finite_size.MIN_L_OVER_XI, which a test checks);
+    max_N: the largest N the planner proposes."""
 
     x_max: float = 0.5
     dx: float = 0.1
@@ -205,10 +227,16 @@ class Settings:
     strain_min: float = 0.5
     strain_max: float = 40.0
     discard: float = 0.2
+    min_l_over_xi: float = 2.5
+    max_N: int = MAX_N
 
     def __post_init__(self):
         for name in ("x_max", "dx", "strain_min", "strain_max"):
             _check_positive(name, getattr(self, name), "> 0")
+        if self.x_max > X_MAX_MOST:
+            raise ParameterError("x_max", self.x_max, f"0 < x_max <= {X_MAX_MOST:g}")
+        if self.dx > self.x_max:
+            raise ParameterError("dx", self.dx, f"0 < dx <= x_max ({self.x_max!r})")
         if not (_is_number(self.target_err) and 0 < self.target_err < 1):
             raise ParameterError("target_err", self.target_err, "0 < target_err < 1")
         if self.budget_cpu is not None:
@@ -219,6 +247,11 @@ class Settings:
             )
         if not (_is_number(self.discard) and 0 <= self.discard < 1):
             raise ParameterError("discard", self.discard, "0 <= discard < 1")
+        if not (_is_number(self.min_l_over_xi) and self.min_l_over_xi >= 0):
+            raise ParameterError("min_l_over_xi", self.min_l_over_xi, ">= 0 (0: the store's N)")
+        if not (isinstance(self.max_N, int) and not isinstance(self.max_N, bool)
+                and self.max_N >= 2):  # fmt: skip
+            raise ParameterError("max_N", self.max_N, "an integer >= 2")
 
     @property
     def strain_bounds(self) -> tuple[float, float]:
@@ -233,6 +266,8 @@ SETTINGS_HELP = {
     "strain_min": "least strain of a run",
     "strain_max": "most strain of a run",
     "budget_cpu": "CPU seconds the proposal may cost",
+    "min_l_over_xi": "choose N at the new rate as the smallest with L/xi >= this (0: the store's N)",
+    "max_N": "the largest N the planner proposes",
 }
 
 
@@ -256,7 +291,11 @@ def propose(
     """The runs of the next rate ``rate`` (and the ancestors new phi values need), see module doc.
 
     ``base`` carries N, seed, dt, Q and the other parameters the runs share; ``cost(params,
-    random_start)`` is the estimated CPU seconds of one run."""
+    random_start)`` is the estimated CPU seconds of one run. Refused (ProposalError): a rate not
+    below the store's, a fit whose phi_J error exceeds the window it would place
+    (:func:`.planfit.check_window`); a rate that is not a finite number in (0, 1) is a
+    ParameterError."""
+    check_rate(rate)
     if table.empty:
         raise ProposalError("the store has no finished runs to propose from")
     ladder = sorted({float(r) for r in table["rate"] if float(r) > rate * (1 + 1e-9)}, reverse=True)
@@ -265,28 +304,101 @@ def propose(
             f"rate {rate:g} is not below the store's rates (smallest {table['rate'].min():g}): "
             "the closed loop proposes the next smaller rate"
         )
-    parent_rate = ladder[-1]
-    phis = window_phis(fit, rate, settings.x_max, settings.dx, _chain_phis(table, parent_rate))
-    have = {
-        (round(float(p), 6), float(r)) for p, r in zip(table["phi"], table["rate"], strict=True)
-    }
-    groups = [_runs_for(table, fit, phi, rate, ladder, have, base, cost, settings) for phi in phis]
-    order = sorted(range(len(phis)), key=lambda k: -abs(groups[k][0].x))
-    dropped: list[float] = []
-    if settings.budget_cpu is not None:
-        total = sum(r.cpu_s for g in groups for r in g)
-        for k in order:
-            if total <= settings.budget_cpu:
-                break
-            total -= sum(r.cpu_s for r in groups[k])
-            dropped.append(phis[k])
-    runs = [r for k, g in enumerate(groups) if phis[k] not in dropped for r in g]
+    check_window(fit, rate, settings.x_max)
+    N, n_note = choose_N(fit, rate, base.N, settings)
+    seeds, s_note = choose_seeds(table, N, rate, base.seed, settings.target_err)
+    phis = window_phis(fit, rate, settings.x_max, settings.dx,
+                       _chain_phis(table, ladder[-1], N, base.seed))  # fmt: skip
+    have = set(zip(_col(table, "N", base.N), np.round(table["phi"].to_numpy(float), 6),
+                   table["rate"].to_numpy(float), _col(table, "seed", base.seed), strict=True))  # fmt: skip
+    bases = [dataclasses.replace(base, N=N, seed=sd) for sd in seeds]
+    groups = [[r for b in bases for r in _runs_for(table, fit, phi, rate, ladder, have, b, cost,
+                                                   settings)] for phi in phis]  # fmt: skip
+    runs, dropped = _within_budget(groups, phis, settings.budget_cpu)
     notes = (
         f"phi spacing {settings.dx * rate**fit.inv_znu:.3g} (dx = {settings.dx} in x); window "
         f"|x| <= {settings.x_max} widened by phi_J_err to "
         f"{settings.x_max + fit.phi_J_err / rate**fit.inv_znu:.3g}",
-    )
+        n_note, s_note,
+        *([f"the fit is a fallback ({fit.fallback}): {fit.source}"] if fit.fallback else []),
+        *_extrapolation(fit, rate),
+    )  # fmt: skip
     return Proposal(fit, rate, tuple(runs), tuple(dropped), notes)
+
+
+def _extrapolation(fit: FitUsed, rate: float) -> list[str]:
+    """A note where the window is placed more than a decade below the fit's smallest rate."""
+    if fit.rate_min is None or rate * 10 >= fit.rate_min:
+        return []
+    return [f"the fit rests on rates >= {fit.rate_min:g} (the store's rows below are outside its "
+            f"window or left out by the row rules): the window at {rate:g} extrapolates "
+            f"{math.log10(fit.rate_min / rate):.1f} decades in rate"]  # fmt: skip
+
+
+def _within_budget(groups, phis, budget) -> tuple[list, list]:
+    """The runs of the groups (one per phi) that fit the budget, dropping the largest |x| first."""
+    order = sorted(range(len(phis)), key=lambda k: -abs(groups[k][0].x))
+    dropped: list[float] = []
+    if budget is not None:
+        total = sum(r.cpu_s for g in groups for r in g)
+        for k in order:
+            if total <= budget:
+                break
+            total -= sum(r.cpu_s for r in groups[k])
+            dropped.append(phis[k])
+    return [r for k, g in enumerate(groups) if phis[k] not in dropped for r in g], dropped
+
+
+def _xi(fit: FitUsed, rate: float) -> tuple[float, float, float]:
+    """(xi, A, 1/z) at ``rate`` for the fit: A and 1/z as the fit carries them, else the
+    analysis' default A at 1/z = (1/z nu) nu."""
+    from bagnold_analysis.finite_size import NU, correlation_length, default_amplitude  # scipy
+
+    inv_z = fit.inv_z if fit.inv_z is not None else fit.inv_znu * NU
+    A = fit.xi_amplitude if fit.xi_amplitude is not None else default_amplitude(inv_z)
+    return float(correlation_length(rate, A, inv_z)), A, inv_z
+
+
+def choose_N(fit: FitUsed, rate: float, N0: int, st: Settings) -> tuple[int, str]:
+    """The smallest N of N0 * 4^k (k >= 0, at most max_N) with L/xi >= min_l_over_xi at
+    ``rate`` and phi_J, L = sqrt(N 1.1624 / phi) (bagnold_analysis.finite_size.box_side), and
+    what was chosen and why."""
+    if st.min_l_over_xi == 0:
+        return N0, f"N = {N0} (the store's; the finite-size rule is off)"
+    from bagnold_analysis.finite_size import box_side  # on use: scipy
+
+    xi, A, inv_z = _xi(fit, rate)
+    N = N0
+    while box_side(N, fit.phi_J) / xi < st.min_l_over_xi and N * 4 <= st.max_N:
+        N *= 4
+    lx = float(box_side(N, fit.phi_J) / xi)
+    why = (f"N = {N}: the smallest of {N0} x 4^k with L/xi >= {st.min_l_over_xi:g} at rate "
+           f"{rate:g} (xi = {A:.3g} rate^-{inv_z:.3g} = {xi:.3g} d_s, L/xi = {lx:.2g})")  # fmt: skip
+    if lx < st.min_l_over_xi:
+        why += f"; even max_N = {N} falls short: these runs are not finite-size safe"
+    if N != N0:
+        why += f"; every new chain at N = {N} runs from the largest rate of the store's ladder"
+    return N, why
+
+
+def choose_seeds(table, N: int, rate: float, seed: int, target: float) -> tuple[list[int], str]:
+    """[seed] or [seed, seed + 1]: a second seed where the realisation scatter measured at this N
+    (bagnold_analysis.realisations; the value at the smallest measured rate, a lower bound at a
+    smaller one, as the scatter grows when the rate falls) exceeds the target error, which
+    more strain cannot reach."""
+    from bagnold_analysis.realisations import measure  # on use: scipy
+
+    cells = [c for obs in ("p", "sigma") for c in measure(table, obs).cells if c.N == N]
+    if not cells:
+        return [seed], (f"realisation scatter at N = {N} unmeasured (no state point there has two "
+                        "seeds): one seed per point; a second seed near phi_J would measure it")  # fmt: skip
+    low = min(c.rate for c in cells)
+    s = max(c.s for c in cells if c.rate == low)
+    if s > target:
+        return [seed, seed + 1], (f"a second seed (seed {seed + 1}) at every point: the "
+                                  f"realisation scatter at N = {N}, rate {low:g} is {s:.2g}, above "
+                                  f"the target error {target:g} that more strain would reach")  # fmt: skip
+    return [seed], f"one seed: the realisation scatter at N = {N}, rate {low:g} is {s:.2g}"
 
 
 def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> list[ProposedRun]:
@@ -296,7 +408,7 @@ def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> 
         return Params(**{**base.as_dict(), "phi": phi, "rate": r, "strain": strain,
                          "sample_strain": sample, "discard": st.discard})  # fmt: skip
 
-    missing = [r for r in ladder if (round(phi, 6), r) not in have]
+    missing = [r for r in ladder if (base.N, round(phi, 6), r, base.seed) not in have]
     # a chain has no gaps: once a rate is missing, every smaller rate of the ladder is run too
     if missing:
         missing = ladder[ladder.index(missing[0]) :]
@@ -311,38 +423,12 @@ def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> 
     strain = strain_for(C, base.N, st.target_err, st.discard, st.strain_bounds)
     main = params(rate, strain, sample_interval(tau, strain, st.discard))
     parent = params(ladder[-1], 1.0, 1e-3).name
-    out = [ProposedRun(phi, rate, strain, float(x_of(phi, rate, fit.phi_J, fit.inv_znu)), parent,
-                       cost(main, False), main.sample_strain, "window")]  # fmt: skip
+    x = float(x_of(phi, rate, fit.phi_J, fit.inv_znu))
+    out = [ProposedRun(phi, rate, strain, x, parent, cost(main, False), main.sample_strain,
+                       "window", base.N, base.seed)]  # fmt: skip
     for p, rs in ancestors:
         start = None if rs else params(ladder[ladder.index(p.rate) - 1], 1.0, 1e-3).name
         x = float(x_of(phi, p.rate, fit.phi_J, fit.inv_znu))
         out.append(ProposedRun(phi, p.rate, p.strain, x, start, cost(p, rs), p.sample_strain,
-                               "ancestor"))  # fmt: skip
+                               "ancestor", base.N, base.seed))  # fmt: skip
     return out
-
-
-def fit_from_table(table: pd.DataFrame, x_max: float, observable: str = "p") -> FitUsed:
-    """The leading fit, Eq. (11), in the narrowest rate window that holds MIN_FIT_POINTS rows and
-    converges (rate_max from the smallest rate upward), with |x| <= x_max."""
-    from bagnold_analysis.fit import fit_scaling  # on use: scipy, not at the CLI's start-up
-
-    rates = sorted({float(r) for r in table["rate"]})
-    tried = []
-    for rmax in rates:
-        n = int((table["rate"] <= rmax * (1 + 1e-9)).sum())
-        if n < MIN_FIT_POINTS:
-            continue
-        f = fit_scaling(table, observable, "leading", rate_max=rmax, x_max=x_max, drop_invalid=True)
-        tried.append(f"rate_max {rmax:g}: {f.message}")
-        err = f.error("phi_J"), f.error("inv_znu")
-        if f.converged and all(np.isfinite(err)):
-            return FitUsed(
-                f.value("phi_J"), err[0], f.value("inv_znu"), err[1],
-                f"leading fit of {observable}, Eq. (11), rate_max {rmax:g}, x_max {x_max:g}, "
-                f"{int(f.selected.sum())} points, chi2/dof {f.chi2_dof:.3g}",
-            )  # fmt: skip
-    raise ProposalError(
-        "no leading fit converged on the store's table ("
-        + ("; ".join(tried) or f"fewer than {MIN_FIT_POINTS} rows")
-        + "): give --phi-J and --inv-znu"
-    )

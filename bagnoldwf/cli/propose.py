@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from ..campaign import loop, plan
-from ..campaign.propose import SETTINGS_HELP, Settings
+from ..campaign.propose import SETTINGS_HELP, Settings, check_rate
 from ..campaign.table import table
 from ..options import defaults, field_kinds
 from .run import option
@@ -43,8 +43,9 @@ def register(sub) -> None:
 
 
 def _main_propose(a) -> int:
+    check_rate(a.rate)  # before the store is read or a fit is made
     settings = settings_from_args(a)
-    fit = loop.fit_for(table(a.store), settings.x_max, a.phi_J, a.inv_znu)
+    fit = loop.fit_for(table(a.store), settings.x_max, a.phi_J, a.inv_znu, rate=a.rate)
     prop, pl = loop.propose_from_store(a.store, a.rate, settings, fit)
     if a.write:
         head = f"bagnoldwf propose {' '.join(sys.argv[2:])}\nfit: {fit.source}"
@@ -64,12 +65,14 @@ def _describe(prop) -> str:
         f"fit: phi_J = {f.phi_J:.5f} +- {f.phi_J_err:.2g}, 1/znu = {f.inv_znu:.3f} +- "
         f"{f.inv_znu_err:.2g} ({f.source})",
         *[f"  {n}" for n in prop.notes],
-        f"{'phi':>9s} {'rate':>9s} {'x':>7s} {'strain':>8s} {'sample':>8s} {'CPU s':>9s}  start",
+        f"{'phi':>9s} {'rate':>9s} {'N':>7s} {'seed':>4s} {'x':>7s} {'strain':>8s} {'sample':>8s} "
+        f"{'CPU s':>9s}  start",
     ]
     for r in prop.runs:
         lines.append(
-            f"{r.phi:9.5f} {r.rate:9.3g} {r.x:7.3f} {r.strain:8.3g} {r.sample_strain:8.2g} "
-            f"{r.cpu_s:9.1f}  {r.start or 'random'}{'  (ancestor)' if r.role == 'ancestor' else ''}"
+            f"{r.phi:9.5f} {r.rate:9.3g} {r.N:7d} {r.seed:4d} {r.x:7.3f} {r.strain:8.3g} "
+            f"{r.sample_strain:8.2g} {r.cpu_s:9.1f}  {r.start or 'random'}"
+            f"{'  (ancestor)' if r.role == 'ancestor' else ''}"
         )
     if prop.dropped:
         lines.append(f"dropped for the budget (largest |x| first): phi {list(prop.dropped)}")

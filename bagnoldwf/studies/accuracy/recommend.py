@@ -55,7 +55,7 @@ def plan(phi, rate, N, budget, entry, sizes=SIZES, min_strain=1.0, dts=DTS) -> d
 def choose_dt(fit: dict, dts, eps: float, study: dict) -> dict:
     """The largest dt whose bias is within SYS_SHARE eps for p and sigma.
 
-    Per quantity: allowed where the bound measured here (fit[q]['bounds']) is within, or, when the
+    Per quantity: allowed where the bound measured here (``fit[q]['bounds']``) is within, or, when the
     bias here is unresolved, where the shipped study's bias is within; an unresolved bias is
     reported with the bound its runs reached, never used to force a smaller dt."""
     lim = SYS_SHARE * eps

@@ -1,0 +1,129 @@
+"""What ``bagnold-analysis`` writes for a reader: a fit and the finite-size study as text, and
+the progress of long work on stderr (the JSON forms are the results' own ``to_dict``)."""
+
+from __future__ import annotations
+
+import sys
+
+
+class Progress:
+    """Progress of long work on ``stream``: a bar redrawn in place where it is a terminal, whole
+    lines (at each tenth of the work, and at its end) where it is a file or a pipe."""
+
+    WIDTH = 30
+
+    def __init__(self, stream=None, quiet: bool = False):
+        self.stream = sys.stderr if stream is None else stream
+        self.quiet = quiet
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self._last: dict = {}
+
+    def __call__(self, done: int, total: int, label: str) -> None:
+        if self.quiet or total <= 0:
+            return
+        if self.tty:
+            k = int(self.WIDTH * done / total)
+            end = "\n" if done >= total else ""
+            self.stream.write(f"\r{label}: [{'#' * k}{'.' * (self.WIDTH - k)}] {done}/{total}{end}")
+        else:
+            tenth = 10 * done // total
+            if self._last.get(label) == tenth and done < total:
+                return
+            self._last[label] = tenth
+            self.stream.write(f"{label}: {done}/{total}\n")
+        self.stream.flush()
+
+
+def _band(d: dict, k: str) -> str:
+    """The statistical interval of ``k`` (or its modes, where it is multimodal), and beside it
+    the interval without the realisation term and the systematic interval, where there are."""
+    e, mm = d[k + "_err"], (d.get("multimodal") or {}).get(k)
+    if e is None:
+        return "+- n/a"
+    if mm:
+        modes = ", ".join(f"{m['value']:.6g} ({m['weight']:.0%})" for m in mm["modes"])
+        out = f"multimodal (outside its 68 % [{mm['lo']:.6g}, {mm['hi']:.6g}]): modes {modes}"
+    else:
+        out = f"+- {e:.3g}  [{d[k + '_lo']:.6g}, {d[k + '_hi']:.6g}]"
+    w = (d.get("without_realisation") or {}).get(k)
+    if w and w["lo"] is not None:
+        out += f"  without realisation term [{w['lo']:.6g}, {w['hi']:.6g}]"
+    sy = ((d.get("systematic") or {}).get("params") or {}).get(k)
+    if sy:
+        out += f"  systematic [{sy['lo']:.6g}, {sy['hi']:.6g}]"
+    return out
+
+
+def _rows_line(d: dict) -> str | None:
+    r = d.get("rows")
+    if not r:
+        return None
+    u, f = r["unconverged"], r["finite_size"]
+    size = ("finite-size rule off" if not f["active"] else
+            f"{f['n']} left out by L/xi >= {f['c']:g} (A = {f['A']:.3g}, 1/z = {f['inv_z']:.3g})")  # fmt: skip
+    return (f"  rows: {u['n']} with unconverged errors left out; {size}; realisation term "
+            f"{d['realisation_term']}")  # fmt: skip
+
+
+def fit_text(d: dict) -> str:
+    keys = ["phi_J", "q", "inv_znu", "omega_z", "c1", "c2", "beta", "y", "omega_nu", "a", "b"]
+    lines = [
+        f"{d['observable']} / {d['model']}  rate_max={d['rate_max']}  x_max={d['x_max']}  "
+        f"phi in [{d['phi_min']}, {d['phi_max']}]  errors: {d['errors']}"
+    ]
+    if d.get("bootstrap_skipped"):
+        lines[0] += f" ({d['bootstrap_skipped']})"
+    for k in keys:
+        if k in d and d[k] is not None:
+            lines.append(f"  {k:9s} = {d[k]:.6g} {_band(d, k)}")
+    if d.get("systematic"):
+        sy = d["systematic"]
+        lines.append(f"  systematic: {sy['mode']}, {sy['n_acceptable']} of {sy['n_variants']} "
+                     "variants acceptable (x_max, phi window, order of f1; see --json)")  # fmt: skip
+    if _rows_line(d):
+        lines.append(_rows_line(d))
+    lines.append(
+        f"  chi2_dof = {d['chi2_dof']}  p-value = {d['chi2_pvalue']}  n_points = {d['n_points']}"
+    )
+    lines.append(
+        f"  converged = {d['converged']}  acceptable = {d['acceptable']} (p-value >= "
+        f"{d['p_accept']})  correction_resolved = {d['correction_resolved']} (omega/z > "
+        f"{d['resolved_sigma']:g} errors)  correction_needed = {d['correction_needed']} (chi2_dof "
+        f"{_gain(d['correction_gain'])} sqrt(2/dof) below the leading fit's; > {d['needed_gain']:g})"
+    )
+    if d["bootstrap"]:
+        bs = d["bootstrap"]
+        lines.append(f"  bootstrap: {bs['n']} replicas, seed {bs['seed']}, "
+                     f"{bs['failed_fraction']:.1%} failed")  # fmt: skip
+    lines.append(f"  {d['message']}")
+    lines += [f"  warning: {w}" for w in d["warnings"]]
+    return "\n".join(lines)
+
+
+def _gain(g) -> str:
+    return "n/a" if g is None else f"{g:.2f}"
+
+
+def finite_size_text(res: dict) -> str:
+    lines = [f"1/z = {res['inv_z']:.3g} ({res['inv_z_source']}); rule L/xi >= {res['c']:g}"]
+    for obs, o in res["observables"].items():
+        amp, thr = o["amplitude"], o["agreement"]
+        lines.append(f"{obs}: {amp['n_pairs']} N-pairs; {amp['source']}")
+        for r in o["pairs"]:
+            lines.append(f"  phi {r['phi']:.5g} rate {r['rate']:8.3g} N {r['N_small']:g}/"
+                         f"{r['N_large']:g}: D = {r['D']:+.3f} +- {r['D_err']:.3f} "
+                         f"(z {r['z']:+.2f}), L/xi {r['l_over_xi']:.2f}")  # fmt: skip
+        if thr["n_pairs"]:
+            lines.append(f"  the pairs agree (chi2 p >= {thr['p_agree']:g}) down to L/xi = "
+                         f"{_g(thr['agree_down_to'])}; first disagreement at L/xi = "
+                         f"{_g(thr['onset'])}")  # fmt: skip
+    lines.append(f"A = {res['A']:.3g}; at phi = {res['phi']:.5g} the rule is met at rates >=:")
+    lines += [f"  N = {n:>7s}: {r:.3g}" for n, r in res["safe_rate"].items()]
+    lines.append("the table's (N, rate): " + ", ".join(
+        f"{s['N']:g}@{s['rate']:.3g} {'safe' if s['safe'] else 'UNSAFE'} ({s['l_over_xi']:.2f})"
+        for s in res["safe"] if s["N"] in res["table_N"]))  # fmt: skip
+    return "\n".join(lines)
+
+
+def _g(v) -> str:
+    return "n/a" if v is None else f"{v:.2f}"

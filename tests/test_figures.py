@@ -1,0 +1,64 @@
+"""The figures draw what they can and say what they cannot (issue 29): no empty axes, rates as the
+table has them, one line naming the shipped figures when a table's own fits do not converge."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from bagnold_analysis import fit_scaling
+from bagnold_analysis.figures import FigureSkipped, fig_law, make_all
+from bagnold_analysis.figures_common import SHIPPED_FIGURES, rate_label
+from bagnold_analysis.hardcore import LawFit
+from bagnold_analysis.scan import ScanResult
+
+
+def _quick_table() -> pd.DataFrame:
+    """Four phi x three rates, as examples/quick.toml: too few points for any scaling fit."""
+    phi, rate = np.meshgrid([0.80, 0.83, 0.84, 0.85], [1e-3, 3e-4, 1e-4])
+    phi, rate = phi.ravel(), rate.ravel()
+    p = 50 * rate**2 * np.exp(60 * (phi - 0.8)) + rate**0.4 * 1e-3
+    sigma = 0.2 * p
+    return pd.DataFrame({"phi": phi, "rate": rate, "p": p, "p_err": 0.03 * p, "sigma": sigma,
+                         "sigma_err": 0.03 * sigma, "mu": sigma / p, "mu_err": 0.004,
+                         "N": 1024})  # fmt: skip
+
+
+@pytest.mark.parametrize(("rate", "label"), [(1e-3, "1e-3"), (3.16e-6, "3.16e-6"),
+                                             (3e-05, "3e-5"), (1e-6, "1e-6")])  # fmt: skip
+def test_rates_are_labelled_as_the_table_has_them(rate, label):
+    assert rate_label(rate) == label
+
+
+def test_a_table_without_converged_fits_gets_the_figures_that_need_none(tmp_path, capsys):
+    table = _quick_table()
+    fits = {o: fit_scaling(table, o, "leading", x_max=0.4, rate_max=1e-4) for o in ("p", "sigma")}
+    assert not any(f.converged for f in fits.values())
+    scan = ScanResult(fits=tuple(fits.values()), verdict={})
+    paths = make_all(table, tmp_path, leading=fits, corrections={}, scan=scan, hardcore=None)
+    names = sorted(p.name for p in paths)
+    assert names == ["fig01_state_points.png", "fig02_raw_p_sigma.png", "fig03_bagnold.png",
+                     "fig08_O_over_rate_q.png", "fig13_mu_vs_phi.png"]  # fmt: skip
+    assert sorted(p.name for p in tmp_path.iterdir()) == names  # nothing else, no empty figure
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "fig05" in err[0] and "fig04" in err[0] and SHIPPED_FIGURES in err[0]
+
+
+def test_skipped_figures_are_reported_to_the_caller_instead(tmp_path, capsys):
+    table = _quick_table()
+    fits = {o: fit_scaling(table, o, "leading", x_max=0.4, rate_max=1e-4) for o in ("p", "sigma")}
+    skipped = {}
+    make_all(table, tmp_path, leading=fits, corrections={}, scan=None, hardcore=None,
+             skipped=skipped)  # fmt: skip
+    assert set(skipped) == {"fig05_collapse_leading.png"}
+    assert "no leading fit converged" in skipped["fig05_collapse_leading.png"]
+    assert capsys.readouterr().err == ""
+
+
+def test_an_undetermined_law_is_not_drawn(tmp_path):
+    nan = np.full(4, np.nan)
+    law = LawFit("friction_phi", ("phi_J", "omega_nu", "mu_J", "C"), nan, nan, np.nan, 3, False,
+                 "singular Jacobian", points=pd.DataFrame({"phi": [0.8, 0.81, 0.82]}))  # fmt: skip
+    with pytest.raises(FigureSkipped, match="not determined"):
+        fig_law(law, tmp_path / "fig16.png")
+    assert not list(tmp_path.iterdir())
