@@ -183,9 +183,9 @@ def _add_finite_size(sub) -> None:
     s.add_argument("tables", nargs="+", metavar="TABLE",
                    help="one or more tables (joined): e.g. a campaign's and its check at another N")  # fmt: skip
     s.add_argument("--phi", type=float, help="phi at which L is taken (default: the pairs' median)")
-    s.add_argument("--json", action="store_true")
+    s.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     _row_args(s)
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="no progress on stderr")
     s.set_defaults(func=_main_finite_size)
 
 
@@ -302,8 +302,10 @@ def _row_args(sp) -> None:
 def _add_fit(sub) -> None:
     f = sub.add_parser("fit", help="one fit in one window")
     _common(f)
-    f.add_argument("--observable", choices=("p", "sigma"), default="p")
-    f.add_argument("--model", choices=("leading", "corrections", "log"), default="leading")
+    f.add_argument("--observable", choices=("p", "sigma"), default="p",
+                   help="the stress fitted: pressure p or shear stress sigma [p]")  # fmt: skip
+    f.add_argument("--model", choices=("leading", "corrections", "log"), default="leading",
+                   help="Eq. (11) leading form, Eq. (18) with corrections, or App. B's log form")  # fmt: skip
     f.add_argument("--rate-max", type=_float_or_none, default=None, help="default: all rates")
     f.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
                    help=f"|x| cut (default {DEFAULT_FIT_X_MAX}; 'none' for no cut)")  # fmt: skip
@@ -334,29 +336,51 @@ def _add_scan(sub) -> None:
 
 def _add_hardcore(sub) -> None:
     h = sub.add_parser("hardcore", help="dilatancy and friction laws, Sec. V D")
-    h.add_argument("table")
-    h.add_argument("--json", action="store_true")
+    h.add_argument("table", help="CSV with columns phi, rate, p, p_err, sigma, sigma_err")
+    h.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     h.add_argument("--phi-mu", type=float, help="phi for mu(rate), Eq. (38)")
     h.add_argument("--phi-J", type=float, help="fix phi_J in Eq. (32) and use it to choose phi-mu")
-    h.add_argument("--tol-sigma", type=float, default=2.0)
-    h.add_argument("--I-max", type=float, default=I_MAX)
+    h.add_argument(
+        "--tol-sigma",
+        type=float,
+        default=2.0,
+        help="a plateau's B_p agrees with the lowest rate's within this many errors [2]",
+    )
+    h.add_argument("--I-max", type=float, default=I_MAX,
+                   help=f"hard-core points have I = rate/sqrt(p) <= this [{I_MAX:g}]")  # fmt: skip
     h.set_defaults(func=_main_hardcore)
 
 
 def _add_figures(sub) -> None:
     g = sub.add_parser("figures", help="write all figures")
-    g.add_argument("table")
-    g.add_argument("--out", required=True)
-    g.add_argument("--json", action="store_true")
-    g.add_argument("--drop-invalid", action="store_true")
-    g.add_argument("--rate-max", type=_float_or_none, default=None)
-    g.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX)
+    g.add_argument("table", help="CSV with columns phi, rate, p, p_err, sigma, sigma_err")
+    g.add_argument("--out", required=True, help="folder for the figures")
+    g.add_argument("--json", action="store_true", help="print the figures' paths as JSON")
+    g.add_argument(
+        "--drop-invalid",
+        action="store_true",
+        help="drop rows with non-finite or non-positive values instead of refusing",
+    )
+    g.add_argument(
+        "--rate-max",
+        type=_float_or_none,
+        default=None,
+        help="the fits' largest rate (default: all rates)",
+    )
+    g.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
+                   help="the fits' |x| cut")  # fmt: skip
     _phi_args(g)
     g.add_argument("--collapse-rate-max", type=float,
                    help="rate_max of the Fig. 5 collapse (default: narrowest window with enough "
                         "points, as the paper's 5e-6)")  # fmt: skip
-    g.add_argument("--scan-rate-max", type=_floats, default=None)
-    g.add_argument("--scan-x-max", type=_floats, default=list(DEFAULT_X_MAX))
+    g.add_argument(
+        "--scan-rate-max",
+        type=_floats,
+        default=None,
+        help="comma list of the scan's windows (default: from the table)",
+    )
+    g.add_argument("--scan-x-max", type=_floats, default=list(DEFAULT_X_MAX),
+                   help="comma list of the scan's |x| cuts")  # fmt: skip
     g.add_argument("--no-scan", action="store_true", help="skip the scan (faster)")
     g.set_defaults(func=_main_figures)
 

@@ -207,3 +207,17 @@ def test_help_speaks_to_users(capsys):
         cli.main(["--help"])
     text = " ".join(capsys.readouterr().out.split())  # as wrapped to any terminal width
     assert "_main_" not in text and "one state point (run)" in text
+
+
+def test_every_option_of_both_clis_has_a_sentence_of_help():
+    import argparse
+
+    from bagnold_analysis import cli as acli
+
+    missing = []
+    for name, ap in (("bagnoldwf", cli.build_parser()), ("bagnold-analysis", acli._parser())):
+        sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+        for cmd, p in sub.choices.items():
+            missing += [f"{name} {cmd} {a.option_strings[0] if a.option_strings else a.dest}"
+                        for a in p._actions if not a.help]  # fmt: skip
+    assert not missing, missing

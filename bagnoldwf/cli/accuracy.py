@@ -26,8 +26,13 @@ def register(sub) -> None:
     a.add_argument(
         "--min-strain", type=float, default=1.0, help="least strain of a random-start run [1]"
     )
-    a.add_argument("--seed", type=int, default=1)
-    a.add_argument("--pair", default="auto", choices=["auto", "harmonic", "plugin"])
+    a.add_argument("--seed", type=int, default=1, help="seed of the random start [1]")
+    a.add_argument(
+        "--pair",
+        default="auto",
+        choices=["auto", "harmonic", "plugin"],
+        help="contact-force formulation: auto = the compiled plugin if available [auto]",
+    )
     a.add_argument("--out", default="accuracy", help="folder for accuracy.json and accuracy.png")
     a.add_argument("--json", action="store_true", help="print the result as one JSON object")
     a.set_defaults(func=_main_accuracy)

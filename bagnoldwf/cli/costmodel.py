@@ -25,7 +25,12 @@ def register(sub) -> None:
         choices=[*PAIRS, "all"],
         help=f"pair path to calibrate (all: {' and '.join(PAIR_BLOCKS)})",
     )
-    c.add_argument("--atom-steps", type=float, default=DEFAULT_ATOM_STEPS)
+    c.add_argument(
+        "--atom-steps",
+        type=float,
+        default=DEFAULT_ATOM_STEPS,
+        help=f"atom-steps of the long calibration run per N [{DEFAULT_ATOM_STEPS:g}]",
+    )
     c.add_argument(
         "--no-mpi",
         action="store_true",

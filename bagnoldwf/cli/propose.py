@@ -32,7 +32,7 @@ def register(sub) -> None:
     p = sub.add_parser(
         "propose", help="the next rate's state points and strains, from a fit of the store's data"
     )
-    p.add_argument("store")
+    p.add_argument("store", help="campaign store whose table and plan the proposal starts from")
     p.add_argument("--rate", type=float, required=True, help="the new rate (1/tau_e)")
     add_proposal_options(p)
     p.add_argument("--phi-J", dest="phi_J", type=float, help="take phi_J instead of fitting")

@@ -82,7 +82,7 @@ def _add_store_commands(sub) -> None:
         "status", help="done / running / interrupted / failed / pending per state point"
     )
     t.add_argument("store", help="campaign store folder (a plan's out, or run --out)")
-    t.add_argument("--json", action="store_true")
+    t.add_argument("--json", action="store_true", help="print the states as one JSON list")
     t.set_defaults(func=_main_status)
     b = sub.add_parser("table", help="the analysis table of a campaign store")
     b.add_argument("store", help="campaign store folder")
