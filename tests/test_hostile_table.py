@@ -27,18 +27,7 @@ HONOURED = {("run", "--discard", "0"), ("fit", "--rate-max", "inf"), ("fit", "--
             ("fit", "--x-max", "inf"), ("fit", "--x-max", "1e308"), ("fit", "--bootstrap", "0")}  # fmt: skip
 SHIPPED_TABLE = Path(__file__).resolve().parents[1] / "data" / "vot2016-n1024" / "table.csv"
 PATHS = ("DIR", "/dev/null", "MISSING", "with space/x")
-RUN = [
-    "--N",
-    "64",
-    "--phi",
-    "0.84",
-    "--rate",
-    "1e-2",
-    "--strain",
-    "0.3",
-    "--sample-strain",
-    "0.002",
-]
+RUN = "--N 64 --phi 0.84 --rate 1e-2 --strain 0.3 --sample-strain 0.002".split()
 
 #: command -> (baseline argv after the command, {option: kind}); kind "num" or "path"
 TABLE = {

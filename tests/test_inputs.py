@@ -22,18 +22,7 @@ from bagnoldwf.options import RunOptions
 from bagnoldwf.studies import calibration
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY = [
-    "--N",
-    "64",
-    "--phi",
-    "0.84",
-    "--rate",
-    "1e-2",
-    "--strain",
-    "0.3",
-    "--sample-strain",
-    "0.002",
-]
+TINY = "--N 64 --phi 0.84 --rate 1e-2 --strain 0.3 --sample-strain 0.002".split()
 
 
 def test_a_run_beyond_lammps_step_limit_runs_in_legs():
