@@ -32,7 +32,8 @@ class Pricer:
     """The price of a run (wall s, without the per-process overhead) from one source: the cost
     model's entry for ``pair`` (``model`` set) or a flat ``atom_steps_per_s``."""
 
-    pair: str  #: the pair path the runs use (runner.resolve_pair)
+    #: the pair path the cost model prices (runner.resolve_pair); a flat rate keeps the name given
+    pair: str
     source: str  #: where the price comes from, in words
     model: costmodel.CostModel | None = None
     atom_steps_per_s: float | None = None
@@ -103,29 +104,31 @@ def pricer(
     cost_model: "stored" (costmodel.load()), a CostModel, or None to skip source 2; a model
     without an entry for the pair path says so on ``stream`` (default stderr)."""
     stream = stream if stream is not None else sys.stderr
-    path = runner.resolve_pair(pair)
     if atom_steps_per_s is not None:
-        return Pricer(path, "given", atom_steps_per_s=float(atom_steps_per_s))
-    model = _stored(cost_model, path, stream)
+        return Pricer(pair, "given", atom_steps_per_s=float(atom_steps_per_s))
+    model, path = _stored(cost_model, pair, stream)
     if model is not None:
         return Pricer(path, f"stored cost model ({path})", model=model)
     rate = measured_throughput(out) if out is not None and Path(out).exists() else None
     if rate is not None:
-        return Pricer(path, "measured in this store", atom_steps_per_s=rate)
-    return Pricer(path, "default for one core", atom_steps_per_s=DEFAULT_ATOM_STEPS_PER_S)
+        return Pricer(pair, "measured in this store", atom_steps_per_s=rate)
+    return Pricer(pair, "default for one core", atom_steps_per_s=DEFAULT_ATOM_STEPS_PER_S)
 
 
-def _stored(cost_model, path: str, stream) -> costmodel.CostModel | None:
+def _stored(cost_model, pair: str, stream) -> tuple[costmodel.CostModel | None, str]:
+    """(the cost model with an entry for the pair path, that path), or (None, pair); the pair
+    is resolved (which may build the plugin) only where a model is there to price it."""
     if cost_model is None:
-        return None
+        return None, pair
     model = costmodel.load(stream=stream) if cost_model == "stored" else cost_model
     if model is None:
-        return None
+        return None, pair
+    path = runner.resolve_pair(pair)
     if path not in model.pairs:
         print(
             f"note: the stored cost model has no entry for pair path {path!r}; "
             f"run `bagnoldwf costmodel --pair {path}`",
             file=stream,
         )
-        return None
-    return model
+        return None, pair
+    return model, path
