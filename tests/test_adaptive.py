@@ -53,7 +53,7 @@ def _settings(**kw):
     """The loop's settings for a tiny store: N = 32 kept (min_l_over_xi 0), so that every run
     stays a fraction of a second; the choice of N is tested in test_propose.py."""
     return P.Settings(**{"x_max": 0.5, "dx": 0.25, "strain_min": 1.0, "strain_max": 2.0,
-                         "min_l_over_xi": 0.0, **kw})  # fmt: skip
+                         "min_l_over_xi": 0.0, "seed_points": 0, **kw})  # fmt: skip
 
 
 def test_proposal_keeps_its_points_in_the_window_it_reports(base_store, tmp_path):
@@ -70,7 +70,7 @@ def test_proposal_keeps_its_points_in_the_window_it_reports(base_store, tmp_path
     r = subprocess.run(
         [str(BIN), "propose", str(out), "--rate", "5e-3", "--phi-J", str(PHI_J), "--inv-znu",
          str(INV_ZNU), "--dx", "0.25", "--strain-max", "2", "--strain-min", "1",
-         "--min-l-over-xi", "0", "--write",
+         "--min-l-over-xi", "0", "--seed-points", "0", "--write",
          str(f), "--json"],
         capture_output=True, text=True,
     )  # fmt: skip
@@ -136,7 +136,7 @@ def test_killed_loop_resumes_without_rerunning(base_store, tmp_path):
     planf.write_text(BASE.format(out=out).replace('"1e-2" = 2.0', '"1e-2" = 2.0\n'))
     cmd = [str(BIN), "sweep", str(planf), "--adaptive", "--rate-floor", "5e-3", "--phi-J",
            str(PHI_J), "--inv-znu", str(INV_ZNU), "--dx", "0.25", "--strain-min", "1",
-           "--strain-max", "2", "--min-l-over-xi", "0", "--no-progress"]  # fmt: skip
+           "--strain-max", "2", "--min-l-over-xi", "0", "--seed-points", "0", "--no-progress"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:  # kill once the step is recorded and a run of it works

@@ -1,6 +1,7 @@
 """Hostile and unusual input (issue 15, item 2): what is not a run file says what it is; progress
 in a log is whole lines; the supported Python versions agree. No LAMMPS here."""
 
+import io
 import json
 import os
 import re
@@ -203,6 +204,31 @@ def test_sweep_monitor_to_a_pipe_is_whole_lines(tmp_path):
     lines = text.splitlines()
     assert lines[0].startswith("[0/2 runs]") and lines[-1].startswith("[1/2 runs]")
     assert sum(ln.startswith("done    N64_phi0.840000") for ln in lines) == 1
+
+
+def test_a_run_at_its_full_strain_without_its_run_file_is_finishing_not_done(tmp_path):
+    """Issue 30: "[1/2 runs] strain 50/50" after both runs had finished: a run whose samples
+    reached its strain while its run file was still being written counted its strain but not
+    itself. It is now "finishing", and done once its file is there."""
+    pl = _plan(tmp_path / "store")
+    stream = io.StringIO()
+    mon = monitor.Monitor(pl, stream, every=0.0)
+    first, second = (ch[0].params for ch in pl.chains())
+    work = store.WorkFolder(mon.camp.work(second.name))
+    work.path.mkdir(parents=True)
+    cols = " ".join(samples.REQUIRED)
+    row = " ".join("0.5" if c == "strain" else "1" for c in samples.REQUIRED)
+    work.samples.write_text(f"# {cols}\n{row}\n")
+    real = mon.camp.status
+    mon.camp.status = lambda n: (
+        {"state": "done", "wall_seconds": 1.0} if n == first.name
+        else {"state": "running"} if n == second.name else real(n)
+    )  # fmt: skip
+    mon.poll()
+    assert stream.getvalue().splitlines()[-1].startswith("[1/2 runs, 1 finishing] strain 1/1")
+    mon.camp.status = lambda n: {"state": "done", "wall_seconds": 1.0}
+    mon.close()
+    assert stream.getvalue().splitlines()[-1].startswith("[2/2 runs] strain 1/1")
 
 
 def test_sweep_monitor_to_a_log_waits_between_status_lines(tmp_path):

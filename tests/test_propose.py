@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import subprocess
 import sys
@@ -37,8 +38,9 @@ def cost(p: Params, random_start: bool) -> float:
 
 
 def ST(**kw) -> P.Settings:
-    """Settings that keep the store's N (the rules of placement, strain and chains alone)."""
-    return P.Settings(**{"min_l_over_xi": 0.0, **kw})
+    """Settings that keep the store's N and one seed (the rules of placement, strain and chains
+    alone)."""
+    return P.Settings(**{"min_l_over_xi": 0.0, "seed_points": 0, **kw})
 
 
 def test_points_cover_the_window_and_stay_inside_it():
@@ -188,7 +190,7 @@ def test_a_fit_whose_phi_J_error_exceeds_the_window_is_refused_by_name():
 def test_N_is_the_smallest_with_L_over_xi_at_the_new_rate():
     from bagnold_analysis.finite_size import box_side, correlation_length, default_amplitude
 
-    st, rate = P.Settings(), 1e-5
+    st, rate = P.Settings(seed_points=0), 1e-5
     prop = P.propose(table(), FIT, rate, Params(N=256), cost, st)
     Ns = {r.N for r in prop.runs}
     assert len(Ns) == 1
@@ -208,7 +210,7 @@ def test_the_loop_plan_runs_the_chosen_N(tmp_path):
     from bagnoldwf.campaign import loop
     from bagnoldwf.campaign.plan import Plan
 
-    prop = P.propose(table(), FIT, 1e-5, Params(N=256), cost, P.Settings())
+    prop = P.propose(table(), FIT, 1e-5, Params(N=256), cost, P.Settings(seed_points=0))
     pl = Plan(out=str(tmp_path), seeds=(1,), phis=(), rates=(1e-3,), strains={1e-3: 1.0},
               params={"N": 256})  # fmt: skip
     step = loop.proposal_plan(pl, prop)
@@ -251,6 +253,73 @@ def test_a_second_seed_where_the_realisation_scatter_exceeds_the_target():
 def test_unmeasured_scatter_is_said():
     prop = P.propose(table(), FIT, 3e-5, Params(N=256), cost, ST())
     assert any("unmeasured" in n for n in prop.notes)
+
+
+def _window_seeds(prop) -> dict[float, set[int]]:
+    out: dict[float, set[int]] = {}
+    for r in prop.runs:
+        if r.role == "window":
+            out.setdefault(r.phi, set()).add(r.seed)
+    return out
+
+
+def _nearest(prop, k: int) -> set[float]:
+    return set(sorted({r.phi for r in prop.runs}, key=lambda ph: abs(ph - FIT.phi_J))[:k])
+
+
+def test_the_points_nearest_phi_J_get_a_second_seed_to_measure_the_scatter():
+    """seed_points = 4 (the default): a second, independent chain at the four points nearest
+    phi_J, where the scatter is unmeasured; the others keep one seed."""
+    prop = P.propose(table(), FIT, 3e-5, Params(N=256, seed=1), cost, ST(seed_points=4))
+    seeds = _window_seeds(prop)
+    near = _nearest(prop, 4)
+    assert len(seeds) > 4
+    assert {ph for ph, s in seeds.items() if s == {1, 2}} == near
+    assert all(s == {1} for ph, s in seeds.items() if ph not in near)
+    # the second seed's chain runs from its own random start at the largest rate
+    for ph in near:
+        chain = sorted((r for r in prop.runs if r.phi == ph and r.seed == 2), key=lambda r: -r.rate)
+        assert chain[0].start is None and chain[0].rate == max(RATES)
+        assert [r.rate for r in chain] == [*sorted(RATES, reverse=True), 3e-5]
+    assert any("second seed" in n and "unmeasured" in n for n in prop.notes)
+
+
+def test_a_third_seed_near_phi_J_where_the_measured_scatter_exceeds_the_target():
+    st = ST(seed_points=4, target_err=0.03)
+    prop = P.propose(_seeded(0.10), FIT, 3e-5, Params(N=256, seed=1), cost, st)
+    seeds = _window_seeds(prop)
+    near = _nearest(prop, 4)
+    assert {ph for ph, s in seeds.items() if s == {1, 2, 3}} == near
+    assert all(s == {1} for ph, s in seeds.items() if ph not in near)
+    low = P.propose(_seeded(0.0), FIT, 3e-5, Params(N=256, seed=1), cost, st)
+    assert {ph for ph, s in _window_seeds(low).items() if s == {1, 2}} == _nearest(low, 4)
+
+
+def test_a_rate_the_store_holds_proposes_only_what_it_lacks():
+    """A second pass at a stored rate (the seeds of issue 31 at the grid's last rate): the runs
+    the store has are not proposed again, the second seeds near phi_J are."""
+    t = table()
+    rate = min(RATES)
+    prop = P.propose(t[t["rate"] > rate * 1.5], FIT, rate, Params(N=256), cost, ST(seed_points=4))
+    again = P.propose(t, FIT, rate, Params(N=256), cost, ST(seed_points=4))
+    stored = {round(p, 6) for p in t.loc[np.isclose(t["rate"], rate), "phi"]}
+    for r in again.runs:
+        assert not (r.seed == 1 and r.rate == rate and round(r.phi, 6) in stored)
+    assert {r.seed for r in again.runs if r.role == "window" and round(r.phi, 6) in stored} == {2}
+    assert again.cpu_s < prop.cpu_s
+
+
+def test_the_window_holds_the_systematic_interval_of_phi_J():
+    """A systematic interval wider than the statistical error widens the window to hold it."""
+    rate = 3e-5
+    wide = dataclasses.replace(FIT, phi_J_sys=(FIT.phi_J - 0.004, FIT.phi_J + 0.001))
+    base = P.window_phis(FIT, rate, 0.5, 0.1, [])
+    more = P.window_phis(wide, rate, 0.5, 0.1, [])
+    scale, step = rate**FIT.inv_znu, 0.1 * rate**FIT.inv_znu
+    lo, hi = FIT.phi_J - 0.004 - 0.5 * scale, FIT.phi_J + 0.001 + 0.5 * scale
+    assert lo - 1e-9 <= min(more) <= lo + step and hi - step <= max(more) <= hi + 1e-9
+    assert min(more) < min(base) - 0.003 and max(more) > max(base)
+    assert wide.phi_J_band == (FIT.phi_J - 0.004, FIT.phi_J + 0.001)
 
 
 def _grid(rates, N=256, seed=1):

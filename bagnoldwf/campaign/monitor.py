@@ -45,8 +45,10 @@ class Monitor:
         self.stream.flush()
 
     def poll(self, final: bool = False) -> None:
+        """Write the status line: runs done (and finishing: their samples at the full strain,
+        their run file not yet written, which for a large run takes a while), strain done."""
         done_strain = 0.0
-        ndone = 0
+        ndone = nfinishing = 0
         for s in self.specs:
             name = s.params.name
             if name in self.seen:  # done stays done: no need to open its run file again
@@ -63,7 +65,9 @@ class Monitor:
             elif st["state"] in ("running", "interrupted"):
                 last = samples.last_strain(store.WorkFolder(self.camp.work(name)).samples)
                 if last is not None:
-                    done_strain += min(s.params.strain, last - self._strain0(s))
+                    ran = last - self._strain0(s)
+                    done_strain += min(s.params.strain, ran)
+                    nfinishing += ran >= s.params.strain * (1 - 1e-9)
         el = time.monotonic() - self.t0
         new = done_strain - self.strain_done0
         left_strain = self.strain_total - done_strain
@@ -73,7 +77,9 @@ class Monitor:
         if self.tty or final or now - self.last_line >= self.every:
             self.last_line = now
             self._write(
-                f"[{ndone}/{len(self.specs)} runs] strain {done_strain:.3g}/{self.strain_total:.3g}"
+                f"[{ndone}/{len(self.specs)} runs"
+                + (f", {nfinishing} finishing" if nfinishing else "")
+                + f"] strain {done_strain:.3g}/{self.strain_total:.3g}"
                 f"  elapsed {el:6.0f} s  left ~{eta_s}",
                 True,
             )

@@ -63,6 +63,18 @@ class FitUsed:
     inv_z: float | None = None
     fallback: str = ""
     rate_min: float | None = None  #: the smallest rate among the fit's points
+    #: phi_J's systematic interval (bagnold_analysis.systematics: the spread over x_max, the phi
+    #: window and the order of f1); None where it was not measured (a fallback, given values)
+    phi_J_sys: tuple[float, float] | None = None
+
+    @property
+    def phi_J_band(self) -> tuple[float, float]:
+        """Where phi_J may lie: phi_J +- its error, widened to hold its systematic interval
+        (the window a proposal places covers |x| <= x_max around every phi_J in it)."""
+        lo, hi = self.phi_J - self.phi_J_err, self.phi_J + self.phi_J_err
+        if self.phi_J_sys is not None:
+            lo, hi = min(lo, self.phi_J_sys[0]), max(hi, self.phi_J_sys[1])
+        return lo, hi
 
 
 def window_width(fit: FitUsed, rate: float, x_max: float) -> float:
@@ -101,7 +113,21 @@ def _used(f, label: str, fallback: str, table, rate) -> FitUsed:
               f"{f.chi2_pvalue:.2g})" + (f", {excl} rows left out by the row rules" if excl else ""))  # fmt: skip
     rate_min = float(f.data.rate[f.selected].min())
     return FitUsed(f.value("phi_J"), f.error("phi_J"), f.value("inv_znu"), err, source,
-                   amp.A, inv_z, fallback, rate_min)  # fmt: skip
+                   amp.A, inv_z, fallback, rate_min, _systematic_phi_J(f, table, fallback))  # fmt: skip
+
+
+def _systematic_phi_J(f, table, fallback: str) -> tuple[float, float] | None:
+    """phi_J's systematic interval of the leading fit ``f`` (None for a fallback: a widened or
+    held-exponent fit is already the coarse first step). On the N = 4096 grid of issue 31 the
+    leading fit at rate_max 1.78e-4 gave phi_J = 0.84209 +- 0.00045 with a systematic interval
+    [0.84124, 0.84230]: twice the statistical error below it, so a window placed by the
+    statistical error alone could miss the phi_J that another analysis choice finds."""
+    if fallback:
+        return None
+    from bagnold_analysis.systematics import with_systematics  # on use: scipy
+
+    band = (with_systematics(f, table).systematics or {}).get("params", {}).get("phi_J")
+    return (band["lo"], band["hi"]) if band else None
 
 
 def _with_prior_spread(f, table, kw: dict):

@@ -5,10 +5,12 @@ every rule below is tested on synthetic tables. The rules follow the paper's pra
 Fig. 1), where the window of phi shrinks with the rate so that the scaling variable
 x = (phi - phi_J) / rate^(1/znu) stays small, and the strain per run grows near phi_J:
 
-* **Placement.** At the new rate R the points cover |x| <= x_max + dx_J, where
-  dx_J = phi_J_err / R^(1/znu) widens the window by the uncertainty of phi_J, with a spacing of
-  ``dx`` in x. A phi that already has a chain at the next larger rate is reused (its run continues
-  that chain); new phi values fill the gaps wider than 1.5 dx.
+* **Placement.** At the new rate R the points cover |x| <= x_max around every phi_J of the fit's
+  band (phi_J +- its error, widened to hold its systematic interval over the analysis choices,
+  ``FitUsed.phi_J_band``), with a spacing of ``dx`` in x. A phi that already has a chain at the
+  next larger rate is reused (its run continues that chain); new phi values fill the gaps wider
+  than 1.5 dx. A run the store already holds (a second pass at a rate it has) is not proposed
+  again.
 * **Chains.** A new phi gets the (cheap) runs at every larger rate of the store's ladder, the
   largest from a random start, so the protocol of Sec. II holds: each run starts from the end
   state of the next larger rate at the same phi. Their strains are the store's median strain at
@@ -28,8 +30,11 @@ x = (phi - phi_J) / rate^(1/znu) stays small, and the strain per run grows near 
 * **System size.** N at the new rate is the smallest of the store's N x 4^k with L/xi >= c
   (``min_l_over_xi``; xi = A rate^(-1/z) of ``bagnold_analysis.finite_size``, L at phi_J): a
   chain at a new N starts at the largest rate of the ladder, as every chain does.
-* **Seeds.** Where the realisation scatter measured at that N (``bagnold_analysis.realisations``)
-  exceeds the target error, every point gets a second seed: strain cannot reduce it.
+* **Seeds.** The ``seed_points`` points nearest phi_J (4 by default) get a second seed, an
+  independent chain from its own random start, so that the realisation scatter is measured where
+  it is largest; a third where the scatter measured at that N (``bagnold_analysis.realisations``)
+  exceeds the target error, which more strain cannot reach. With ``seed_points = 0``: one seed,
+  and a second at every point where the measured scatter exceeds the target error.
 """
 
 from __future__ import annotations
@@ -108,15 +113,15 @@ def x_of(phi, rate, phi_J: float, inv_znu: float):
 def window_phis(
     fit: FitUsed, rate: float, x_max: float, dx: float, existing: list[float]
 ) -> list[float]:
-    """phi values covering |x| <= x_max + phi_J_err / rate^(1/znu) at ``rate``, spacing dx in x.
+    """phi values covering |x| <= x_max around fit.phi_J_band at ``rate``, spacing dx in x.
 
     ``existing`` are the phi values with a chain at the next larger rate; those inside the window
     are kept and new values fill every gap wider than 1.5 dx (and the edges)."""
     if not (x_max > 0 and dx > 0):
         raise ProposalError(f"x_max and dx must be > 0, got x_max={x_max}, dx={dx}")
     scale = rate**fit.inv_znu
-    half = x_max + fit.phi_J_err / scale
-    lo, hi = fit.phi_J - half * scale, fit.phi_J + half * scale
+    band_lo, band_hi = fit.phi_J_band
+    lo, hi = band_lo - x_max * scale, band_hi + x_max * scale
     inside = sorted(p for p in existing if lo - 1e-12 <= p <= hi + 1e-12)
     step = dx * scale
     marks = [lo - step, *inside, hi + step]  # virtual neighbours, so the edges get filled too
@@ -218,7 +223,8 @@ class Settings:
     discard: the fraction of a run discarded before averaging (the store's plan sets it);
     min_l_over_xi: the finite-size rule L/xi >= c by which N is chosen at the new rate (0: the
     store's N; the default is bagnold_analysis.finite_size.MIN_L_OVER_XI, which a test checks);
-    max_N: the largest N the planner proposes."""
+    max_N: the largest N the planner proposes; seed_points: how many points nearest phi_J get
+    more seeds (0: only where the measured realisation scatter asks for them)."""
 
     x_max: float = 0.5
     dx: float = 0.1
@@ -229,6 +235,7 @@ class Settings:
     discard: float = 0.2
     min_l_over_xi: float = 2.5
     max_N: int = MAX_N
+    seed_points: int = 4
 
     def __post_init__(self):
         for name in ("x_max", "dx", "strain_min", "strain_max"):
@@ -252,6 +259,9 @@ class Settings:
         if not (isinstance(self.max_N, int) and not isinstance(self.max_N, bool)
                 and self.max_N >= 2):  # fmt: skip
             raise ParameterError("max_N", self.max_N, "an integer >= 2")
+        if not (isinstance(self.seed_points, int) and not isinstance(self.seed_points, bool)
+                and self.seed_points >= 0):  # fmt: skip
+            raise ParameterError("seed_points", self.seed_points, "an integer >= 0")
 
     @property
     def strain_bounds(self) -> tuple[float, float]:
@@ -268,6 +278,8 @@ SETTINGS_HELP = {
     "budget_cpu": "CPU seconds the proposal may cost",
     "min_l_over_xi": "choose N at the new rate as the smallest with L/xi >= this (0: the store's N)",
     "max_N": "the largest N the planner proposes",
+    "seed_points": "the points nearest phi_J that get a second seed (a third where the measured "
+    "realisation scatter exceeds the target error; 0: a second at every point only then)",
 }
 
 
@@ -306,19 +318,24 @@ def propose(
         )
     check_window(fit, rate, settings.x_max)
     N, n_note = choose_N(fit, rate, base.N, settings)
-    seeds, s_note = choose_seeds(table, N, rate, base.seed, settings.target_err)
     phis = window_phis(fit, rate, settings.x_max, settings.dx,
                        _chain_phis(table, ladder[-1], N, base.seed))  # fmt: skip
+    seeds, s_note = choose_seeds(table, N, rate, base.seed, settings)
+    near = set(sorted(phis, key=lambda ph: abs(ph - fit.phi_J))[: settings.seed_points])
     have = set(zip(_col(table, "N", base.N), np.round(table["phi"].to_numpy(float), 6),
                    table["rate"].to_numpy(float), _col(table, "seed", base.seed), strict=True))  # fmt: skip
-    bases = [dataclasses.replace(base, N=N, seed=sd) for sd in seeds]
-    groups = [[r for b in bases for r in _runs_for(table, fit, phi, rate, ladder, have, b, cost,
-                                                   settings)] for phi in phis]  # fmt: skip
-    runs, dropped = _within_budget(groups, phis, settings.budget_cpu)
+    groups = []
+    for phi in phis:
+        bases = [dataclasses.replace(base, N=N, seed=sd)
+                 for sd in (seeds if phi in near or not settings.seed_points else [base.seed])]  # fmt: skip
+        groups.append([r for b in bases
+                       for r in _runs_for(table, fit, phi, rate, ladder, have, b, cost, settings)])  # fmt: skip
+    runs, dropped = _within_budget(groups, phis, fit, rate, settings.budget_cpu)
+    band = fit.phi_J_band
     notes = (
         f"phi spacing {settings.dx * rate**fit.inv_znu:.3g} (dx = {settings.dx} in x); window "
-        f"|x| <= {settings.x_max} widened by phi_J_err to "
-        f"{settings.x_max + fit.phi_J_err / rate**fit.inv_znu:.3g}",
+        f"|x| <= {settings.x_max} around phi_J in [{band[0]:.5f}, {band[1]:.5f}] (its error"
+        + (" and systematic interval" if fit.phi_J_sys is not None else "") + ")",
         n_note, s_note,
         *([f"the fit is a fallback ({fit.fallback}): {fit.source}"] if fit.fallback else []),
         *_extrapolation(fit, rate),
@@ -335,9 +352,11 @@ def _extrapolation(fit: FitUsed, rate: float) -> list[str]:
             f"{math.log10(fit.rate_min / rate):.1f} decades in rate"]  # fmt: skip
 
 
-def _within_budget(groups, phis, budget) -> tuple[list, list]:
+def _within_budget(groups, phis, fit, rate, budget) -> tuple[list, list]:
     """The runs of the groups (one per phi) that fit the budget, dropping the largest |x| first."""
-    order = sorted(range(len(phis)), key=lambda k: -abs(groups[k][0].x))
+    order = sorted(
+        range(len(phis)), key=lambda k: -abs(x_of(phis[k], rate, fit.phi_J, fit.inv_znu))
+    )
     dropped: list[float] = []
     if budget is not None:
         total = sum(r.cpu_s for g in groups for r in g)
@@ -381,24 +400,38 @@ def choose_N(fit: FitUsed, rate: float, N0: int, st: Settings) -> tuple[int, str
     return N, why
 
 
-def choose_seeds(table, N: int, rate: float, seed: int, target: float) -> tuple[list[int], str]:
-    """[seed] or [seed, seed + 1]: a second seed where the realisation scatter measured at this N
-    (bagnold_analysis.realisations; the value at the smallest measured rate, a lower bound at a
-    smaller one, as the scatter grows when the rate falls) exceeds the target error, which
-    more strain cannot reach."""
+def choose_seeds(table, N: int, rate: float, seed: int, st: Settings) -> tuple[list[int], str]:
+    """The seeds of the points that get more than one (module doc, **Seeds**): with
+    ``seed_points`` k > 0, those of the k points nearest phi_J, [seed, seed + 1], and seed + 2
+    where the realisation scatter measured at this N exceeds the target error (the value at the
+    smallest measured rate, a lower bound at a smaller one, as the scatter grows when the rate
+    falls); with k = 0, those of every point, [seed] or [seed, seed + 1] by the same test.
+    And what was chosen and why."""
     from bagnold_analysis.realisations import measure  # on use: scipy
 
     cells = [c for obs in ("p", "sigma") for c in measure(table, obs).cells if c.N == N]
+    k, target = st.seed_points, st.target_err
+    where = f"the {k} points nearest phi_J" if k else "every point"
     if not cells:
-        return [seed], (f"realisation scatter at N = {N} unmeasured (no state point there has two "
-                        "seeds): one seed per point; a second seed near phi_J would measure it")  # fmt: skip
+        if not k:
+            return [seed], (f"realisation scatter at N = {N} unmeasured (no state point there has "
+                            "two seeds): one seed per point; a second seed near phi_J would "
+                            "measure it")  # fmt: skip
+        return [seed, seed + 1], (f"a second seed (seed {seed + 1}) at {where}: the realisation "
+                                  f"scatter at N = {N} is unmeasured (no state point there has "
+                                  "two seeds yet)")  # fmt: skip
     low = min(c.rate for c in cells)
     s = max(c.s for c in cells if c.rate == low)
+    measured = f"the realisation scatter at N = {N}, rate {low:g} is {s:.2g}"
     if s > target:
-        return [seed, seed + 1], (f"a second seed (seed {seed + 1}) at every point: the "
-                                  f"realisation scatter at N = {N}, rate {low:g} is {s:.2g}, above "
-                                  f"the target error {target:g} that more strain would reach")  # fmt: skip
-    return [seed], f"one seed: the realisation scatter at N = {N}, rate {low:g} is {s:.2g}"
+        extra = [seed + 1, seed + 2] if k else [seed + 1]
+        what = f"seeds {seed + 1} and {seed + 2}" if k else f"a second seed (seed {seed + 1})"
+        return [seed, *extra], (f"{what} at {where}: {measured}, above the target error "
+                                f"{target:g} that more strain would reach")  # fmt: skip
+    if k:
+        return [seed, seed + 1], (f"a second seed (seed {seed + 1}) at {where}: {measured}, "
+                                  f"within the target error {target:g}")  # fmt: skip
+    return [seed], f"one seed: {measured}"
 
 
 def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> list[ProposedRun]:
@@ -424,8 +457,9 @@ def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> 
     main = params(rate, strain, sample_interval(tau, strain, st.discard))
     parent = params(ladder[-1], 1.0, 1e-3).name
     x = float(x_of(phi, rate, fit.phi_J, fit.inv_znu))
-    out = [ProposedRun(phi, rate, strain, x, parent, cost(main, False), main.sample_strain,
-                       "window", base.N, base.seed)]  # fmt: skip
+    held = (base.N, round(phi, 6), rate, base.seed) in have  # a second pass at a stored rate
+    out = [] if held else [ProposedRun(phi, rate, strain, x, parent, cost(main, False),
+                                       main.sample_strain, "window", base.N, base.seed)]  # fmt: skip
     for p, rs in ancestors:
         start = None if rs else params(ladder[ladder.index(p.rate) - 1], 1.0, 1e-3).name
         x = float(x_of(phi, p.rate, fit.phi_J, fit.inv_znu))
