@@ -176,3 +176,41 @@ def test_pack_copies_runs_and_continues(base_store, tmp_path):
     pl = dataclasses_replace_out(plan.load(planf), str(dst))
     recs = sweep.sweep(pl, progress=False)
     assert all(r.get("skipped") for r in recs)
+
+
+def test_facts_count_the_store_and_the_loop_step_against_its_uniform_grid(base_store, tmp_path):
+    """`bagnoldwf facts`: the runs and CPU of the store, one entry per loop step (what it placed,
+    what it took, the uniform grid of the base plan's phi at that rate), the paper's campaign."""
+    import shutil
+
+    from bagnoldwf.campaign import facts, paperplan
+
+    out0, _ = base_store
+    out = tmp_path / "facts"
+    shutil.copytree(out0, out)
+    planf = tmp_path / "p.toml"
+    planf.write_text(BASE.format(out=out))
+    r = subprocess.run([str(BIN), "sweep", str(planf), "--closed-loop", "--rate-floor", "5e-3",
+                        "--phi-J", str(PHI_J), "--inv-znu", str(INV_ZNU), "--dx", "0.25",
+                        "--strain-min", "1", "--strain-max", "2", "--min-l-over-xi", "0",
+                        "--seed-points", "1", "--no-progress"],
+                       capture_output=True, text=True)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(BIN), "facts", str(out), "--json", str(tmp_path / "f.json")],
+                       capture_output=True, text=True)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    got = json.loads((tmp_path / "f.json").read_text())
+    files = store.Campaign(out).run_files()
+    assert got["runs"] == len(files) == len(campaign_table.table(out))
+    assert got["cpu_s"] >= got["cpu_s_recorded"] > 0
+    assert sum(g["runs"] for g in got["by_seed"]) == got["runs"] and len(got["by_seed"]) == 2
+    (step,) = got["loop_steps"]
+    prop = store.Campaign(out).steps()[0]["proposal"]
+    assert step["rate"] == 5e-3 and step["runs_done"] == step["runs_planned"] == len(prop["runs"])
+    assert step["window_runs"] == sum(r["role"] == "window" for r in prop["runs"])
+    assert step["seeds"] == [1, 2]  # the point nearest phi_J got a second seed
+    # the uniform grid: the base plan's 2 phi at the new rate, continuing their chains
+    assert step["uniform_runs"] == 2 and step["uniform_cpu_s"] > 0
+    specs = [s for ch in paperplan.make().chains() for s in ch]
+    assert got["paper_campaign"]["runs"] == len(specs)
+    assert got == json.loads(json.dumps(facts.campaign_facts(out)))

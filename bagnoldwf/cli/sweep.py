@@ -1,4 +1,4 @@
-"""Commands sweep, status, table and pack: a campaign and its store."""
+"""Commands sweep, status, table, facts and pack: a campaign and its store."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import sys
 from collections import Counter
 
 from .. import resources
-from ..campaign import executors, loop, protocol, sweep
+from ..campaign import executors, facts, loop, protocol, sweep
 from ..campaign import plan as P
 from ..campaign.plan import PLAN_PARAMS, PlanError
 from ..campaign.pretend import pretend
 from ..campaign.table import table
 from ..model import Params
 from ..options import OPTION_KINDS, RunOptions
-from ..store import pack
+from ..store import atomic_write, pack
 from .propose import add_proposal_options, settings_from_args
 from .run import add_fields, option
 
@@ -24,7 +24,7 @@ _WITH_A_PLAN = ("out", "ranks")
 
 
 def register(sub) -> None:
-    """The commands sweep, status, table and pack."""
+    """The commands sweep, status, table, facts and pack."""
     _add_sweep(sub)
     _add_store_commands(sub)
 
@@ -88,6 +88,13 @@ def _add_store_commands(sub) -> None:
     b.add_argument("store", help="campaign store folder")
     b.add_argument("--csv", metavar="FILE", help="write CSV here (default: print)")
     b.set_defaults(func=_main_table)
+    f = sub.add_parser(
+        "facts", help="what a store's campaign cost and what its closed loop placed (JSON)"
+    )
+    f.add_argument("store", help="campaign store folder")
+    f.add_argument("--json", metavar="FILE", help="write the JSON document here (default: print)")
+    f.add_argument("--no-paper", action="store_true", help="leave out the priced paper's campaign")
+    f.set_defaults(func=_main_facts)
     k = sub.add_parser("pack", help="copy a store without its work folders (optionally thinned)")
     k.add_argument("store", help="campaign store folder to copy")
     k.add_argument("dest", help="folder of the copy (must not exist)")
@@ -226,6 +233,16 @@ def _main_table(a) -> int:
         print(f"{len(df)} rows -> {a.csv}")
     else:
         print(df.to_string(index=False))
+    return 0
+
+
+def _main_facts(a) -> int:
+    doc = json.dumps(facts.campaign_facts(a.store, with_paper=not a.no_paper), indent=1)
+    if a.json:
+        atomic_write(a.json, doc + "\n")
+        print(f"facts of {a.store} -> {a.json}")
+    else:
+        print(doc)
     return 0
 
 

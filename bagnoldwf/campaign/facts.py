@@ -1,0 +1,146 @@
+"""What a campaign cost and what its closed loop placed, for its report (``bagnoldwf facts``).
+
+The analysis package reads tables, not stores; the numbers of a campaign's REPORT.md that only
+the store knows come from here, as one flat JSON document (``bagnold-analysis report --facts``):
+
+* ``runs``, ``cpu_s``, ``cpu_h``: the finished runs and the CPU they took (a run file records
+  its last leg's CPU, ``cpu_s_recorded``: a resumed run's whole is that leg's scaled by the
+  run's steps over the leg's), and the same per N (``by_N``) and per seed (``by_seed``), each
+  ``{"N" or "seed", "runs", "cpu_s"}``;
+* ``loop_steps``: one entry per recorded step of the closed loop (store.Campaign.steps):
+  ``rate``, ``N``, the fit it rested on (``phi_J``, ``phi_J_err``, ``inv_znu``, ``fit``), what it
+  placed (``window_runs``, ``ancestor_runs``, ``phi_min``, ``phi_max``, ``seeds``), its estimate
+  and what its runs took (``cpu_s_estimated``, ``cpu_s_spent``, ``runs_done``), and the uniform
+  grid it replaced: the base plan's phi values at the same rate and N, at the median strain of
+  the step's window runs, with the chains a new N needs (``uniform_runs``, ``uniform_cpu_s``,
+  priced like the estimate);
+* ``paper_campaign``: the paper's campaign (paperplan.make: N = 262144, rates 1e-4 .. 2e-8)
+  priced by the same pricer (pricing.pricer): ``runs``, ``cpu_s``, ``cpu_years``, ``price``;
+* ``price``: the pricer's source, in words; ``command``: how to make the document again.
+
+Pure reading: nothing in the store changes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+from pathlib import Path
+
+from .. import store
+from ..model import Params
+from . import paperplan
+from . import plan as plan_
+from .pricing import Pricer, pricer
+
+SECONDS_PER_YEAR = 365.25 * 86400
+
+
+def _finished(out) -> list[dict]:
+    """(name, N, phi, rate, seed, cpu_s, cpu_s_recorded) of every readable run file of the store.
+    A run file records the CPU of its last leg only: a resumed run's whole CPU is that leg's
+    scaled by the steps of the run over the steps of the leg."""
+    rows = []
+    for h5 in store.Campaign(out).run_files():
+        try:
+            a = store.read_attrs(h5)
+        except store.StoreError:
+            continue
+        cpu = float(a.get("cpu_seconds") or 0.0)
+        cpu = cpu if math.isfinite(cpu) else 0.0
+        nsteps = round(float(a["param_strain"]) / (float(a["param_rate"]) * float(a["param_dt"])))
+        resumes = json.loads(a.get("resumed_at_steps") or "[]")
+        leg = nsteps - (resumes[-1] if resumes else 0)
+        rows.append({"name": h5.stem, "N": int(a["param_N"]), "phi": float(a["param_phi"]),
+                     "rate": float(a["param_rate"]), "seed": int(a["param_seed"]),
+                     "cpu_s": cpu * nsteps / leg if leg > 0 else cpu, "cpu_s_recorded": cpu})  # fmt: skip
+    return rows
+
+
+def _grouped(rows: list[dict], key: str) -> list[dict]:
+    out = {}
+    for r in rows:
+        g = out.setdefault(r[key], {key: r[key], "runs": 0, "cpu_s": 0.0})
+        g["runs"] += 1
+        g["cpu_s"] += r["cpu_s"]
+    return [out[k] for k in sorted(out)]
+
+
+def uniform_grid(base: plan_.Plan, rate: float, N: int, strain: float, have: set,
+                 ladder: dict[float, float], price: Pricer) -> tuple[int, float]:  # fmt: skip
+    """(runs, CPU s) of the base plan's phi values at ``rate`` and N for ``strain``, each
+    continuing its chain; where the store has no chain at that N (a new N), its runs at every
+    rate of ``ladder`` ({rate: strain}, the larger rates) are counted too."""
+    runs, cpu = 0, 0.0
+    for phi in base.phis:
+        todo = [(r, s) for r, s in sorted(ladder.items(), reverse=True)
+                if (N, round(phi, 6), r, base.seeds[0]) not in have]  # fmt: skip
+        for k, (r, s) in enumerate([*todo, (rate, strain)]):
+            p = base.point(phi, base.rates[0], base.seeds[0])
+            p = Params(**{**p.as_dict(), "N": N, "rate": r, "strain": s})
+            cpu += price.seconds(N, p.nsteps, random_start=k == 0 and bool(todo))
+            runs += 1
+    return runs, cpu
+
+
+def _step(st: dict, base: plan_.Plan, rows: list[dict], have: set, ladder: dict, price) -> dict:
+    prop, fit = st["proposal"], st["fit"]
+    window = [r for r in prop["runs"] if r["role"] == "window"]
+    N = window[0]["N"] if window else base.N
+    strain = _median_strain(st)
+    step_plan = plan_.from_dict(st["plan"])
+    step_names = {step_plan.entry_point(e).name for e in step_plan.runs}
+    placed = {r["name"] for r in rows}
+    spent = sum(r["cpu_s"] for r in rows if r["name"] in step_names)
+    u_runs, u_cpu = uniform_grid(base, st["rate"], N, strain, have, ladder, price)
+    return {
+        "rate": st["rate"], "N": N, "phi_J": fit["phi_J"], "phi_J_err": fit["phi_J_err"],
+        "inv_znu": fit["inv_znu"], "fit": fit["source"],
+        "window_runs": len(window), "ancestor_runs": len(prop["runs"]) - len(window),
+        "phi_min": min((r["phi"] for r in window), default=None),
+        "phi_max": max((r["phi"] for r in window), default=None),
+        "seeds": sorted({r["seed"] for r in window}),
+        "cpu_s_estimated": prop["cpu_s"], "cpu_s_spent": spent,
+        "runs_done": len(step_names & placed), "runs_planned": len(step_names),
+        "uniform_runs": u_runs, "uniform_cpu_s": u_cpu,
+    }  # fmt: skip
+
+
+def paper_campaign(price: Pricer) -> dict:
+    """The paper's campaign (paperplan.make) priced by ``price``."""
+    pl = paperplan.make()
+    specs = [s for ch in pl.chains() for s in ch]
+    cpu = sum(price.run(s) for s in specs)
+    return {"runs": len(specs), "N": pl.N, "cpu_s": cpu, "cpu_years": cpu / SECONDS_PER_YEAR,
+            "price": price.describe(pl.N)}  # fmt: skip
+
+
+def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
+    """The facts document of the store ``out`` (module doc)."""
+    camp = store.Campaign(out)
+    base = plan_.plans_of(camp.read_record())[0]  # the first plan: the uniform grid
+    rows = _finished(out)
+    price = pricer(base.options.pair, out)
+    have = {(r["N"], round(r["phi"], 6), r["rate"], r["seed"]) for r in rows}
+    ladder = {r: base.strain_for(base.phis[0], r) for r in base.rates}
+    steps = []
+    for st in camp.steps():
+        steps.append(_step(st, base, rows, have, ladder, price))
+        ladder[st["rate"]] = _median_strain(st)  # the next step's uniform grid continues it
+    cpu = sum(r["cpu_s"] for r in rows)
+    facts = {
+        "store": str(out), "command": f"bagnoldwf facts {out} --json FILE",
+        "runs": len(rows), "cpu_s": cpu, "cpu_h": cpu / 3600.0,
+        "cpu_s_recorded": sum(r["cpu_s_recorded"] for r in rows),
+        "by_N": _grouped(rows, "N"), "by_seed": _grouped(rows, "seed"),
+        "loop_steps": steps, "price": price.source,
+    }  # fmt: skip
+    if with_paper:
+        facts["paper_campaign"] = paper_campaign(price)
+    return facts
+
+
+def _median_strain(st: dict) -> float:
+    window = [r["strain"] for r in st["proposal"]["runs"] if r["role"] == "window"]
+    return statistics.median(window) if window else math.nan
