@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 
@@ -172,6 +173,17 @@ def test_pack_copies_runs_and_continues(base_store, tmp_path):
     assert len(a) == len(b) == len(recs)
     for o in ("p", "sigma"):
         assert np.all(np.abs(b[f"{o}_err"] / a[f"{o}_err"] - 1) < 0.05)
+    # without thinning the copy is the same data, its series and end states compressed
+    whole = tmp_path / "whole"
+    pack.pack(out, whole)
+    for f in store.Campaign(out).run_files():
+        g = store.Campaign(whole).run_file(f.stem)
+        fa, fb = store.read_final(f).__dict__, store.read_final(g).__dict__
+        assert all(np.array_equal(fa[k], fb[k]) for k in fa) and fa.keys() == fb.keys()
+        assert all(np.array_equal(u, v) for u, v in
+                   zip(store.read_series(f).values(), store.read_series(g).values(), strict=True))  # fmt: skip
+        with h5py.File(g) as h:
+            assert h["final/pos"].compression == "gzip" and h["series/strain"].compression == "gzip"
     # the same plan on the packed store sees every run as done
     pl = dataclasses_replace_out(plan.load(planf), str(dst))
     recs = sweep.sweep(pl, progress=False)

@@ -72,8 +72,13 @@ def write_run(
     deck: str,
     summary: dict,
     meta: dict,
+    compress: bool = False,
 ) -> Path:
-    """Write one complete run file atomically (temp file, fsync, rename)."""
+    """Write one complete run file atomically (temp file, fsync, rename). ``compress``: the
+    series and the end state gzip-compressed with the byte shuffle (lossless, read the same by
+    every reader; a packed store's: its types, diameters, masses and ids compress to almost
+    nothing, so an N = 4096 run file shrinks by about half)."""
+    z = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if compress else {}
 
     def write(tmp: Path) -> None:
         with h5py.File(tmp, "w") as f:
@@ -86,21 +91,21 @@ def write_run(
                 f.attrs[f"summary_{k}"] = v
             f.attrs["summary_json"] = json.dumps(summary)
             f.create_dataset("deck", data=deck, dtype=h5py.string_dtype("utf-8"))
-            _write_series(f.create_group("series"), series)
+            _write_series(f.create_group("series"), series, z)
             fin = f.create_group("final")
             for name, (kind, _nd) in FINAL_FIELDS.items():
                 dt = np.int64 if kind == "i" else np.float64
-                fin.create_dataset(name, data=np.asarray(getattr(final, name), dtype=dt))
+                fin.create_dataset(name, data=np.asarray(getattr(final, name), dtype=dt), **z)
             for k in ("Lx", "Ly", "xy", "strain"):
                 fin.attrs[k] = float(getattr(final, k))
 
     return atomic_write(path, writer=write)
 
 
-def _write_series(g, series: dict[str, np.ndarray]) -> None:
+def _write_series(g, series: dict[str, np.ndarray], z: dict) -> None:
     for col in samples.KNOWN:
         if col in series:
-            g.create_dataset(col, data=np.asarray(series[col], dtype=np.float64))
+            g.create_dataset(col, data=np.asarray(series[col], dtype=np.float64), **z)
         elif col in samples.REQUIRED:
             raise StoreError(f"series column {col!r} missing")
 

@@ -1,6 +1,7 @@
 """A store that travels: ``bagnoldwf pack STORE DIR`` copies a campaign without its work folders.
 
-The copy holds the plan record, the closed loop's steps and every finished run file. With
+The copy holds the plan record, the closed loop's steps and every finished run file, its series
+and end state gzip-compressed (lossless: files.write_run's ``compress``). With
 ``thin`` (a fraction f of the autocorrelation time), each run's series keeps one sample every
 k = floor(f tau / sample_strain) samples, tau = min(tau_p, tau_sigma) in strain: samples closer
 than tau carry little independent information. The summary is computed again from the kept
@@ -76,7 +77,8 @@ def pack(src, dst, thin: float | None = None, stream=None) -> list[dict]:
         meta = {k: v for k, v in attrs.items() if not k.startswith(("param_", "summary_"))}
         meta = {k: v for k, v in meta.items() if k != "format"} | {"thinned_every": every * before}
         dest = files.write_run(b.run_file(f.stem), files.read_params(f), series,
-                               files.read_final(f), files.read_deck(f), summ, meta)  # fmt: skip
+                               files.read_final(f), files.read_deck(f), summ, meta,
+                               compress=True)  # fmt: skip
         out.append({"name": f.stem, "every": every, "bytes": dest.stat().st_size,
                     "bytes_before": f.stat().st_size})  # fmt: skip
     return out
