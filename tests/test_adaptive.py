@@ -226,3 +226,8 @@ def test_facts_count_the_store_and_the_loop_step_against_its_uniform_grid(base_s
     specs = [s for ch in paperplan.make().chains() for s in ch]
     assert got["paper_campaign"]["runs"] == len(specs)
     assert got == json.loads(json.dumps(facts.campaign_facts(out)))
+    # the flat keys of bagnold-analysis report --facts
+    fl = facts.flat(got)
+    assert fl["n_runs"] == got["runs"] and fl["loop_steps"] == 1
+    assert fl["loop_runs"] == step["runs_done"] and fl["uniform_equivalent_runs"] == 2
+    assert fl["grid_runs"] == 4 and all(not isinstance(v, (dict, list)) for v in fl.values())

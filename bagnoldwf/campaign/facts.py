@@ -16,7 +16,13 @@ the store knows come from here, as one flat JSON document (``bagnold-analysis re
   priced like the estimate);
 * ``paper_campaign``: the paper's campaign (paperplan.make: N = 262144, rates 1e-4 .. 2e-8)
   priced by the same pricer (pricing.pricer): ``runs``, ``cpu_s``, ``cpu_years``, ``price``;
-* ``price``: the pricer's source, in words; ``command``: how to make the document again.
+* ``price``: the pricer's source, in words; ``command``: how to make the document again;
+* ``grid_runs``, ``grid_cpu_s``: the runs of the base plan (the first one the store was swept
+  with) and their CPU; ``other_runs``, ``other_cpu_s``: those of neither the base plan nor a loop
+  step (a plan written by ``propose --write``, e.g. second seeds at a stored rate).
+
+:func:`flat` turns the document into the flat key set that ``bagnold-analysis report --facts``
+renders (``bagnoldwf facts STORE --flat --json FILE``).
 
 Pure reading: nothing in the store changes.
 """
@@ -89,8 +95,7 @@ def _step(st: dict, base: plan_.Plan, rows: list[dict], have: set, ladder: dict,
     window = [r for r in prop["runs"] if r["role"] == "window"]
     N = window[0]["N"] if window else base.N
     strain = _median_strain(st)
-    step_plan = plan_.from_dict(st["plan"])
-    step_names = {step_plan.entry_point(e).name for e in step_plan.runs}
+    step_names = _step_names(st)
     placed = {r["name"] for r in rows}
     spent = sum(r["cpu_s"] for r in rows if r["name"] in step_names)
     u_runs, u_cpu = uniform_grid(base, st["rate"], N, strain, have, ladder, price)
@@ -129,12 +134,18 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
         steps.append(_step(st, base, rows, have, ladder, price))
         ladder[st["rate"]] = _median_strain(st)  # the next step's uniform grid continues it
     cpu = sum(r["cpu_s"] for r in rows)
+    grid = {s.params.name for ch in base.chains() for s in ch}
+    looped = set().union(*(_step_names(st) for st in camp.steps()))
     facts = {
         "store": str(out), "command": f"bagnoldwf facts {out} --json FILE",
         "runs": len(rows), "cpu_s": cpu, "cpu_h": cpu / 3600.0,
         "cpu_s_recorded": sum(r["cpu_s_recorded"] for r in rows),
         "by_N": _grouped(rows, "N"), "by_seed": _grouped(rows, "seed"),
         "loop_steps": steps, "price": price.source,
+        "grid_runs": sum(r["name"] in grid for r in rows),
+        "grid_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] in grid),
+        "other_runs": sum(r["name"] not in grid | looped for r in rows),
+        "other_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] not in grid | looped),
     }  # fmt: skip
     if with_paper:
         facts["paper_campaign"] = paper_campaign(price)
@@ -144,3 +155,44 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
 def _median_strain(st: dict) -> float:
     window = [r["strain"] for r in st["proposal"]["runs"] if r["role"] == "window"]
     return statistics.median(window) if window else math.nan
+
+
+def _step_names(st: dict) -> set[str]:
+    """The run names of one recorded loop step's plan."""
+    step_plan = plan_.from_dict(st["plan"])
+    return {step_plan.entry_point(e).name for e in step_plan.runs}
+
+
+def flat(doc: dict) -> dict:
+    """The facts as the flat keys of ``bagnold-analysis report --facts`` (its docs/analysis.md
+    table); what the store does not know (wall time, budget, the loop's floor) is left out."""
+    steps = doc["loop_steps"]
+    h = 1 / 3600.0
+    out = {
+        "campaign_cpu_hours": doc["cpu_h"], "n_runs": doc["runs"],
+        "grid_runs": doc["grid_runs"], "grid_cpu_hours": doc["grid_cpu_s"] * h,
+        "loop_runs": sum(st["runs_done"] for st in steps),
+        "loop_cpu_hours": sum(st["cpu_s_spent"] for st in steps) * h,
+        "loop_steps": len(steps),
+        "uniform_equivalent_runs": sum(st["uniform_runs"] for st in steps),
+        "uniform_equivalent_cpu_hours": sum(st["uniform_cpu_s"] for st in steps) * h,
+        "cost_model": doc["price"], "source": doc["command"].replace("--json", "--flat --json"),
+    }  # fmt: skip
+    if steps:
+        out["loop_vs_uniform"] = "; ".join(
+            f"rate {st['rate']:g} at N = {st['N']}: the loop placed {st['window_runs']} points "
+            f"over phi {st['phi_min']:.4f}-{st['phi_max']:.4f} (seeds {st['seeds']}) with "
+            f"{st['ancestor_runs']} chain runs, ~{st['cpu_s_estimated'] * h:.2g} CPU-h "
+            f"estimated; the base plan's phi at that rate: {st['uniform_runs']} runs, "
+            f"~{st['uniform_cpu_s'] * h:.2g} CPU-h"
+            for st in steps
+        )
+    if doc.get("other_runs"):
+        out["notes"] = (f"{doc['other_runs']} runs ({doc['other_cpu_s'] * h:.2g} CPU-h) of "
+                        "plans written by propose --write (second seeds at a stored rate)")  # fmt: skip
+    if "paper_campaign" in doc:
+        pc = doc["paper_campaign"]
+        out["paper_campaign_cpu_years"] = pc["cpu_years"]
+        out["paper_campaign_command"] = "bagnoldwf sweep examples/paper.toml --pretend"
+        out["cost_model"] = pc["price"]
+    return out

@@ -94,6 +94,11 @@ def _add_store_commands(sub) -> None:
     f.add_argument("store", help="campaign store folder")
     f.add_argument("--json", metavar="FILE", help="write the JSON document here (default: print)")
     f.add_argument("--no-paper", action="store_true", help="leave out the priced paper's campaign")
+    f.add_argument(
+        "--flat",
+        action="store_true",
+        help="the flat keys that bagnold-analysis report --facts reads",
+    )
     f.set_defaults(func=_main_facts)
     k = sub.add_parser("pack", help="copy a store without its work folders (optionally thinned)")
     k.add_argument("store", help="campaign store folder to copy")
@@ -237,7 +242,8 @@ def _main_table(a) -> int:
 
 
 def _main_facts(a) -> int:
-    doc = json.dumps(facts.campaign_facts(a.store, with_paper=not a.no_paper), indent=1)
+    doc = facts.campaign_facts(a.store, with_paper=not a.no_paper)
+    doc = json.dumps(facts.flat(doc) if a.flat else doc, indent=1)
     if a.json:
         atomic_write(a.json, doc + "\n")
         print(f"facts of {a.store} -> {a.json}")
