@@ -40,6 +40,7 @@ SOURCES = (
     "pair_bagnold_ref.cpp",
     "pair_bagnold.h",
     "pair_bagnold.cpp",
+    "pair_bagnold_rows.cpp",
     "fix_bagnold_nve.h",
     "fix_bagnold_nve.cpp",
     "fix_bagnold_reservoir.h",
@@ -49,6 +50,7 @@ SOURCES = (
 COMPILE_UNITS = (
     "pair_bagnold_ref.cpp",
     "pair_bagnold.cpp",
+    "pair_bagnold_rows.cpp",
     "fix_bagnold_nve.cpp",
     "fix_bagnold_reservoir.cpp",
     "bagnoldplugin.cpp",

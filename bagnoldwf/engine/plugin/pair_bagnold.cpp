@@ -7,6 +7,7 @@
 #include "force.h"
 #include "memory.h"
 #include "neigh_list.h"
+#include "neighbor.h"
 
 #include <cmath>
 #include <cstdint>
@@ -61,7 +62,8 @@ BAGNOLD_CLONES void contact_forces(int n, double kdamp, const double *__restrict
 }  // namespace
 
 PairBagnold::PairBagnold(LAMMPS *lmp) :
-    PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr), npacked(0)
+    PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr),
+    npacked(0), rows(nullptr), nb(nullptr), nrows(0), maxrows(0), maxnb(0), rows_ncalls(-1), rows_list(nullptr)
 {
   buf = (double *) memory->smalloc(sizeof(double) * NDOUBLE * STRIDE, "pair:buf");  // malloc: 16-byte aligned at least
   ibuf = (int *) memory->smalloc(sizeof(int) * NINT * STRIDE, "pair:ibuf");
@@ -73,6 +75,8 @@ PairBagnold::~PairBagnold()
   memory->sfree(buf);
   memory->sfree(ibuf);
   memory->sfree(packed);
+  memory->sfree(rows);
+  memory->sfree(nb);
 }
 
 void PairBagnold::settings(int narg, char **arg)
@@ -106,8 +110,9 @@ void PairBagnold::init_style()
   if (atom->ntypes + 1 != ntp1) {
     ntp1 = atom->ntypes + 1;
     memory->sfree(param);
-    param = (Param *) memory->smalloc(sizeof(Param) * ntp1 * ntp1, "pair:param");
+    param = (Param *) memory->smalloc(sizeof(Param) * (ntp1 * ntp1 + 1), "pair:param");
   }
+  rows_ncalls = -1;  // the compact list is made again at the next evaluation
 }
 
 void PairBagnold::compute(int eflag, int vflag)
@@ -131,15 +136,17 @@ void PairBagnold::compute(int eflag, int vflag)
   // the flat table, from the tables init_one() filled (9 entries for 2 types: refilled each call)
   for (int i = 1; i < ntp1; i++)
     for (int j = 1; j < ntp1; j++) param[i * ntp1 + j] = {cutsq[i][j], dcut[i][j], kel[i][j], 0.0};
+  param[ntp1 * ntp1] = {-1.0, 0.0, 0.0, 0.0};  // the compact list's padding: r^2 < -1 never holds
   const int hertz = (alpha == 2.5);
 #ifdef __SSE2__
   if (packed_kernel) {
     if (evflag) {  // global tallies, newton on (checked above)
       if (hertz) eval_packed<1, 1, 1>();
       else eval_packed<0, 1, 1>();
-    } else if (force->newton_pair) {
-      if (hertz) eval_packed<1, 1, 0>();
-      else eval_packed<0, 1, 0>();
+    } else if (force->newton_pair) {  // the packed kernel's pair loop on the compact list
+      if (neighbor->ncalls != rows_ncalls || list != rows_list) build_rows();
+      if (hertz) eval_rows<1>();
+      else eval_rows<0>();
     } else {
       if (hertz) eval_packed<1, 0, 0>();
       else eval_packed<0, 0, 0>();
@@ -272,11 +279,11 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_blocks()
 }
 
 #ifdef __SSE2__
-template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
+const double *PairBagnold::pack()
 {
-  // one pass over the list, as the reference kernel, on a packed copy of x and v: each atom's
-  // (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are two aligned
-  // 16-byte loads from one cache line (atom->x and atom->v are n x 3 rows, 24 bytes apart)
+  // each atom's (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are
+  // two aligned 16-byte loads from one cache line (atom->x and atom->v are n x 3 rows, 24 bytes
+  // apart)
   const int nall = atom->nlocal + atom->nghost;
   if (nall > npacked) {
     npacked = nall + nall / 8 + 64;
@@ -290,6 +297,13 @@ template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
     _mm_store_pd(P + 4 * i, _mm_loadu_pd(x + 3 * i));
     _mm_store_pd(P + 4 * i + 2, _mm_loadu_pd(v + 3 * i));
   }
+  return P;
+}
+
+template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
+{
+  // one pass over the list, as the reference kernel, on the packed copy of x and v
+  const double *const P = pack();
   double *const f = atom->f[0];
   const int *const type = atom->type;
   const int nlocal = atom->nlocal;

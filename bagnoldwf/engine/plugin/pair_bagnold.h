@@ -57,6 +57,15 @@ class PairBagnold : public PairBagnoldRef {
   struct Param {
     double dsq, d, k, pad;
   };
+  //! the compact list (pair_bagnold_rows.cpp): a non-empty row (offsets of its atom i into the
+  //! packed records and into f, its neighbours in pairs) and one neighbour (its offsets, the
+  //! entry of its type pair in param)
+  struct Row {
+    int i4, i3, n2, pad;
+  };
+  struct Neighbour {
+    int j4, j3, tp, pad;
+  };
 
  protected:
   Param *param;
@@ -66,6 +75,15 @@ class PairBagnold : public PairBagnoldRef {
   int *ibuf;    // ... their atoms j, the rows' atoms i and ends
   double *packed;  // the packed kernel's (x, y, vx, vy) records, local + ghost
   int npacked;     // ... how many fit
+  Row *rows;       // the compact copy of the list at its last build
+  Neighbour *nb;
+  long nrows, maxrows, maxnb;
+  bigint rows_ncalls;           // Neighbor::ncalls at that build
+  class NeighList *rows_list;   // ... of this list
+
+  const double *pack();
+  void build_rows();
+  template <int HERTZ> void eval_rows();
 
   template <int HERTZ, int NEWTON> void eval_blocks();
   template <int HERTZ, int NEWTON, int TALLY> void eval_packed();

@@ -1,0 +1,111 @@
+/* pair_style bagnold, the packed kernel's plain steps (newton on, no tallies) on a compact copy of
+   the half neighbour list made at each list build. See pair_bagnold.h.
+
+   Each non-empty row is one record (its atom's offsets into the packed records and into f, the
+   number of neighbour pairs), each neighbour one record with its offsets and the entry of its
+   type pair in the flat parameter table, and a row of odd length gets one more neighbour: the
+   atom itself with the entry PAD_PARAM, never in contact (r^2 < -1), whose force is masked to +0
+   (f_i - (+-0) and fi + (+-0) leave the sums as they are). So a step loads no NEIGHMASK'ed
+   index, no type, multiplies no index, skips no empty row, and runs no odd tail: the same
+   arithmetic as the packed kernel's pair loop in the same order, on fewer instructions (at
+   N = 4096 the list is rebuilt about every 200 steps, the copy costs under 1 % of those steps). */
+
+#include "pair_bagnold.h"
+
+#include "atom.h"
+#include "memory.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
+
+using namespace LAMMPS_NS;
+
+void PairBagnold::build_rows()
+{
+  const int inum = list->inum;
+  const int *const ilist = list->ilist;
+  const int *const numneigh = list->numneigh;
+  int *const *const firstneigh = list->firstneigh;
+  const int *const type = atom->type;
+  long need = 0;
+  for (int ii = 0; ii < inum; ii++) need += numneigh[ilist[ii]] + 1;
+  if (inum > maxrows) {
+    maxrows = inum + inum / 8 + 64;
+    memory->sfree(rows);
+    rows = (Row *) memory->smalloc(sizeof(Row) * maxrows, "pair:rows");
+  }
+  if (need > maxnb) {
+    maxnb = need + need / 8 + 64;
+    memory->sfree(nb);
+    nb = (Neighbour *) memory->smalloc(sizeof(Neighbour) * maxnb, "pair:nb");
+  }
+  const int pad = ntp1 * ntp1;
+  long m = 0;
+  nrows = 0;
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const int jnum = numneigh[i];
+    if (jnum == 0) continue;
+    const int *const jlist = firstneigh[i];
+    const int ti = type[i] * ntp1;
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      nb[m++] = {4 * j, 3 * j, ti + type[j], 0};
+    }
+    if (jnum & 1) nb[m++] = {4 * i, 3 * i, pad, 0};
+    rows[nrows++] = {4 * i, 3 * i, (jnum + 1) / 2, 0};
+  }
+  rows_ncalls = neighbor->ncalls;
+  rows_list = list;
+}
+
+#ifdef __SSE2__
+template <int HERTZ> void PairBagnold::eval_rows()
+{
+  const double *const P = pack();
+  double *const f = atom->f[0];
+  const Param *const table = param;
+  const Row *const rw = rows;
+  const Neighbour *q = nb;
+  const long nr = nrows;
+  const __m128d mkd = _mm_set1_pd(-kd);
+
+  for (long r = 0; r < nr; r++) {
+    const Row w = rw[r];
+    const __m128d xi = _mm_load_pd(P + w.i4), vi = _mm_load_pd(P + w.i4 + 2);
+    __m128d fi = _mm_setzero_pd();  // (fxi, fyi): the same adds as two scalars
+    // two neighbours at a time (a, b): the packed kernel's pair loop (pair_bagnold.cpp)
+    for (const Neighbour *const end = q + 2 * w.n2; q < end; q += 2) {
+      const Neighbour qa = q[0], qb = q[1];
+      const __m128d da = _mm_sub_pd(xi, _mm_load_pd(P + qa.j4));  // (delx, dely) of a
+      const __m128d db = _mm_sub_pd(xi, _mm_load_pd(P + qb.j4));
+      const __m128d wa = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + qa.j4 + 2)), da);
+      const __m128d wb = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + qb.j4 + 2)), db);
+      const __m128d sa = _mm_mul_pd(da, da), sb = _mm_mul_pd(db, db);
+      const __m128d rsq = _mm_add_pd(_mm_unpacklo_pd(sa, sb), _mm_unpackhi_pd(sa, sb));   // (a, b)
+      const __m128d vdot = _mm_add_pd(_mm_unpacklo_pd(wa, wb), _mm_unpackhi_pd(wa, wb));  // (a, b)
+      const Param &pa = table[qa.tp], &pb = table[qb.tp];
+      const __m128d in = _mm_cmplt_pd(rsq, _mm_set_pd(pb.dsq, pa.dsq));
+      const __m128d rr = _mm_sqrt_pd(rsq);
+      const __m128d delta = _mm_sub_pd(_mm_set_pd(pb.d, pa.d), rr);
+      __m128d fmag = _mm_mul_pd(_mm_set_pd(pb.k, pa.k), delta);
+      if (HERTZ) fmag = _mm_mul_pd(fmag, _mm_sqrt_pd(_mm_max_pd(delta, _mm_setzero_pd())));
+      const __m128d fel = _mm_div_pd(fmag, rr);
+      const __m128d fdis = _mm_div_pd(_mm_mul_pd(mkd, vdot), rsq);
+      const __m128d fp = _mm_and_pd(in, _mm_add_pd(fel, fdis));
+      const __m128d dfa = _mm_mul_pd(da, _mm_unpacklo_pd(fp, fp));
+      const __m128d dfb = _mm_mul_pd(db, _mm_unpackhi_pd(fp, fp));
+      fi = _mm_add_pd(_mm_add_pd(fi, dfa), dfb);
+      _mm_storeu_pd(f + qa.j3, _mm_sub_pd(_mm_loadu_pd(f + qa.j3), dfa));
+      _mm_storeu_pd(f + qb.j3, _mm_sub_pd(_mm_loadu_pd(f + qb.j3), dfb));
+    }
+    _mm_storeu_pd(f + w.i3, _mm_add_pd(_mm_loadu_pd(f + w.i3), fi));
+  }
+}
+
+template void PairBagnold::eval_rows<0>();
+template void PairBagnold::eval_rows<1>();
+#endif
