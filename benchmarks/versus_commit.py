@@ -24,18 +24,20 @@ import tempfile
 import time
 from pathlib import Path
 
+import bagnoldwf  # (makes libmpi loadable; in a worker: the tree on its PYTHONPATH)
+
 ROOT = Path(__file__).resolve().parent.parent
 PHI = 0.84
 
 
 def worker(a) -> None:
     """One LAMMPS on the rendered deck: `run K` on stdin, a JSON line of its times on stdout."""
-    import bagnoldwf  # noqa: F401  (makes libmpi loadable)
+    from lammps import lammps
+
     from bagnoldwf import deck
     from bagnoldwf.engine import plugin
     from bagnoldwf.model import Params
     from bagnoldwf.options import RunOptions
-    from lammps import lammps
 
     cfg = json.loads(a.cfg)
     p = Params(N=a.N, phi=PHI, rate=a.rate, strain=1.0, seed=1)

@@ -63,7 +63,7 @@ BAGNOLD_CLONES void contact_forces(int n, double kdamp, const double *__restrict
 
 PairBagnold::PairBagnold(LAMMPS *lmp) :
     PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr),
-    npacked(0), rows(nullptr), nb(nullptr), nrows(0), maxrows(0), maxnb(0), rows_ncalls(-1), rows_list(nullptr)
+    npacked(0), rows(nullptr), nb(nullptr), nrows(0), maxrows(0), maxnb(0), rows_ncalls(-1), rows_list(nullptr), rows_param(nullptr)
 {
   buf = (double *) memory->smalloc(sizeof(double) * NDOUBLE * STRIDE, "pair:buf");  // malloc: 16-byte aligned at least
   ibuf = (int *) memory->smalloc(sizeof(int) * NINT * STRIDE, "pair:ibuf");
@@ -77,6 +77,7 @@ PairBagnold::~PairBagnold()
   memory->sfree(packed);
   memory->sfree(rows);
   memory->sfree(nb);
+  memory->sfree(rows_param);
 }
 
 void PairBagnold::settings(int narg, char **arg)
@@ -111,6 +112,8 @@ void PairBagnold::init_style()
     ntp1 = atom->ntypes + 1;
     memory->sfree(param);
     param = (Param *) memory->smalloc(sizeof(Param) * (ntp1 * ntp1 + 1), "pair:param");
+    memory->sfree(rows_param);
+    rows_param = (Param *) memory->smalloc(sizeof(Param) * ntp1 * ntp1, "pair:rows_param");
   }
   rows_ncalls = -1;  // the compact list is made again at the next evaluation
 }
@@ -144,7 +147,11 @@ void PairBagnold::compute(int eflag, int vflag)
       if (hertz) eval_packed<1, 1, 1>();
       else eval_packed<0, 1, 1>();
     } else if (force->newton_pair) {  // the packed kernel's pair loop on the compact list
-      if (neighbor->ncalls != rows_ncalls || list != rows_list) build_rows();
+      // made again at each list build, and when the constants changed (fix adapt may change
+      // the tables that extract() gives): the copy holds each pair's constants
+      if (neighbor->ncalls != rows_ncalls || list != rows_list ||
+          memcmp(param, rows_param, sizeof(Param) * ntp1 * ntp1) != 0)
+        build_rows();
       if (hertz) eval_rows<1>();
       else eval_rows<0>();
     } else {

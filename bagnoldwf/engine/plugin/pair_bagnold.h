@@ -63,8 +63,9 @@ class PairBagnold : public PairBagnoldRef {
   struct Row {
     int i4, i3, n2, pad;
   };
-  struct Neighbour {
-    int j4, j3, tp, pad;
+  struct Neighbour2 {  // two neighbours (a, b) of a row, their constants in lanes: one cache line
+    int j4[2], j3[2];
+    double dsq[2], d[2], k[2];
   };
 
  protected:
@@ -76,10 +77,11 @@ class PairBagnold : public PairBagnoldRef {
   double *packed;  // the packed kernel's (x, y, vx, vy) records, local + ghost
   int npacked;     // ... how many fit
   Row *rows;       // the compact copy of the list at its last build
-  Neighbour *nb;
+  Neighbour2 *nb;
   long nrows, maxrows, maxnb;
   bigint rows_ncalls;           // Neighbor::ncalls at that build
   class NeighList *rows_list;   // ... of this list
+  Param *rows_param;            // ... and the constants it holds
 
   const double *pack();
   void build_rows();

@@ -17,6 +17,9 @@
 #include "neigh_list.h"
 #include "neighbor.h"
 
+#include <cstdint>
+#include <cstring>
+
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
@@ -37,12 +40,12 @@ void PairBagnold::build_rows()
     memory->sfree(rows);
     rows = (Row *) memory->smalloc(sizeof(Row) * maxrows, "pair:rows");
   }
-  if (need > maxnb) {
-    maxnb = need + need / 8 + 64;
+  if (need / 2 + 1 > maxnb) {
+    maxnb = need / 2 + need / 16 + 64;
     memory->sfree(nb);
-    nb = (Neighbour *) memory->smalloc(sizeof(Neighbour) * maxnb, "pair:nb");
+    nb = (Neighbour2 *) memory->smalloc(sizeof(Neighbour2) * maxnb + 64, "pair:nb");
   }
-  const int pad = ntp1 * ntp1;
+  Neighbour2 *const q = (Neighbour2 *) (((uintptr_t) nb + 63) & ~(uintptr_t) 63);  // a line each
   long m = 0;
   nrows = 0;
   for (int ii = 0; ii < inum; ii++) {
@@ -50,16 +53,18 @@ void PairBagnold::build_rows()
     const int jnum = numneigh[i];
     if (jnum == 0) continue;
     const int *const jlist = firstneigh[i];
-    const int ti = type[i] * ntp1;
-    for (int jj = 0; jj < jnum; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
-      nb[m++] = {4 * j, 3 * j, ti + type[j], 0};
+    const Param *const pi = param + type[i] * ntp1;
+    for (int jj = 0; jj < jnum; jj += 2, m++) {
+      const int ja = jlist[jj] & NEIGHMASK;
+      const int jb = jj + 1 < jnum ? jlist[jj + 1] & NEIGHMASK : i;
+      const Param &pa = pi[type[ja]], &pb = jj + 1 < jnum ? pi[type[jb]] : param[ntp1 * ntp1];
+      q[m] = {{4 * ja, 4 * jb}, {3 * ja, 3 * jb}, {pa.dsq, pb.dsq}, {pa.d, pb.d}, {pa.k, pb.k}};
     }
-    if (jnum & 1) nb[m++] = {4 * i, 3 * i, pad, 0};
     rows[nrows++] = {4 * i, 3 * i, (jnum + 1) / 2, 0};
   }
   rows_ncalls = neighbor->ncalls;
   rows_list = list;
+  memcpy(rows_param, param, sizeof(Param) * ntp1 * ntp1);
 }
 
 #ifdef __SSE2__
@@ -67,9 +72,8 @@ template <int HERTZ> void PairBagnold::eval_rows()
 {
   const double *const P = pack();
   double *const f = atom->f[0];
-  const Param *const table = param;
   const Row *const rw = rows;
-  const Neighbour *q = nb;
+  const Neighbour2 *q = (const Neighbour2 *) (((uintptr_t) nb + 63) & ~(uintptr_t) 63);
   const long nr = nrows;
   const __m128d mkd = _mm_set1_pd(-kd);
 
@@ -78,20 +82,19 @@ template <int HERTZ> void PairBagnold::eval_rows()
     const __m128d xi = _mm_load_pd(P + w.i4), vi = _mm_load_pd(P + w.i4 + 2);
     __m128d fi = _mm_setzero_pd();  // (fxi, fyi): the same adds as two scalars
     // two neighbours at a time (a, b): the packed kernel's pair loop (pair_bagnold.cpp)
-    for (const Neighbour *const end = q + 2 * w.n2; q < end; q += 2) {
-      const Neighbour qa = q[0], qb = q[1];
-      const __m128d da = _mm_sub_pd(xi, _mm_load_pd(P + qa.j4));  // (delx, dely) of a
-      const __m128d db = _mm_sub_pd(xi, _mm_load_pd(P + qb.j4));
-      const __m128d wa = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + qa.j4 + 2)), da);
-      const __m128d wb = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + qb.j4 + 2)), db);
+    for (const Neighbour2 *const end = q + w.n2; q < end; q++) {
+      const long ja4 = q->j4[0], jb4 = q->j4[1], ja3 = q->j3[0], jb3 = q->j3[1];
+      const __m128d da = _mm_sub_pd(xi, _mm_load_pd(P + ja4));  // (delx, dely) of a
+      const __m128d db = _mm_sub_pd(xi, _mm_load_pd(P + jb4));
+      const __m128d wa = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + ja4 + 2)), da);
+      const __m128d wb = _mm_mul_pd(_mm_sub_pd(vi, _mm_load_pd(P + jb4 + 2)), db);
       const __m128d sa = _mm_mul_pd(da, da), sb = _mm_mul_pd(db, db);
       const __m128d rsq = _mm_add_pd(_mm_unpacklo_pd(sa, sb), _mm_unpackhi_pd(sa, sb));   // (a, b)
       const __m128d vdot = _mm_add_pd(_mm_unpacklo_pd(wa, wb), _mm_unpackhi_pd(wa, wb));  // (a, b)
-      const Param &pa = table[qa.tp], &pb = table[qb.tp];
-      const __m128d in = _mm_cmplt_pd(rsq, _mm_set_pd(pb.dsq, pa.dsq));
+      const __m128d in = _mm_cmplt_pd(rsq, _mm_load_pd(q->dsq));
       const __m128d rr = _mm_sqrt_pd(rsq);
-      const __m128d delta = _mm_sub_pd(_mm_set_pd(pb.d, pa.d), rr);
-      __m128d fmag = _mm_mul_pd(_mm_set_pd(pb.k, pa.k), delta);
+      const __m128d delta = _mm_sub_pd(_mm_load_pd(q->d), rr);
+      __m128d fmag = _mm_mul_pd(_mm_load_pd(q->k), delta);
       if (HERTZ) fmag = _mm_mul_pd(fmag, _mm_sqrt_pd(_mm_max_pd(delta, _mm_setzero_pd())));
       const __m128d fel = _mm_div_pd(fmag, rr);
       const __m128d fdis = _mm_div_pd(_mm_mul_pd(mkd, vdot), rsq);
@@ -99,8 +102,8 @@ template <int HERTZ> void PairBagnold::eval_rows()
       const __m128d dfa = _mm_mul_pd(da, _mm_unpacklo_pd(fp, fp));
       const __m128d dfb = _mm_mul_pd(db, _mm_unpackhi_pd(fp, fp));
       fi = _mm_add_pd(_mm_add_pd(fi, dfa), dfb);
-      _mm_storeu_pd(f + qa.j3, _mm_sub_pd(_mm_loadu_pd(f + qa.j3), dfa));
-      _mm_storeu_pd(f + qb.j3, _mm_sub_pd(_mm_loadu_pd(f + qb.j3), dfb));
+      _mm_storeu_pd(f + ja3, _mm_sub_pd(_mm_loadu_pd(f + ja3), dfa));
+      _mm_storeu_pd(f + jb3, _mm_sub_pd(_mm_loadu_pd(f + jb3), dfb));
     }
     _mm_storeu_pd(f + w.i3, _mm_add_pd(_mm_loadu_pd(f + w.i3), fi));
   }
