@@ -30,13 +30,21 @@ namespace {
 // same bits. (The compiler's own vectorisation of these stride-3 loops shuffled and stalled on
 // partial stores: 11 ns per atom against 3 on an AMD EPYC, /tmp microbenchmark of issue 14.)
 #ifdef __SSE2__
+// Both loops cloned: a CPU with AVX2 runs them VEX-encoded (three-operand forms, no register
+// copies), the others as built (x86-64-v2); the same operations, so the same bits.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define BAGNOLD_NVE_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define BAGNOLD_NVE_CLONES
+#endif
+
 // AFFINE (1: the box changes by its tilt alone; 2: any 2D change): also, from x after the drift,
 // the bounding box of the non-affine displacements na = (x - xh) - B (xh - c), B = aff[0..2] as
 // (B00, B01, B11), c = aff[3..4]; out: -min na_x, -min na_y, max na_x, max na_y
 template <int AFFINE>
-void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
-                const double *__restrict f, const double *__restrict dtfm,
-                const double *__restrict xhold, const double *aff, double *out)
+BAGNOLD_NVE_CLONES void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
+                                   const double *__restrict f, const double *__restrict dtfm,
+                                   const double *__restrict xhold, const double *aff, double *out)
 {
   const __m128d tv = _mm_set1_pd(dtv);
   const double inf = std::numeric_limits<double>::infinity();
@@ -73,8 +81,8 @@ void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
   }
 }
 
-void kick(int n, double *__restrict v, const double *__restrict f,
-          const double *__restrict dtfm)
+BAGNOLD_NVE_CLONES void kick(int n, double *__restrict v, const double *__restrict f,
+                             const double *__restrict dtfm)
 {
   for (int i = 0; i < n; i++) {
     _mm_storeu_pd(v + 3 * i, _mm_add_pd(_mm_loadu_pd(v + 3 * i), _mm_mul_pd(_mm_load1_pd(dtfm + i), _mm_loadu_pd(f + 3 * i))));

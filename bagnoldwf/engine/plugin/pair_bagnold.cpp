@@ -59,6 +59,18 @@ BAGNOLD_CLONES void contact_forces(int n, double kdamp, const double *__restrict
   }
 }
 
+#ifdef __SSE2__
+// clones as for contact_forces: VEX-encoded moves on a CPU with AVX2, the same values
+BAGNOLD_CLONES void pack_records(long n, const double *__restrict x, const double *__restrict v,
+                                 double *__restrict P)
+{
+  for (long i = 0; i < n; i++) {
+    _mm_store_pd(P + 4 * i, _mm_loadu_pd(x + 3 * i));
+    _mm_store_pd(P + 4 * i + 2, _mm_loadu_pd(v + 3 * i));
+  }
+}
+#endif
+
 }  // namespace
 
 PairBagnold::PairBagnold(LAMMPS *lmp) :
@@ -298,12 +310,7 @@ const double *PairBagnold::pack()
     packed = (double *) memory->smalloc(sizeof(double) * 4 * npacked + 64, "pair:packed");
   }
   double *const P = (double *) (((uintptr_t) packed + 63) & ~(uintptr_t) 63);  // 64-byte aligned
-  const double *const x = atom->x[0];
-  const double *const v = atom->v[0];
-  for (long i = 0; i < nall; i++) {
-    _mm_store_pd(P + 4 * i, _mm_loadu_pd(x + 3 * i));
-    _mm_store_pd(P + 4 * i + 2, _mm_loadu_pd(v + 3 * i));
-  }
+  pack_records(nall, atom->x[0], atom->v[0], P);
   return P;
 }
 

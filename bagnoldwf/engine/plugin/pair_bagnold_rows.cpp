@@ -68,21 +68,30 @@ void PairBagnold::build_rows()
 }
 
 #ifdef __SSE2__
-template <int HERTZ> void PairBagnold::eval_rows()
-{
-  const double *const P = pack();
-  double *const f = atom->f[0];
-  const Row *const rw = rows;
-  const Neighbour2 *q = (const Neighbour2 *) (((uintptr_t) nb + 63) & ~(uintptr_t) 63);
-  const long nr = nrows;
-  const __m128d mkd = _mm_set1_pd(-kd);
+namespace {
 
+// The loop, cloned: a CPU with AVX2 runs it VEX-encoded (the same 128-bit operations in their
+// three-operand forms: none of the register copies that the two-operand SSE forms need, about a
+// sixth of the loop's instructions), the others as built (x86-64-v2). The same bits either way
+// (-ffp-contract=off, and no FMA in the clone's target).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define BAGNOLD_ROWS_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define BAGNOLD_ROWS_CLONES
+#endif
+
+template <int HERTZ>
+BAGNOLD_ROWS_CLONES void rows_kernel(long nr, const PairBagnold::Row *__restrict rw,
+                                     const PairBagnold::Neighbour2 *__restrict q,
+                                     const double *__restrict P, double *f, double kd)
+{
+  const __m128d mkd = _mm_set1_pd(-kd);
   for (long r = 0; r < nr; r++) {
-    const Row w = rw[r];
+    const PairBagnold::Row w = rw[r];
     const __m128d xi = _mm_load_pd(P + w.i4), vi = _mm_load_pd(P + w.i4 + 2);
     __m128d fi = _mm_setzero_pd();  // (fxi, fyi): the same adds as two scalars
     // two neighbours at a time (a, b): the packed kernel's pair loop (pair_bagnold.cpp)
-    for (const Neighbour2 *const end = q + w.n2; q < end; q++) {
+    for (const PairBagnold::Neighbour2 *const end = q + w.n2; q < end; q++) {
       const long ja4 = q->j4[0], jb4 = q->j4[1], ja3 = q->j3[0], jb3 = q->j3[1];
       const __m128d da = _mm_sub_pd(xi, _mm_load_pd(P + ja4));  // (delx, dely) of a
       const __m128d db = _mm_sub_pd(xi, _mm_load_pd(P + jb4));
@@ -107,6 +116,15 @@ template <int HERTZ> void PairBagnold::eval_rows()
     }
     _mm_storeu_pd(f + w.i3, _mm_add_pd(_mm_loadu_pd(f + w.i3), fi));
   }
+}
+
+}  // namespace
+
+template <int HERTZ> void PairBagnold::eval_rows()
+{
+  const double *const P = pack();
+  const Neighbour2 *const q = (const Neighbour2 *) (((uintptr_t) nb + 63) & ~(uintptr_t) 63);
+  rows_kernel<HERTZ>(nrows, rows, q, P, atom->f[0], kd);
 }
 
 template void PairBagnold::eval_rows<0>();
