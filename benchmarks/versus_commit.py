@@ -9,7 +9,12 @@ runs at any moment (1 core each). Each round gives M atom-steps per CPU second o
 (its process CPU time: LAMMPS' loop on one core, the start-up excluded) and per wall second;
 the table gives the medians, the best rounds and the ratios of the medians.
 
+`--whole-run STRAIN` times `bagnoldwf run --N N --phi 0.84 --rate RATE --strain STRAIN` instead
+(from a random start: the relaxation, the deck's start-up and the writing of the store included),
+each tree's in turn, round after round: its wall time and the CPU time of the process.
+
     python benchmarks/versus_commit.py --commit 5b009dd --N 4096 --rate 1e-4 --rounds 8
+    python benchmarks/versus_commit.py --commit 5b009dd --N 4096 --rate 1e-4 --whole-run 0.5
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -88,6 +94,44 @@ def ask(w: subprocess.Popen, steps: int) -> dict:
     return json.loads(w.stdout.readline())
 
 
+def whole_run(trees: dict[str, Path], a, tmp: Path) -> None:
+    """`bagnoldwf run` of each tree in turn: M atom-steps per CPU s and per wall s, the medians."""
+    from bagnoldwf.model import Params
+
+    p = Params(N=a.N, phi=PHI, rate=a.rate, strain=a.whole_run, seed=1)
+    res = {k: {"cpu": [], "wall": []} for k in trees}
+    for k in range(a.rounds):
+        for name, src in trees.items():
+            out = tmp / f"run-{k}-{src.name}"
+            cmd = [sys.executable, "-m", "bagnoldwf.cli", "run", "--N", str(a.N), "--phi", str(PHI)]
+            cmd += ["--rate", str(a.rate), "--strain", str(a.whole_run), "--out", str(out)]
+            cmd += ["--no-progress"]
+            env = dict(os.environ, PYTHONPATH=str(src), OMP_NUM_THREADS="1")
+            r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
+            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            wall = time.perf_counter() - t0
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+            res[name]["cpu"].append(a.N * p.nsteps / cpu / 1e6)
+            res[name]["wall"].append(a.N * p.nsteps / wall / 1e6)
+    report(res, a, f"bagnoldwf run --strain {a.whole_run:g} ({p.nsteps} steps), {a.rounds} rounds")
+
+
+def report(res: dict, a, what: str) -> None:
+    load = open("/proc/loadavg").read().split()[:3]
+    print(f"N={a.N} phi={PHI} rate={a.rate:g}: {what}, interleaved")
+    print(f"M atom-steps per CPU s (per wall s); load average at the end {load}")
+    base = res[a.commit]
+    for name, r in res.items():
+        mc, mw = statistics.median(r["cpu"]), statistics.median(r["wall"])
+        ratio = mc / statistics.median(base["cpu"])
+        ratio_w = mw / statistics.median(base["wall"])
+        print(
+            f"{name:14s} cpu median {mc:6.2f} best {max(r['cpu']):6.2f} ({1e3 / mc:5.1f} ns/atom-step)"
+            f" wall median {mw:6.2f}  ratio cpu {ratio:5.2f} wall {ratio_w:5.2f}"
+        )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--commit", default="5b009dd", help="the earlier commit (git rev)")
@@ -95,6 +139,7 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=1e-4)
     ap.add_argument("--rounds", type=int, default=8)
     ap.add_argument("--atom-steps", type=float, default=2e7, help="per worker and round")
+    ap.add_argument("--whole-run", type=float, help="time `bagnoldwf run` to this strain instead")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cfg", help=argparse.SUPPRESS)
     ap.add_argument("--data", help=argparse.SUPPRESS)
@@ -115,6 +160,9 @@ def main() -> None:
             ["git", "-C", str(ROOT), "archive", a.commit], capture_output=True, check=True
         )
         subprocess.run(["tar", "-x", "-C", str(old)], input=archive.stdout, check=True)
+        if a.whole_run:
+            whole_run({a.commit: old, "this checkout": ROOT}, a, tmp)
+            return
         final, data = throughput.prepare(a.N, tmp)
         cfg = {"Lx": final.Lx, "Ly": final.Ly, "xy": final.xy, "strain": final.strain}
         workers = {
@@ -132,20 +180,7 @@ def main() -> None:
             for w in workers.values():
                 w.stdin.close()
                 w.wait()
-    load = open("/proc/loadavg").read().split()[:3]
-    print(
-        f"N={a.N} phi={PHI} rate={a.rate:g}: {a.rounds} rounds of {steps} steps each, interleaved"
-    )
-    print(f"M atom-steps per CPU s (per wall s); load average at the end {load}")
-    base = res[a.commit]
-    for name, r in res.items():
-        mc, mw = statistics.median(r["cpu"]), statistics.median(r["wall"])
-        ratio = mc / statistics.median(base["cpu"])
-        ns = 1e3 / mc
-        print(
-            f"{name:14s} cpu median {mc:6.2f} best {max(r['cpu']):6.2f} ({ns:5.1f} ns/atom-step) "
-            f"wall median {mw:6.2f}  cpu ratio {ratio:5.2f}"
-        )
+    report(res, a, f"{a.rounds} rounds of {steps} steps each")
 
 
 if __name__ == "__main__":
