@@ -108,7 +108,7 @@ def whole_run(trees: dict[str, Path], a, tmp: Path) -> None:
             cmd += ["--no-progress"]
             env = dict(os.environ, PYTHONPATH=str(src), OMP_NUM_THREADS="1")
             r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
-            subprocess.run(cmd, env=env, check=True, capture_output=True)
+            subprocess.run(cmd, env=env, check=True, capture_output=True, cwd=tmp)  # not this tree
             wall = time.perf_counter() - t0
             r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
