@@ -13,7 +13,9 @@
      packed  (the default on x86-64) one pass over the list on a packed copy of x and v (each
              atom's x, y, vx, vy in one 32-byte record), neighbours two at a time without
              branches: both square roots and divisions in one SSE2 instruction each, the force
-             masked to zero out of contact;
+             masked to zero out of contact; with newton on it runs on a compact copy of the
+             list made at each build (pair_bagnold_rows.cpp: each two neighbours' offsets and
+             constants in one cache line), VEX-encoded on a CPU with AVX2 (a clone);
      blocked gather the pairs in contact of a block of rows (branch-free), compute them in one
              loop the compiler vectorises, scatter the forces;
      scalar  the reference kernel's own loop.

@@ -2,13 +2,16 @@
    the half neighbour list made at each list build. See pair_bagnold.h.
 
    Each non-empty row is one record (its atom's offsets into the packed records and into f, the
-   number of neighbour pairs), each neighbour one record with its offsets and the entry of its
-   type pair in the flat parameter table, and a row of odd length gets one more neighbour: the
-   atom itself with the entry PAD_PARAM, never in contact (r^2 < -1), whose force is masked to +0
-   (f_i - (+-0) and fi + (+-0) leave the sums as they are). So a step loads no NEIGHMASK'ed
-   index, no type, multiplies no index, skips no empty row, and runs no odd tail: the same
-   arithmetic as the packed kernel's pair loop in the same order, on fewer instructions (at
-   N = 4096 the list is rebuilt about every 200 steps, the copy costs under 1 % of those steps). */
+   number of its neighbour pairs), and each two neighbours of a row one 64-byte record (their
+   offsets and the constants d_IJ^2, d_IJ, K_IJ of their type pairs, lane by lane). A row of odd
+   length gets one more neighbour: the atom itself with the padding entry of param, never in
+   contact (r^2 < -1), whose force is masked to +0 (f_i - (+-0) and fi + (+-0) leave the sums as
+   they are). So a step loads no NEIGHMASK'ed index, no type and no table entry, multiplies no
+   index, skips no empty row and runs no odd tail: the arithmetic of the packed kernel's pair
+   loop in the same order (the same bits), on fewer instructions; measured 1.11x (the compact
+   rows) and 1.04x (the constants in the record) the whole step at N = 4096, rate 1e-4. The copy
+   is made again at each list build (about every 200 steps there; under 1 % of the time) and
+   when the constants change (pair_bagnold.cpp). */
 
 #include "pair_bagnold.h"
 
