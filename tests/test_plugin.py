@@ -193,6 +193,38 @@ def test_tuned_kernel_forces_on_a_plain_step(tmp_path, boundary_config, lib, alp
     assert np.abs(ftot - s["f"]).max() / np.abs(ftot).max() < REL
 
 
+@pytest.mark.parametrize("alpha", [2.0, 2.5])
+def test_packed_kernel_follows_changed_constants(tmp_path, boundary_config, lib, alpha):
+    """The packed kernel's compact list holds each pair's constants from its last list build;
+    constants changed between two builds (pair_coeff, then `run 2 pre no`: no init, no build)
+    are taken at once all the same, bit for bit as the reference kernel's loop takes them
+    (kernel scalar reads the tables themselves). Step 4 is a plain step (the last step of a run
+    tallies for thermo): its forces show in the positions and velocities after step 5."""
+    cfg = boundary_config
+    rate = 1e-2
+    p = Params(N=cfg.N, phi=0.5, rate=rate, strain=1.0, dt=0.1, sample_strain=0.01, alpha=alpha)
+    out = {}
+    for kernel in ("auto", "scalar"):
+        wd = tmp_path / kernel
+        wd.mkdir()
+        with engine(p, cfg, wd, "plugin") as lmp:
+            lmp.command(f"pair_style bagnold {alpha} {p.k_d} kernel {kernel}")  # keeps the coeffs
+            for fix in ("sample", "watch_nan", "watch_ke", "watch_overlap"):
+                lmp.command(f"unfix {fix}")
+            lmp.command("thermo_style custom step")  # no tally: the plain-step kernels
+            lmp.command("run 3")
+            for (i, j), t in p.pair_table().items():  # every K_IJ doubled
+                lmp.command(f"pair_coeff {i} {j} {t['d']!r} {2.0 / t['d'] ** alpha!r}")
+            lmp.command("run 2 pre no")
+            builds = lmp.extract_fix("integrate", 0, 0)  # the builds fix bagnold/nve asked for
+            out[kernel] = runner.snapshot(lmp), builds
+    (sa, ba), (sb, bb) = out["auto"], out["scalar"]
+    assert ba == bb == 0
+    for k in ("x", "v", "f"):
+        assert np.array_equal(sa[k], sb[k]), k
+    assert np.abs(sa["f"]).max() > 0.1  # contacts are there
+
+
 @pytest.mark.parametrize("kernel", ["blocked", "packed", "auto"])
 @pytest.mark.parametrize("alpha", [2.0, 2.5])
 def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib, alpha, kernel):
