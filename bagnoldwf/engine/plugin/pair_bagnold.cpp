@@ -7,6 +7,7 @@
 #include "force.h"
 #include "memory.h"
 #include "neigh_list.h"
+#include "neighbor.h"
 
 #include <cmath>
 #include <cstdint>
@@ -58,10 +59,23 @@ BAGNOLD_CLONES void contact_forces(int n, double kdamp, const double *__restrict
   }
 }
 
+#ifdef __SSE2__
+// clones as for contact_forces: VEX-encoded moves on a CPU with AVX2, the same values
+BAGNOLD_CLONES void pack_records(long n, const double *__restrict x, const double *__restrict v,
+                                 double *__restrict P)
+{
+  for (long i = 0; i < n; i++) {
+    _mm_store_pd(P + 4 * i, _mm_loadu_pd(x + 3 * i));
+    _mm_store_pd(P + 4 * i + 2, _mm_loadu_pd(v + 3 * i));
+  }
+}
+#endif
+
 }  // namespace
 
 PairBagnold::PairBagnold(LAMMPS *lmp) :
-    PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr), npacked(0)
+    PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr),
+    npacked(0), rows(nullptr), nb(nullptr), nrows(0), maxrows(0), maxnb(0), rows_ncalls(-1), rows_list(nullptr), rows_param(nullptr)
 {
   buf = (double *) memory->smalloc(sizeof(double) * NDOUBLE * STRIDE, "pair:buf");  // malloc: 16-byte aligned at least
   ibuf = (int *) memory->smalloc(sizeof(int) * NINT * STRIDE, "pair:ibuf");
@@ -73,6 +87,9 @@ PairBagnold::~PairBagnold()
   memory->sfree(buf);
   memory->sfree(ibuf);
   memory->sfree(packed);
+  memory->sfree(rows);
+  memory->sfree(nb);
+  memory->sfree(rows_param);
 }
 
 void PairBagnold::settings(int narg, char **arg)
@@ -106,8 +123,11 @@ void PairBagnold::init_style()
   if (atom->ntypes + 1 != ntp1) {
     ntp1 = atom->ntypes + 1;
     memory->sfree(param);
-    param = (Param *) memory->smalloc(sizeof(Param) * ntp1 * ntp1, "pair:param");
+    param = (Param *) memory->smalloc(sizeof(Param) * (ntp1 * ntp1 + 1), "pair:param");
+    memory->sfree(rows_param);
+    rows_param = (Param *) memory->smalloc(sizeof(Param) * ntp1 * ntp1, "pair:rows_param");
   }
+  rows_ncalls = -1;  // the compact list is made again at the next evaluation
 }
 
 void PairBagnold::compute(int eflag, int vflag)
@@ -131,15 +151,21 @@ void PairBagnold::compute(int eflag, int vflag)
   // the flat table, from the tables init_one() filled (9 entries for 2 types: refilled each call)
   for (int i = 1; i < ntp1; i++)
     for (int j = 1; j < ntp1; j++) param[i * ntp1 + j] = {cutsq[i][j], dcut[i][j], kel[i][j], 0.0};
+  param[ntp1 * ntp1] = {-1.0, 0.0, 0.0, 0.0};  // the compact list's padding: r^2 < -1 never holds
   const int hertz = (alpha == 2.5);
 #ifdef __SSE2__
   if (packed_kernel) {
     if (evflag) {  // global tallies, newton on (checked above)
       if (hertz) eval_packed<1, 1, 1>();
       else eval_packed<0, 1, 1>();
-    } else if (force->newton_pair) {
-      if (hertz) eval_packed<1, 1, 0>();
-      else eval_packed<0, 1, 0>();
+    } else if (force->newton_pair) {  // the packed kernel's pair loop on the compact list
+      // made again at each list build, and when the constants changed (fix adapt may change
+      // the tables that extract() gives): the copy holds each pair's constants
+      if (neighbor->ncalls != rows_ncalls || list != rows_list ||
+          memcmp(param, rows_param, sizeof(Param) * ntp1 * ntp1) != 0)
+        build_rows();
+      if (hertz) eval_rows<1>();
+      else eval_rows<0>();
     } else {
       if (hertz) eval_packed<1, 0, 0>();
       else eval_packed<0, 0, 0>();
@@ -272,11 +298,11 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_blocks()
 }
 
 #ifdef __SSE2__
-template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
+const double *PairBagnold::pack()
 {
-  // one pass over the list, as the reference kernel, on a packed copy of x and v: each atom's
-  // (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are two aligned
-  // 16-byte loads from one cache line (atom->x and atom->v are n x 3 rows, 24 bytes apart)
+  // each atom's (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are
+  // two aligned 16-byte loads from one cache line (atom->x and atom->v are n x 3 rows, 24 bytes
+  // apart)
   const int nall = atom->nlocal + atom->nghost;
   if (nall > npacked) {
     npacked = nall + nall / 8 + 64;
@@ -284,12 +310,14 @@ template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
     packed = (double *) memory->smalloc(sizeof(double) * 4 * npacked + 64, "pair:packed");
   }
   double *const P = (double *) (((uintptr_t) packed + 63) & ~(uintptr_t) 63);  // 64-byte aligned
-  const double *const x = atom->x[0];
-  const double *const v = atom->v[0];
-  for (long i = 0; i < nall; i++) {
-    _mm_store_pd(P + 4 * i, _mm_loadu_pd(x + 3 * i));
-    _mm_store_pd(P + 4 * i + 2, _mm_loadu_pd(v + 3 * i));
-  }
+  pack_records(nall, atom->x[0], atom->v[0], P);
+  return P;
+}
+
+template <int HERTZ, int NEWTON, int TALLY> void PairBagnold::eval_packed()
+{
+  // one pass over the list, as the reference kernel, on the packed copy of x and v
+  const double *const P = pack();
   double *const f = atom->f[0];
   const int *const type = atom->type;
   const int nlocal = atom->nlocal;

@@ -13,7 +13,9 @@
      packed  (the default on x86-64) one pass over the list on a packed copy of x and v (each
              atom's x, y, vx, vy in one 32-byte record), neighbours two at a time without
              branches: both square roots and divisions in one SSE2 instruction each, the force
-             masked to zero out of contact;
+             masked to zero out of contact; with newton on it runs on a compact copy of the
+             list made at each build (pair_bagnold_rows.cpp: each two neighbours' offsets and
+             constants in one cache line), VEX-encoded on a CPU with AVX2 (a clone);
      blocked gather the pairs in contact of a block of rows (branch-free), compute them in one
              loop the compiler vectorises, scatter the forces;
      scalar  the reference kernel's own loop.
@@ -57,6 +59,16 @@ class PairBagnold : public PairBagnoldRef {
   struct Param {
     double dsq, d, k, pad;
   };
+  //! the compact list (pair_bagnold_rows.cpp): a non-empty row (offsets of its atom i into the
+  //! packed records and into f, its neighbours in pairs) and one neighbour (its offsets, the
+  //! entry of its type pair in param)
+  struct Row {
+    int i4, i3, n2, pad;
+  };
+  struct Neighbour2 {  // two neighbours (a, b) of a row, their constants in lanes: one cache line
+    int j4[2], j3[2];
+    double dsq[2], d[2], k[2];
+  };
 
  protected:
   Param *param;
@@ -66,6 +78,16 @@ class PairBagnold : public PairBagnoldRef {
   int *ibuf;    // ... their atoms j, the rows' atoms i and ends
   double *packed;  // the packed kernel's (x, y, vx, vy) records, local + ghost
   int npacked;     // ... how many fit
+  Row *rows;       // the compact copy of the list at its last build
+  Neighbour2 *nb;
+  long nrows, maxrows, maxnb;
+  bigint rows_ncalls;           // Neighbor::ncalls at that build
+  class NeighList *rows_list;   // ... of this list
+  Param *rows_param;            // ... and the constants it holds
+
+  const double *pack();
+  void build_rows();
+  template <int HERTZ> void eval_rows();
 
   template <int HERTZ, int NEWTON> void eval_blocks();
   template <int HERTZ, int NEWTON, int TALLY> void eval_packed();
