@@ -390,7 +390,7 @@ def _main_report(a) -> int:
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # LM probes far out
         nums = write_report(a.table, a.out, bootstrap=a.bootstrap, seed=a.seed,
                             workers=a.workers, report=a.report, readme=a.readme,
-                            fss=a.fss)  # fmt: skip
+                            fss=a.fss, compare=a.compare or (), facts=a.facts)  # fmt: skip
     print(render_markdown(nums))
     note = "refreshed" if nums["report_updated"] else "absent, not written (its prose is by hand)"
     print(f"numbers.json, numbers.md and {len(nums['figures'])} figures in {a.out}; REPORT.md "
@@ -412,6 +412,14 @@ def _add_report(sub) -> None:
     r.add_argument("--workers", type=int, help="bootstrap processes (default: all cores)")
     r.add_argument("--fss", metavar="TABLE", help="a companion table at another N on some of the "
                    "same state points: the finite-size check and Fig. 17")  # fmt: skip
+    r.add_argument("--compare", metavar="TABLE", action="append",
+                   help="another campaign's table (repeatable): its leading fits on its "
+                   "finite-size-safe rows side by side, and its rows in the realisation and "
+                   "finite-size study over all tables (the campaign part)")  # fmt: skip
+    r.add_argument("--facts", metavar="FILE",
+                   help="a flat JSON object of campaign facts the analysis cannot compute (CPU, "
+                   "what the closed loop placed, the paper's campaign priced; keys in "
+                   "docs/analysis.md); absent: each fact 'not given'")  # fmt: skip
     r.set_defaults(func=_main_report)
 
 

@@ -8,7 +8,9 @@ One call (:func:`write_report`) reads a state-point table and writes, into ``out
   which also replaces the text between :data:`BEGIN` and :data:`END` in ``REPORT.md`` if that
   file exists, and, with ``readme``, the README's Results table between :data:`README_BEGIN` and
   :data:`README_END` (:func:`.report_markdown.render_summary`);
-* the figures of :func:`.figures.make_all` and a list of the paper's figures not drawn, and why.
+* the figures of :func:`.figures.make_all` and a list of the paper's figures not drawn, and why;
+* with ``compare`` (other campaigns' tables) or ``facts`` (a JSON file of the campaign's facts),
+  the campaign part (:mod:`.report_campaign`) and its figure.
 
 Every text file is written whole or not at all (:func:`write_text_atomic`). The command line
 (its options) is :mod:`.cli`'s.
@@ -81,7 +83,8 @@ def _replace_block_in(path: Path, block: str, begin: str = BEGIN, end: str = END
 
 def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None,
                  report: str | os.PathLike | None = None, table_arg=None,
-                 readme: str | os.PathLike | None = None, fss=None) -> dict:  # fmt: skip
+                 readme: str | os.PathLike | None = None, fss=None, compare=(),
+                 facts=None) -> dict:  # fmt: skip
     """Write figures, numbers.json, numbers.md and refresh REPORT.md's block (module doc);
     ``report`` is that REPORT.md (default: ``out/REPORT.md``, if it exists); the numbers are
     returned, with ``report_updated``."""
@@ -90,7 +93,8 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     nums = compute_numbers(table_path, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
-                           workers=workers, out=out, fss=fss)  # fmt: skip
+                           workers=workers, out=out, fss=fss, compare=tuple(compare or ()),
+                           facts=facts)  # fmt: skip
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
         stale.unlink()  # a figure an earlier table drew and this one does not must not linger
     write_text_atomic(out / "numbers.json", json.dumps(nums, indent=1, allow_nan=False) + "\n")

@@ -17,6 +17,7 @@ import numpy as np
 from . import paper
 from .hardcore import I_MAX
 from .report_numbers import CORR_PARAMS, LEAD_PARAMS, PAPER_MATCH_FACTOR, rate_arg
+from .rows import describe_excluded, describe_rates
 
 LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "y",
           "omega_z": "omega/z", "omega_nu": "omega nu"}  # fmt: skip
@@ -83,18 +84,83 @@ def _pv(v, e) -> str:
     return f"{v:g}" if e is None else f"{v:g} ± {e:g}"
 
 
-def _sci(v: float) -> str:
+def sci(v: float) -> str:
     """A rate as the paper writes it: 1e-4, 5e-6."""
     mantissa, exponent = f"{v:e}".split("e")
     return f"{float(mantissa):g}e{int(exponent)}"
 
 
-def _fit_table(rows, names, paper_col) -> list[str]:
-    head = ["obs", "rate_max"] + [LABELS[n] for n in names] + ["chi2/dof", "n", "status"]
+def _decimals(d: dict) -> int:
+    e = d.get("err")
+    return (
+        4 if e is None or not np.isfinite(e) or e <= 0 else max(0, 1 - int(np.floor(np.log10(e))))
+    )
+
+
+def _span(lo, hi, dec) -> str:
+    if lo is None or hi is None:
+        return "-"
+    top = "unbounded" if not abs(hi) < UNBOUNDED else f"{hi:.{dec}f}"
+    bottom = "unbounded" if not abs(lo) < UNBOUNDED else f"{lo:.{dec}f}"
+    return f"[{bottom}, {top}]"
+
+
+def fmt_bands(d: dict | None) -> str:
+    """A parameter with its three intervals: the statistical one (:func:`fmt_interval`), or,
+    where the value lies outside it, "multimodal" with the modes of its replicas; the interval
+    without the realisation term where that term is active ("w/o real."); the systematic
+    interval over the analysis choices ("syst"; "syst -" where no other choice is acceptable)."""
+    if not d or d.get("value") is None:
+        return "-"
+    dec = _decimals(d)
+    if d.get("modes"):
+        modes = ", ".join(f"{m['value']:.{dec}f} ({100 * m['weight']:.0f} %)" for m in d["modes"])
+        out = (f"multimodal: {d['value']:.{dec}f} outside its 68 % {_span(d['lo'], d['hi'], dec)}; "
+               f"modes {modes}")  # fmt: skip
+    else:
+        out = fmt_interval(d)
+    w = d.get("without")
+    if w:
+        out += f"; w/o real. {_span(w['lo'], w['hi'], dec)}"
+    sy = d.get("systematic")
+    if sy:
+        out += f"; syst {_span(sy['lo'], sy['hi'], dec)}" if sy["n"] > 1 else "; syst -"
+    return out
+
+
+def left_out_text(r: dict) -> str:
+    """Which rows of its window a fit left out and why, with counts; where the realisation
+    term is unmeasured."""
+    lo = r.get("left_out") or {}
+    if not lo:
+        return "-"
+    u, f = lo["unconverged"], lo["finite_size"]
+    parts = []
+    if f.get("note"):
+        parts.append(f["note"])
+    elif f["n"]:
+        parts.append(f"L/xi < {f['c']:g}: {describe_excluded(f['at'])}")
+    if u["n"]:
+        parts.append(f"unconverged errors: {describe_excluded(u['at'])}")
+    return "; ".join(parts) if parts else "none"
+
+
+def realisation_text(r: dict) -> str:
+    """The realisation term's status in a fit, and where it is unmeasured."""
+    st = r.get("realisation_term", "off")
+    where = ((r.get("left_out") or {}).get("realisation") or {}).get("unmeasured_at") or []
+    if st in ("unmeasured", "partly measured", "assumed") and where:
+        return f"{st} ({describe_rates(where)})"
+    return st
+
+
+def fit_table(rows, names, paper_col) -> list[str]:
+    head = ["obs", "rate_max"] + [LABELS[n] for n in names]
+    head += ["chi2/dof", "n", "status", "left out (why, rows)", "realisation term"]
     lines = ["| " + " | ".join(head + [paper_col]) + " |", "|" + "---|" * (len(head) + 1)]
     for r in rows:
-        cells = [r["observable"], rate_arg(r["rate_max"])] + [fmt_interval(r[n]) for n in names]
-        cells += [_chi(r), str(r["n_points"]), _status(r)]
+        cells = [r["observable"], rate_arg(r["rate_max"])] + [fmt_bands(r[n]) for n in names]
+        cells += [_chi(r), str(r["n_points"]), _status(r), left_out_text(r), realisation_text(r)]
         if "paper" in r:
             p = r["paper"]
             cells.append("-" if p is None else f"beta {_pv(p['beta'], p['beta_err'])} at "
@@ -103,8 +169,23 @@ def _fit_table(rows, names, paper_col) -> list[str]:
             z = r.get("z_vs_table_I") or {}
             zs = [f"{LABELS[k]} {v:.1f}" for k, v in z.items() if v is not None]
             cells.append(", ".join(zs) if zs else "-")
-        lines.append("| " + " | ".join(cells) + " |")
+        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
     return lines
+
+
+def bands_legend(n: dict) -> str:
+    """The sentence that says what each cell of a fit table holds."""
+    return (f"Each cell: the value and its statistical interval, the central 68 % of "
+            f"{n['bootstrap']} parametric bootstrap replicas (seed {n['seed']}), which resample the "
+            "realisation term where it is measured; 'w/o real.': the same "
+            "fit's interval with the runs' own errors alone (shown only where the realisation "
+            "term is measured for some rows; where it is unmeasured the two are the same); "
+            "'syst': the range of the value over the acceptable variants of the analysis choices "
+            "(x_max 0.3/0.4/0.5, the phi window's offsets x0.75/x1.5, the order of f1 -1/+1, one "
+            "at a time, covariance fits; 'syst -': no variant acceptable); 'multimodal': the "
+            "value lies outside its own interval and its replicas fall into the modes given. "
+            "'left out': the rows of the window the finite-size rule (L/xi below it) and the "
+            "unconverged errors removed.")  # fmt: skip
 
 
 def _commands(rows) -> list[str]:
@@ -151,22 +232,50 @@ def render_markdown(n: dict) -> str:
         L += _corrections_section(n)
     L += _bagnold_section(n["bagnold"]) + _hardcore_section(n["hardcore"])
     if "scan" in n:
-        L += ["", f"### Window scan, Figs. 4, 6, 7, 9-12 ({n['scan']['errors']} errors)", ""]
-        L += [f"- {s}" for s in n["scan"]["summary"]] + ["", "```bash", n["scan"]["command"],
-                                                          "```"]  # fmt: skip
+        L += _scan_section(n["scan"])
     if "fss" in n:
         L += ["", *_fss_markdown(n["fss"])]
+    if "campaign" in n:
+        from .report_campaign_markdown import render_campaign  # it imports this module
+
+        L += render_campaign(n)
     if "figures" in n:
         L += ["", "### Figures", "", "Drawn: " + ", ".join(f"`{f}`" for f in n["figures"]) + ".",
               "", "Not drawn:", ""] + [f"- {k}: {v}" for k, v in n["not_drawn"].items()]  # fmt: skip
     return "\n".join(L) + "\n"
 
 
+def _scan_section(sc: dict) -> list[str]:
+    """The window scan of the figures: what it holds, and that it gives no second verdict."""
+    if "n_fits" not in sc:  # a numbers.json of before issue 27
+        return ["", "### Window scan, Figs. 4, 6, 7, 9-12", ""] + [f"- {x}" for x in sc["summary"]]
+    return ["", f"### Window scan, Figs. 4, 6, 7, 9-12 ({sc['errors']} errors)", "",
+            f"{sc['n_fits']} fits (leading and corrections, p and sigma, rate_max "
+            f"{', '.join(f'{r:g}' for r in sc['rate_max'])} x x_max "
+            f"{', '.join(f'{x:g}' for x in sc['x_max'])}; {sc['n_converged']} converged, "
+            f"{sc['n_acceptable']} acceptable), drawn with their covariance errors (and the "
+            "bootstrap intervals of the fits above where a window is the same). The scan gives "
+            "no drift verdict of its own: the one verdict of each form is the one above, on the "
+            "bootstrap errors of the acceptable windows (a covariance verdict over every "
+            "converged window would rest on fits the data reject). `bagnold-analysis scan` "
+            "prints the scan's fits and its verdict, stating its errors.", "", "```bash",
+            sc["command"], "```"]  # fmt: skip
+
+
+def _campaign_args(n: dict) -> str:
+    c = n.get("campaign")
+    if not c:
+        return ""
+    out = "".join(f" --compare {t['table']}" for t in c["compare"])
+    return out + (f" --facts {c['facts']['file']}" if c["facts"]["file"] else "")
+
+
 def _header(n: dict) -> list[str]:
     """The line that says which command made the block, from which table."""
     cmd = (f"bagnold-analysis report {n['table']} --out {Path(n['table']).parent} "
            f"--bootstrap {n['bootstrap']} --seed {n['seed']}"
-           + (f" --fss {n['fss']['table']}" if "fss" in n else "") + " --readme README.md")  # fmt: skip
+           + (f" --fss {n['fss']['table']}" if "fss" in n else "") + _campaign_args(n)
+           + " --readme README.md")  # fmt: skip
     return [f"_Generated by `{cmd}` from `{n['table']}` (sha256 {n['table_sha256'][:12]}...): "
             f"{n['n_rows']} state points, N = {', '.join(map(str, n['N']))}, {n['n_phi']} phi, "
             f"rates {max(n['rates']):g} to {min(n['rates']):g}. Do not edit by hand._", ""]  # fmt: skip
@@ -176,14 +285,31 @@ def _leading_section(n: dict) -> list[str]:
     lo, hi = n["phi_window"]
     L = [f"### Leading fit, Eq. (11)/(35), as rate_max shrinks (|x| <= {n['x_max']:g}, "
          f"{lo:.5f} <= phi <= {hi:.5f})", "",
-         f"Values with the central 68 % of {n['bootstrap']} parametric bootstrap replicas "
-         f"(seed {n['seed']}). Last column: the paper's leading-fit beta for the nearest window "
+         bands_legend(n) + " Last column: the paper's leading-fit beta for the nearest window "
          f"(within a factor {PAPER_MATCH_FACTOR:g} in rate_max; '-': the paper has no window "
-         f"there, its rates stop at {_sci(paper.RATE_MAX)}).", ""]  # fmt: skip
-    L += _fit_table(n["leading"], LEAD_PARAMS, "paper")
-    L += ["", "Drift verdict (bootstrap errors, max pairwise z over the windows, threshold "
-          f"{n['leading_verdict']['threshold_sigma']:g} sigma):", ""]  # fmt: skip
+         f"there, its rates stop at {sci(paper.RATE_MAX)}).", ""]  # fmt: skip
+    L += fit_table(n["leading"], LEAD_PARAMS, "paper")
+    L += ["", floor_sentence(n)]
+    v = n["leading_verdict"]
+    L += ["", f"The drift verdict ({v.get('errors', 'bootstrap errors')}; the systematic "
+          "intervals do not enter it; max pairwise z over the acceptable windows, threshold "
+          f"{v['threshold_sigma']:g} sigma):", ""]  # fmt: skip
     return L + [f"- {s}" for s in n["leading_verdict"]["summary"]] + [""] + _commands(n["leading"])
+
+
+def floor_sentence(n: dict) -> str:
+    """Where our windows end, against the paper's, and the windows the data do not reach."""
+    if "rate_floor" not in n:
+        return ""
+    out = (f"Every window holds the table's rates from its rate_max down to the table's floor, "
+           f"{sci(n['rate_floor'])}, of which the finite-size rule keeps those it calls safe; "
+           f"the paper's windows reach {sci(paper.RATE_MIN)} (N = {paper.N}), so a window of "
+           "ours and the paper's of the same rate_max are not the same window.")  # fmt: skip
+    miss = n.get("windows_not_reached") or []
+    if miss:
+        out += (f" Not reached: rate_max {', '.join(sci(w) for w in miss)} (fewer than "
+                f"{n['leading'][0]['min_rates']} of the table's rates at or below them).")  # fmt: skip
+    return out
 
 
 def _corrections_section(n: dict) -> list[str]:
@@ -191,8 +317,10 @@ def _corrections_section(n: dict) -> list[str]:
          "", "Table I: " + ", ".join(f"{LABELS[k]} = {_pv(*v)}" for k, v in
                                      paper.TABLE_I.items()) + ". Last column: |ours - "
          "Table I| / combined error, per parameter.", ""]  # fmt: skip
-    L += _fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
-    L += ["", "Do its parameters stay put as the window shrinks:", ""]
+    L += fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
+    v = n["corrections_verdict"]
+    L += ["", f"Do its parameters stay put as the window shrinks (the drift verdict, "
+          f"{v.get('errors', 'bootstrap errors')}):", ""]  # fmt: skip
     L += [f"- {s}" for s in n["corrections_verdict"]["summary"]] + [""]
     return L + _commands(n["corrections"])
 
@@ -217,7 +345,7 @@ def _bagnold_section(b: dict) -> list[str]:
                 f"plateau; {b['n_plateau_points_I_le_hardcore_max']} plateau points at "
                 f"{b['n_plateau_phi_I_le_hardcore_max']} phi have I <= {I_MAX:g}, the range the "
                 f"hard-core laws use. Paper: {lo:g} < I < {hi:g} in the hard-core limit (N = "
-                f"{paper.N}, rates down to {_sci(paper.RATE_MIN)})."]  # fmt: skip
+                f"{paper.N}, rates down to {sci(paper.RATE_MIN)})."]  # fmt: skip
 
 
 def _hardcore_section(h: dict) -> list[str]:
@@ -285,7 +413,10 @@ def _narrowest(rows, obs):
 def render_summary(n: dict) -> str:
     """The README's Results table: the narrowest acceptable windows against the paper."""
     names = CORR_PARAMS
-    L = ["| fit | " + " | ".join(LABELS[k] for k in names) + " |", "|---|" + "---|" * len(names)]
+    L = [
+        "| fit | " + " | ".join(LABELS[k] for k in names) + " | left out; realisation term |",
+        "|---|" + "---|" * (len(names) + 1),
+    ]
     for model, rows in (("leading", n["leading"]), ("corrections", n.get("corrections", []))):
         for obs in ("p", "sigma"):
             r = _narrowest(rows, obs)
@@ -296,16 +427,18 @@ def render_summary(n: dict) -> str:
                     else ""
                 )
                 L.append(f"| ours, {model}, {obs}: {why} | " + " | ".join(
-                    "-" for _ in names) + " |")  # fmt: skip
+                    "-" for _ in names) + " | - |")  # fmt: skip
                 continue
-            cells = [fmt_interval(r.get(k)) for k in names]
+            cells = [fmt_bands(r.get(k)) for k in names]
+            cells.append(f"{left_out_text(r)}; {realisation_text(r)}".replace("|", "\\|"))
             L.append(f"| ours, {model}, {obs}, rate_max {r['rate_max']:g} | " + " | ".join(cells)
                      + " |")  # fmt: skip
         if model == "leading":
             L.append(_paper_leading_row())
-    L.append("| paper, Table I | " + " | ".join(_pv(*paper.TABLE_I[k]) for k in names) + " |")
-    return (f"_Generated by `bagnold-analysis report` from `{n['table']}` "
-            f"(68 % bootstrap intervals, {n['bootstrap']} replicas); details in "
+    L.append("| paper, Table I | " + " | ".join(_pv(*paper.TABLE_I[k]) for k in names) + " | - |")
+    return (f"_Generated by `bagnold-analysis report` from `{n['table']}`: value [68 % bootstrap "
+            f"interval, {n['bootstrap']} replicas]; w/o real.: without the realisation term; "
+            "syst: the spread over the analysis choices (x_max, phi window, order of f1); details in "
             f"[REPORT.md]({Path(n['table']).parent.as_posix()}/REPORT.md)._\n\n"
             + "\n".join(L) + "\n")  # fmt: skip
 
@@ -314,6 +447,6 @@ def _paper_leading_row() -> str:
     """The paper's leading-fit beta in its broad and its narrow window (Sec. V A, Fig. 7)."""
     b = paper.LEADING_BETA
     broad, narrow = sorted(b, reverse=True)
-    return (f"| paper, leading, rate_max {_sci(broad)} / {_sci(narrow)} | - | - | - | "
+    return (f"| paper, leading, rate_max {sci(broad)} / {sci(narrow)} | - | - | - | "
             f"~{b[broad]['p'][0]:g} / {_pv(*b[narrow]['p'])} (p), {_pv(*b[narrow]['sigma'])}"
-            " (sigma) | - | - | - |")  # fmt: skip
+            f" (sigma) | - | - | - | windows to {sci(paper.RATE_MIN)}, N = {paper.N} |")  # fmt: skip

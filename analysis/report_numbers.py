@@ -28,8 +28,9 @@ from . import paper
 from .errors import AnalysisError
 from .fit import fit_scaling
 from .hardcore import I_MAX, hardcore_analysis, hardcore_points
-from .result import MIN_RATES, P_ACCEPT
-from .scan import THRESHOLD_SIGMA, agreement_verdict, drift_verdict, scan, summarize
+from .result import MIN_RATES, P_ACCEPT, realisation_status
+from .scan import THRESHOLD_SIGMA, scan, verdicts
+from .systematics import with_systematics
 from .table import load_table
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
@@ -78,6 +79,22 @@ def rate_max_grid(table, min_rates: int = MIN_RATES) -> list[float]:
     return [float(r) for r in rates[: max(0, rates.size - min_rates + 1)]]
 
 
+#: the windows the campaign reports are to reach (issue 31: 1e-4 down in quarter decades)
+WANTED_RATE_MAX = (1e-4, 5.62e-5, 3.16e-5, 1.78e-5, 1e-5, 5.62e-6, 3.16e-6, 1.78e-6, 1e-6)
+
+
+def windows_not_reached(table, grid, min_rates: int = MIN_RATES) -> list[float]:
+    """The rate_max of :data:`WANTED_RATE_MAX` at or above the table's floor that leave fewer
+    than ``min_rates`` of the table's rates at or below them: windows the data do not reach."""
+    rates = np.unique(load_table(table)["rate"].to_numpy(float))
+    out = []
+    for w in WANTED_RATE_MAX:
+        n = int(np.sum(rates <= w * (1 + 1e-9)))
+        if 0 < n < min_rates:
+            out.append(w)
+    return out
+
+
 def rate_arg(v) -> str:
     """A rate_max as a command line takes it: ``%g``, or ``none`` for all rates."""
     return "none" if v is None else f"{v:g}"
@@ -98,18 +115,67 @@ def _fit_record(f, names, command) -> dict:
         "n_points": int(f.n_points), "errors": f.errors, "message": f.message,
         "selection_settled": bool(f.selection_settled), "p_accept": P_ACCEPT,
         "n_rates": int(f.n_rates) if f.converged else None, "min_rates": MIN_RATES,
-        "command": command,
+        "command": command, "left_out": left_out(f.rows),
+        "realisation_term": realisation_status(f.rows),
+        "systematic": _systematic_summary(f.systematics),
     }  # fmt: skip
     if f.model == "corrections":
         rec["correction_resolved"] = f.correction_resolved
         rec["correction_needed"] = f.correction_needed
         rec["correction_determined"] = f.correction_determined
+    mm = f.multimodal() if f.converged else {}
     for n in names:  # a fit that did not converge determines nothing: no digits (issue 30)
-        v = f.value(n) if f.converged else np.nan
-        lo, hi = f.interval(n) if f.converged else (np.nan, np.nan)
-        rec[n] = {"value": _num(v), "lo": _num(lo), "hi": _num(hi),
-                  "err": _num(f.error(n)) if f.converged else None}  # fmt: skip
+        rec[n] = _param_record(f, n, mm.get(n))
     return rec
+
+
+def _param_record(f, n, multimodal) -> dict:
+    """One parameter: value, statistical interval and error; the interval without the
+    realisation term (where that term is active), the systematic interval (the spread over the
+    analysis choices, :mod:`.systematics`) and, where the value lies outside its own interval,
+    the modes of its replicas."""
+    if not f.converged:
+        return {"value": None, "lo": None, "hi": None, "err": None, "without": None,
+                "systematic": None, "modes": None}  # fmt: skip
+    lo, hi = f.interval(n)
+    d = {"value": _num(f.value(n)), "lo": _num(lo), "hi": _num(hi), "err": _num(f.error(n))}
+    w = f.without
+    d["without"] = None
+    if w is not None and w.converged:
+        wlo, whi = w.interval(n)
+        d["without"] = {"lo": _num(wlo), "hi": _num(whi)}
+    sy = ((f.systematics or {}).get("params") or {}).get(n)
+    d["systematic"] = None if sy is None else {"lo": _num(sy["lo"]), "hi": _num(sy["hi"]),
+                                               "n": int(sy["n"])}  # fmt: skip
+    d["modes"] = None if multimodal is None else [
+        {"value": _num(m["value"]), "weight": _num(m["weight"])} for m in multimodal["modes"]]  # fmt: skip
+    return d
+
+
+def _systematic_summary(sy) -> dict | None:
+    """How many analysis-choice variants there were and how many the data accept."""
+    if not sy:
+        return None
+    bad = [{k: v.get(k) for k in ("x_max", "phi_scale", "order", "why")}
+           for v in sy["variants"] if not v["acceptable"]]  # fmt: skip
+    return {"mode": sy["mode"], "n_variants": int(sy["n_variants"]),
+            "n_acceptable": int(sy["n_acceptable"]), "choices": sy["choices"], "rejected": bad}  # fmt: skip
+
+
+def left_out(rows: dict) -> dict:
+    """What the row rules left out of a fit's window, and why, with counts (:mod:`.rows`)."""
+    if not rows:
+        return {}
+    u, f = rows.get("unconverged") or {}, rows.get("finite_size") or {}
+    r = rows.get("realisation") or {}
+    size = {k: f.get(k) for k in ("c", "active", "A_source", "inv_z_source", "note")}
+    size.update(n=int(f.get("n", 0)), at=f.get("at", []), A=_num(f.get("A")),
+                inv_z=_num(f.get("inv_z")), min_l_over_xi_kept=_num(f.get("min_l_over_xi_kept")))  # fmt: skip
+    return {"unconverged": {"n": int(u.get("n", 0)), "at": u.get("at", []),
+                            "included": bool(u.get("include_unconverged"))},
+            "finite_size": size,
+            "realisation": {"rows": r.get("rows"), "unmeasured_at": r.get("unmeasured_at", []),
+                            "cells": len(r.get("cells", []))}}  # fmt: skip
 
 
 def _law_record(law) -> dict:
@@ -157,8 +223,10 @@ def _z_table_i(rec) -> dict:
 # ----------------------------------------------------------------------------- the numbers
 
 
-def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=True):
-    """Leading (and corrections) fits of p and sigma for each rate_max; the drift verdicts."""
+def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=True,
+                    systematics=True):  # fmt: skip
+    """Leading (and corrections) fits of p and sigma for each rate_max, each with its systematic
+    interval (``systematics``); one drift verdict per form."""
     lo, hi = parse_phi_window("auto", table)
     grid = rate_max_grid(table)
     kw = dict(x_max=X_MAX, phi_min=lo, phi_max=hi, drop_invalid=True)
@@ -167,6 +235,7 @@ def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=T
         for rm in grid:
             f = fit_scaling(table, obs, "leading", rate_max=rm, bootstrap=bootstrap, seed=seed,
                             workers=workers, **kw)  # fmt: skip
+            f = with_systematics(f, table) if systematics else f
             lead_fits.append(f)
             rec = _fit_record(f, LEAD_PARAMS, _fit_command(table_arg, obs, "leading", rm,
                                                            bootstrap, seed))  # fmt: skip
@@ -176,12 +245,15 @@ def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=T
                 continue
             c = fit_scaling(table, obs, "corrections", rate_max=rm, leading=f,
                             bootstrap=bootstrap, seed=seed, workers=workers, **kw)  # fmt: skip
+            c = with_systematics(c, table) if systematics else c
             corr_fits.append(c)
             rec = _fit_record(c, CORR_PARAMS, _fit_command(table_arg, obs, "corrections", rm,
                                                            bootstrap, seed))  # fmt: skip
             rec["z_vs_table_I"] = _z_table_i(rec)
             corr_rows.append(rec)
-    out = {"phi_window": [_num(lo), _num(hi)], "rate_max_grid": grid, "leading": lead_rows}
+    out = {"phi_window": [_num(lo), _num(hi)], "rate_max_grid": grid, "leading": lead_rows,
+           "rate_floor": float(table["rate"].min()),
+           "windows_not_reached": windows_not_reached(table, grid)}  # fmt: skip
     out["leading_verdict"] = _verdict(lead_fits)
     if corrections:
         out["corrections"] = corr_rows
@@ -190,21 +262,23 @@ def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=T
 
 
 def _verdict(fits) -> dict:
-    """Drift and p/sigma agreement over the *acceptable* windows only: the parameters of a fit
-    the data reject (chi2, an unsettled selection) say nothing about self-consistency."""
+    """The one drift verdict (and p/sigma agreement) of a scan over rate_max, over the
+    *acceptable* windows only (the parameters of a fit the data reject, by chi2 or an unsettled
+    selection, say nothing about self-consistency), with the errors it rests on named
+    (:func:`.scan.verdicts`: the fits' statistical intervals, and the realisation term's status;
+    the systematic intervals do not enter it)."""
     ok = [f for f in fits if f.acceptable]
-    drift = drift_verdict(ok, THRESHOLD_SIGMA)
-    agree = agreement_verdict(ok, THRESHOLD_SIGMA)
+    v = verdicts(ok, THRESHOLD_SIGMA)
     per = {}
-    for d in drift:
+    for d in v["drift"]:
         per.setdefault(d["observable"], {})[d["parameter"]] = {
             "verdict": d["verdict"],
             "max_z": _num(d.get("max_z")),
             "n_windows": d["n_windows"],
         }
-    lines = [f"{len(ok)} of {len(fits)} windows are acceptable fits and enter the verdicts"]
-    return {"threshold_sigma": THRESHOLD_SIGMA, "per_parameter": per,
-            "summary": lines + summarize(drift, agree, THRESHOLD_SIGMA)}  # fmt: skip
+    lines = [f"{len(ok)} of {len(fits)} windows are acceptable fits and enter the verdict"]
+    return {"threshold_sigma": THRESHOLD_SIGMA, "errors": v["errors"], "per_parameter": per,
+            "summary": lines + v["summary"]}  # fmt: skip
 
 
 def bagnold_numbers(table, phi_J) -> dict:
@@ -304,9 +378,10 @@ def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=(), corr_fits=()):
 
 def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
                     workers=None, corrections=True, with_scan=True, out=None,
-                    fss=None) -> dict:  # fmt: skip
+                    fss=None, compare=(), facts=None) -> dict:  # fmt: skip
     """Every number of the report (module doc); with ``out``, the figures too; with ``fss``, the
-    finite-size check against that companion table (Fig. 17)."""
+    finite-size check against that companion table (Fig. 17); with ``compare`` or ``facts``,
+    the campaign part (:func:`campaign_numbers`)."""
     table = load_table(table_path)
     table_arg = table_arg or str(table_path)
     sc, lead_fits, corr_fits = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
@@ -328,8 +403,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
     if with_scan:
         lo, hi = sc["phi_window"]
         scan_res = scan(table, phi_min=lo, phi_max=hi, drop_invalid=True)
-        nums["scan"] = {"summary": scan_res.verdict["summary"], "errors": "covariance",
-                        "command": f"bagnold-analysis scan {table_arg} --drop-invalid"}  # fmt: skip
+        nums["scan"] = scan_numbers(scan_res, table_arg)
     if fss is not None:
         nums["fss"] = fss_numbers(table, fss)
     if out is not None:
@@ -337,14 +411,37 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
                        drop_invalid=True)  # fmt: skip
         names, not_drawn = draw_figures(table, out, lead_kw, hc_res,
                                         scan_res if with_scan else None, lead_fits, corr_fits)  # fmt: skip
-        if fss is not None:
+        if fss is not None and nums["fss"]["rows"]:
             from .figures import fig_finite_size  # matplotlib-heavy (see draw_figures)
 
             names.append(fig_finite_size(table, load_table(fss), Path(out) / FSS_FIGURE).name)
             not_drawn.pop("Fig. 17", None)
+        elif fss is not None:
+            not_drawn["Fig. 17"] = f"{fss} shares no state point with the table at another N"
         nums["figures"] = names
         nums["not_drawn"] = not_drawn
+    if compare or facts is not None:
+        nums["campaign"] = campaign_numbers(table, table_arg, nums, lead_fits, compare=compare,
+                                            fss=fss, facts=facts, bootstrap=bootstrap, seed=seed,
+                                            workers=workers, out=out)  # fmt: skip
+        if nums["campaign"].get("figure"):
+            nums["figures"].append(nums["campaign"]["figure"])
     return nums
+
+
+def scan_numbers(scan_res, table_arg) -> dict:
+    """What the window scan of the figures (every x_max of :data:`.scan.DEFAULT_X_MAX`,
+    covariance errors) is: its fits are drawn, but it gives no second drift verdict; the one
+    verdict of each form is the rate_max scan's, on bootstrap errors over acceptable windows
+    (:func:`_verdict`). Its counts are kept so that the report can say what it holds."""
+    fits = scan_res.fits
+    return {"errors": "covariance", "n_fits": len(fits),
+            "n_converged": sum(bool(f.converged) for f in fits),
+            "n_acceptable": sum(bool(f.acceptable) for f in fits),
+            "x_max": sorted({float(f.x_max) for f in fits if f.x_max is not None}),
+            "rate_max": sorted({float(f.rate_max) for f in fits if f.rate_max is not None},
+                               reverse=True),
+            "command": f"bagnold-analysis scan {table_arg} --drop-invalid"}  # fmt: skip
 
 
 def fss_numbers(table, fss_path, fss_arg=None) -> dict:
@@ -356,6 +453,9 @@ def fss_numbers(table, fss_path, fss_arg=None) -> dict:
     for r in comp.sort_values(["phi", "rate"], ascending=[True, False]).itertuples():
         m = table[np.isclose(table["phi"], r.phi, rtol=0, atol=1e-9)
                   & np.isclose(table["rate"], r.rate, rtol=1e-9, atol=0)]  # fmt: skip
+        if m.empty:
+            continue
+        m = m[m["N"] != r.N] if "N" in m.columns else m  # the same N is no finite-size check
         if m.empty:
             continue
         a = m.iloc[0]
@@ -372,3 +472,44 @@ def fss_numbers(table, fss_path, fss_arg=None) -> dict:
     return {"table": arg, "table_sha256": table_sha256(fss_path), "rows": rows,
             "lowest_rate": low, "max_abs_z": max(zs) if zs else None,
             "n_beyond_2sigma": int(sum(z > 2 for z in zs)), "n_compared": len(zs)}  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- the campaign part
+
+
+def campaign_numbers(table, table_arg, nums, lead_fits, *, compare=(), fss=None, facts=None,
+                     bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None, out=None) -> dict:  # fmt: skip
+    """The campaign part of the report (:mod:`.report_campaign`): the realisation scatter and
+    the finite size over the union of ``table``, the ``compare`` tables and ``fss``; the leading
+    fits of each ``compare`` table side by side (same windows' rule, bootstrap and seed); the
+    ``facts`` file; with ``out``, :data:`.report_campaign.SIZE_FIGURE`."""
+    from . import report_campaign as rc
+
+    others = [str(c) for c in compare] + ([str(fss)] if fss is not None else [])
+    df = rc.union([table] + [load_table(t) for t in others])
+    ref = _narrowest_acceptable(lead_fits, "p")
+    inv_z, how = rc.size_inv_z(ref)
+    c = {"tables": [table_arg, *others], "realisations": rc.realisation_numbers(df),
+         "finite_size": rc.size_numbers(df, inv_z, how, rc.ref_size(table)),
+         "facts": rc.facts_numbers(facts),
+         "lowest_safe_rate": rc.lowest_safe_rate(table, nums["leading"]), "compare": []}  # fmt: skip
+    for path in compare:
+        t = load_table(path)
+        sc, _, _ = scaling_numbers(t, str(path), bootstrap=bootstrap, seed=seed, workers=workers,
+                                   corrections=False)  # fmt: skip
+        c["compare"].append({
+            "table": str(path), "table_sha256": table_sha256(path), "n_rows": int(len(t)),
+            "N": sorted({int(n) for n in t.get("N", [])}), "n_phi": int(t["phi"].nunique()),
+            "rates": sorted({float(r) for r in t["rate"]}, reverse=True), **sc,
+            "lowest_safe_rate": rc.lowest_safe_rate(t, sc["leading"]),
+            "side_by_side": rc.side_by_side(nums, sc),
+        })  # fmt: skip
+    if out is not None:
+        from .figures_campaign import fig_size_ratio  # matplotlib-heavy (see draw_figures)
+        from .figures_common import FigureSkipped
+
+        try:
+            c["figure"] = fig_size_ratio(c["finite_size"], Path(out) / rc.SIZE_FIGURE).name
+        except FigureSkipped as exc:
+            c["figure"], c["figure_skipped"] = None, str(exc)
+    return c

@@ -1,0 +1,175 @@
+"""The markdown of the campaign part of ``bagnold-analysis report`` (:mod:`.report_campaign`):
+the realisation scatter per (N, rate), the finite size over every table, the compared
+campaigns side by side and the campaign's facts, from ``numbers.json``'s ``campaign``."""
+
+from __future__ import annotations
+
+from .report_campaign import FACTS, SIDE_PARAMS, SIZE_FIGURE
+from .report_markdown import (
+    LABELS,
+    fit_table,
+    floor_sentence,
+    fmt_bands,
+    left_out_text,
+    realisation_text,
+    sci,
+)
+from .report_numbers import LEAD_PARAMS
+
+
+def render_campaign(n: dict) -> list[str]:
+    """The campaign sections of REPORT.md's block."""
+    c = n["campaign"]
+    L = _realisation_section(c["realisations"])
+    L += _size_section(c)
+    for comp in c["compare"]:
+        L += _compare_section(n, comp)
+    return L + _facts_section(c["facts"])
+
+
+def _s(d: dict) -> str:
+    return f"{100 * d['s']:.0f} % [{100 * d['s_lo']:.0f}, {100 * d['s_hi']:.0f}] ({d['n_points']} points, chi2/dof {d['chi2_dof_without']:.2f} without)"
+
+
+def _realisation_section(r: dict) -> list[str]:
+    L = ["", "### Realisation scatter per (N, rate), over every table given", "",
+         "The relative scatter s of independent realisations (seeds) of a state point beyond "
+         "the runs' own errors, measured where a state point has two or more seeds (each "
+         f"realisation counted once over the tables); {r['n_state_points_two_seeds']} state "
+         f"points have two. Rule for the other rows: {r['rule']}.", ""]  # fmt: skip
+    cells = {
+        o: {(c["N"], c["rate"]): c for c in d["cells"]} for o, d in r["per_observable"].items()
+    }
+    keys = sorted(set(cells["p"]) | set(cells["sigma"]), key=lambda k: (k[0], -k[1]))
+    if keys:
+        L += ["| N | rate | s (p) | s (sigma) |", "|---|---|---|---|"]
+        for k in keys:
+            L.append(f"| {k[0]:g} | {sci(k[1])} | " + " | ".join(
+                _s(cells[o][k]) if k in cells[o] else "unmeasured" for o in ("p", "sigma")) + " |")  # fmt: skip
+        L.append("")
+    for o in ("p", "sigma"):
+        miss = r["per_observable"][o]["unmeasured"]
+        if miss:
+            where = "; ".join(f"N = {m['N']:g} at {', '.join(sci(x) for x in m['rates'])}"
+                              for m in miss)  # fmt: skip
+            L.append(f"- {o}: unmeasured (no state point with two seeds) at {where}.")
+    return L
+
+
+def _size_section(c: dict) -> list[str]:
+    f = c["finite_size"]
+    L = ["", "### Finite size over every table given", "",
+         f"Tables joined: {', '.join(f'`{t}`' for t in c['tables'])} ({f['n_rows']} rows with "
+         f"converged errors, N = {', '.join(f'{x:g}' for x in f['table_N'])}). xi = A rate^(-1/z), "
+         f"1/z = {f['inv_z']:.3g} ({f['inv_z_source']}); the rule keeps L/xi >= {f['c']:g}.", ""]  # fmt: skip
+    for o, d in f["observables"].items():
+        a, g = d["amplitude"], d["agreement"]
+        onset = ("no split of the pairs by L/xi has those above agreeing and those below "
+                 "disagreeing (no onset seen)" if g.get("onset") is None else
+                 f"the pairs agree (chi2 p-value >= {g['p_agree']:g}) down to L/xi = "
+                 f"{g['agree_down_to']:.2g} (rate {sci(g['rate_above'])}) and disagree from "
+                 f"{g['onset']:.2g} (rate {sci(g['rate_below'])}) down")  # fmt: skip
+        L.append(f"- {o}: {a['n_pairs']} N-pairs at equal (phi, rate), {d['n_pairs_with_ref']} "
+                 f"with N = {f['ref_N']:g}; A: {a['source']}; onset: {onset}.")  # fmt: skip
+    L += ["", f"Which (N, rate) the rule calls safe (A = {f['A']:.3g}, phi = {f['phi']:.5g}):", "",
+          "| N | L | lowest safe rate | the tables' rates: safe / not |", "|---|---|---|---|"]  # fmt: skip
+    for N, r in f["safe_rate"].items():
+        rows = [s for s in f["safe"] if f"{s['N']:g}" == N]
+        ok = [sci(s["rate"]) for s in rows if s["safe"]]
+        bad = [sci(s["rate"]) for s in rows if not s["safe"]]
+        L.append(f"| {N} | {rows[0]['L']:.1f} | {sci(float(f'{r:.3g}'))} | "
+                 f"{', '.join(ok) or '-'} / {', '.join(bad) or '-'} |")  # fmt: skip
+    L += ["", *_pairs_table(f)]
+    if c.get("figure"):
+        L += ["", f"Figure: `{SIZE_FIGURE}`, O_N / O_{f['ref_N']:g} against L/xi."]
+    else:
+        L += [
+            "",
+            f"Figure `{SIZE_FIGURE}` not drawn: {c.get('figure_skipped', 'no output folder')}.",
+        ]
+    return L
+
+
+def _pairs_table(f: dict) -> list[str]:
+    P = {
+        (p["phi"], p["rate"], p["N_small"], p["N_large"]): p for p in f["observables"]["p"]["pairs"]
+    }
+    S = {(p["phi"], p["rate"], p["N_small"], p["N_large"]): p
+         for p in f["observables"]["sigma"]["pairs"]}  # fmt: skip
+    if not P:
+        return ["No two sizes ran at equal (phi, rate)."]
+    L = ["| N pair | phi | rate | L/xi (smaller) | p_small/p_large - 1 (z) | sigma ditto (z) |",
+         "|---|---|---|---|---|---|"]  # fmt: skip
+    for k in sorted(P, key=lambda k: (k[2], k[3], k[0], -k[1])):
+        p, s = P[k], S.get(k)
+        cell = "-" if s is None else f"{100 * s['D']:+.0f} % ({s['z']:+.1f})"
+        L.append(f"| {k[2]:g}/{k[3]:g} | {k[0]:.5g} | {sci(k[1])} | {p['l_over_xi']:.2g} | "
+                 f"{100 * p['D']:+.0f} % ({p['z']:+.1f}) | {cell} |")  # fmt: skip
+    return L
+
+
+def _compare_section(n: dict, comp: dict) -> list[str]:
+    L = ["", f"### The same analysis on `{comp['table']}`, side by side", "",
+         f"`{comp['table']}`: {comp['n_rows']} state points, N = "
+         f"{', '.join(map(str, comp['N']))}, rates {max(comp['rates']):g} to "
+         f"{min(comp['rates']):g}; the finite-size rule keeps its rates down to "
+         f"{_rate(comp['lowest_safe_rate'])}, this table's down to "
+         f"{_rate(n['campaign']['lowest_safe_rate'])}. The narrowest acceptable leading window "
+         "of each, with the same cells as above:", "",
+         "| obs | table | rate_max | " + " | ".join(LABELS[k] for k in SIDE_PARAMS)
+         + " | chi2/dof | n | left out | realisation term |",
+         "|" + "---|" * (len(SIDE_PARAMS) + 7)]  # fmt: skip
+    notes = []
+    for obs, row in comp["side_by_side"].items():
+        for which, name in (("main", n["table"]), ("other", comp["table"])):
+            r = row[which]
+            if r is None:
+                L.append(
+                    f"| {obs} | `{name}` | no acceptable window |" + " - |" * (len(SIDE_PARAMS) + 4)
+                )
+                continue
+            cells = [fmt_bands(r[k]) for k in SIDE_PARAMS]
+            L.append(f"| {obs} | `{name}` | {r['rate_max']:g} | " + " | ".join(cells)
+                     + f" | {r['chi2_dof']:.2f} | {r['n_points']} | {left_out_text(r)} | "
+                     f"{realisation_text(r)} |")  # fmt: skip
+        if row["diff"]:
+            parts = [f"{LABELS[k]} {d['delta']:+.3g} ({d['z']:.1f} combined statistical errors"
+                     + ("" if d["bands_meet"] is None else
+                        "; the systematic bands meet" if d["bands_meet"] else
+                        "; the systematic bands do not meet") + ")"
+                     for k, d in row["diff"].items()]  # fmt: skip
+            notes.append(f"- {obs}, this table minus `{comp['table']}`: " + ", ".join(parts) + ".")
+    L += ["", *notes, "", f"The leading fits of `{comp['table']}` as rate_max shrinks "
+          f"(|x| <= {n['x_max']:g}, {comp['phi_window'][0]:.5f} <= phi <= "
+          f"{comp['phi_window'][1]:.5f}):", ""]  # fmt: skip
+    L += fit_table(comp["leading"], LEAD_PARAMS, "paper")
+    L += [
+        "",
+        floor_sentence(comp),
+        "",
+        f"Its drift verdict ({comp['leading_verdict']['errors']}):",
+        "",
+    ]
+    return L + [f"- {s}" for s in comp["leading_verdict"]["summary"]]
+
+
+def _rate(v) -> str:
+    return "none" if v is None else sci(v)
+
+
+def _facts_section(f: dict) -> list[str]:
+    src = f"from `{f['file']}`" if f["file"] else "no facts file given (--facts)"
+    L = ["", f"### Campaign facts the analysis cannot compute ({src})", "",
+         "| fact | value |", "|---|---|"]  # fmt: skip
+    for k, (label, unit) in FACTS.items():
+        v = f["given"].get(k)
+        shown = "not given" if k not in f["given"] or v is None else _fact(v, unit)
+        L.append(f"| {label} (`{k}`) | {shown} |")
+    for k, v in f["unknown"].items():
+        L.append(f"| `{k}` (not a documented key) | {_fact(v, '')} |")
+    return L
+
+
+def _fact(v, unit: str) -> str:
+    text = f"{v:.4g}" if isinstance(v, float) else str(v)
+    return (text + (f" {unit}" if unit else "")).replace("|", "\\|")
