@@ -312,6 +312,36 @@ def floor_sentence(n: dict) -> str:
     return out
 
 
+def corrections_summary(rows: list[dict]) -> str:
+    """Where the data determine the correction to scaling (acceptable, omega/z resolved > 0 and
+    needed beside the leading form), else why not, counted over the windows."""
+    det = [r for r in rows if r["acceptable"] and r.get("correction_determined")
+           and (r.get("omega_z") or {}).get("value") is not None and r["omega_z"]["value"] > 0]  # fmt: skip
+    if det:
+        return ("The data determine omega/z in: "
+                + ", ".join(f"{r['observable']} at rate_max {rate_arg(r['rate_max'])}" for r in det)
+                + ".")  # fmt: skip
+    why = {"not converged (too few points or no minimum)": 0, "rejected by chi2 or the selection": 0,
+           "acceptable, omega/z not resolved": 0, "acceptable, omega/z <= 0": 0,
+           "acceptable, resolved but not needed beside the leading form": 0}  # fmt: skip
+    for r in rows:
+        w = (r.get("omega_z") or {}).get("value")
+        if not r["converged"]:
+            why["not converged (too few points or no minimum)"] += 1
+        elif not r["acceptable"]:
+            why["rejected by chi2 or the selection"] += 1
+        elif w is not None and w <= 0:
+            why["acceptable, omega/z <= 0"] += 1
+        elif not r.get("correction_resolved"):
+            why["acceptable, omega/z not resolved"] += 1
+        else:
+            why["acceptable, resolved but not needed beside the leading form"] += 1
+    parts = [f"{k}: {v}" for k, v in why.items() if v]
+    return (f"The data determine omega/z in no window of the {len(rows)}, so nothing here is to "
+            "be set against Table I beyond the leading-form parameters; why, per window: "
+            + "; ".join(parts) + ".")  # fmt: skip
+
+
 def _corrections_section(n: dict) -> list[str]:
     L = ["", f"### Corrections fit, Eq. (18)/(36), against Table I (|x| <= {n['x_max']:g})",
          "", "Table I: " + ", ".join(f"{LABELS[k]} = {_pv(*v)}" for k, v in
@@ -319,6 +349,7 @@ def _corrections_section(n: dict) -> list[str]:
          "Table I| / combined error, per parameter.", ""]  # fmt: skip
     L += fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
     v = n["corrections_verdict"]
+    L += ["", corrections_summary(n["corrections"])]
     L += ["", f"Do its parameters stay put as the window shrinks (the drift verdict, "
           f"{v.get('errors', 'bootstrap errors')}):", ""]  # fmt: skip
     L += [f"- {s}" for s in n["corrections_verdict"]["summary"]] + [""]

@@ -277,6 +277,9 @@ def _verdict(fits) -> dict:
             "n_windows": d["n_windows"],
         }
     lines = [f"{len(ok)} of {len(fits)} windows are acceptable fits and enter the verdict"]
+    if not ok:
+        return {"threshold_sigma": THRESHOLD_SIGMA, "errors": "no acceptable window: no verdict",
+                "per_parameter": {}, "summary": lines}  # fmt: skip
     return {"threshold_sigma": THRESHOLD_SIGMA, "errors": v["errors"], "per_parameter": per,
             "summary": lines + v["summary"]}  # fmt: skip
 
@@ -378,14 +381,15 @@ def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=(), corr_fits=()):
 
 def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
                     workers=None, corrections=True, with_scan=True, out=None,
-                    fss=None, compare=(), facts=None) -> dict:  # fmt: skip
+                    fss=None, compare=(), facts=None, systematics=True) -> dict:  # fmt: skip
     """Every number of the report (module doc); with ``out``, the figures too; with ``fss``, the
     finite-size check against that companion table (Fig. 17); with ``compare`` or ``facts``,
     the campaign part (:func:`campaign_numbers`)."""
     table = load_table(table_path)
     table_arg = table_arg or str(table_path)
     sc, lead_fits, corr_fits = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
-                                               workers=workers, corrections=corrections)  # fmt: skip
+                                               workers=workers, corrections=corrections,
+                                               systematics=systematics)  # fmt: skip
     # the narrowest acceptable leading window of p: the phi_J the README's table quotes
     ref = next((f for f in reversed(lead_fits[: len(sc["rate_max_grid"])]) if f.acceptable), None)
     phi_J_ref = ref.value("phi_J") if ref is not None else float(np.median(table["phi"]))
@@ -423,7 +427,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
     if compare or facts is not None:
         nums["campaign"] = campaign_numbers(table, table_arg, nums, lead_fits, compare=compare,
                                             fss=fss, facts=facts, bootstrap=bootstrap, seed=seed,
-                                            workers=workers, out=out)  # fmt: skip
+                                            workers=workers, out=out, systematics=systematics)  # fmt: skip
         if nums["campaign"].get("figure"):
             nums["figures"].append(nums["campaign"]["figure"])
     return nums
@@ -478,7 +482,8 @@ def fss_numbers(table, fss_path, fss_arg=None) -> dict:
 
 
 def campaign_numbers(table, table_arg, nums, lead_fits, *, compare=(), fss=None, facts=None,
-                     bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None, out=None) -> dict:  # fmt: skip
+                     bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None, out=None,
+                     systematics=True) -> dict:  # fmt: skip
     """The campaign part of the report (:mod:`.report_campaign`): the realisation scatter and
     the finite size over the union of ``table``, the ``compare`` tables and ``fss``; the leading
     fits of each ``compare`` table side by side (same windows' rule, bootstrap and seed); the
@@ -496,7 +501,7 @@ def campaign_numbers(table, table_arg, nums, lead_fits, *, compare=(), fss=None,
     for path in compare:
         t = load_table(path)
         sc, _, _ = scaling_numbers(t, str(path), bootstrap=bootstrap, seed=seed, workers=workers,
-                                   corrections=False)  # fmt: skip
+                                   corrections=False, systematics=systematics)  # fmt: skip
         c["compare"].append({
             "table": str(path), "table_sha256": table_sha256(path), "n_rows": int(len(t)),
             "N": sorted({int(n) for n in t.get("N", [])}), "n_phi": int(t["phi"].nunique()),

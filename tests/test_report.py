@@ -101,7 +101,8 @@ def _close(a, b, rel=REL):
 def test_central_values_are_what_the_analysis_prints(numbers):
     table = load_table(TABLE)
     fresh, _, _ = report_numbers.scaling_numbers(table, TABLE_ARG, bootstrap=0, seed=0,
-                                                 workers=1, corrections=False)  # fmt: skip
+                                                 workers=1, corrections=False,
+                                                 systematics=False)  # fmt: skip
     assert fresh["phi_window"] == pytest.approx(numbers["phi_window"], rel=REL)
     assert fresh["rate_max_grid"] == numbers["rate_max_grid"]
     assert len(fresh["leading"]) == len(numbers["leading"])
@@ -113,6 +114,44 @@ def test_central_values_are_what_the_analysis_prints(numbers):
         assert _close(new["chi2_dof"], old["chi2_dof"], 1e-4), key
         for n in report_numbers.LEAD_PARAMS:
             assert _close(new[n]["value"], old[n]["value"], 1e-4), (key, n)
+        # which rows the window left out, and why: what the fit's row rules did
+        assert new["left_out"] == old["left_out"], key
+        assert new["realisation_term"] == old["realisation_term"], key
+
+
+def test_systematic_intervals_are_what_the_analysis_prints(numbers):
+    """The systematic interval of every acceptable leading window (covariance fits of the
+    analysis choices: deterministic) is what with_systematics gives from the table."""
+    from bagnold_analysis.fit import fit_scaling
+    from bagnold_analysis.systematics import with_systematics
+
+    table = load_table(TABLE)
+    lo, hi = numbers["phi_window"]
+    done = 0
+    for old in numbers["leading"]:
+        if not old["acceptable"]:
+            continue
+        f = fit_scaling(table, old["observable"], "leading", rate_max=old["rate_max"],
+                        x_max=numbers["x_max"], phi_min=lo, phi_max=hi, drop_invalid=True)  # fmt: skip
+        sy = with_systematics(f, table).systematics
+        assert sy["n_acceptable"] == old["systematic"]["n_acceptable"]
+        for n in report_numbers.LEAD_PARAMS:
+            want = old[n]["systematic"]
+            assert _close(sy["params"][n]["lo"], want["lo"], 1e-4), (old["rate_max"], n)
+            assert _close(sy["params"][n]["hi"], want["hi"], 1e-4), (old["rate_max"], n)
+        done += 1
+    assert done >= 2
+
+
+def test_one_drift_verdict_per_scan_naming_its_errors(numbers):
+    """Issue 27: one verdict per form, on the acceptable windows' bootstrap errors, saying so;
+    the window scan of the figures gives none of its own."""
+    for key in ("leading_verdict", "corrections_verdict"):
+        assert "bootstrap" in numbers[key]["errors"] or "no acceptable" in numbers[key]["errors"]
+    assert "summary" not in numbers["scan"]
+    block = report_markdown.render_markdown(numbers)
+    assert block.count("The drift verdict (") == 1
+    assert "NOT self-consistent" not in block.split("### Window scan")[1]
 
 
 def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
@@ -159,7 +198,7 @@ def test_nothing_undetermined_carries_digits(numbers):
             if r["model"] == "corrections"
             else report_numbers.LEAD_PARAMS
         )
-        assert all(r[n] == {"value": None, "lo": None, "hi": None, "err": None} for n in names), r
+        assert all(set(r[n].values()) == {None} for n in names), r
     for d in laws:
         assert d["chi2_dof"] is None and d["undetermined"], d["law"]
         assert all(d[n] is None and d[f"{n}_err"] is None for n in d["undetermined"]), d["law"]
@@ -201,7 +240,10 @@ def differences(fresh, shipped, path="") -> list[str]:
         if not isinstance(fresh, dict) or set(fresh) != set(shipped):
             return [f"{path}: keys differ"]
         for k, v in shipped.items():
-            if {"value", "lo", "hi", "err"} <= set(shipped) and k != "value":
+            if {"value", "lo", "hi", "err"} <= set(shipped) and k in ("without", "modes",
+                                                                        "systematic"):
+                out += _band_differences(fresh[k], v, shipped["err"], f"{path}/{k}")
+            elif {"value", "lo", "hi", "err"} <= set(shipped) and k != "value":
                 e = shipped["err"]
                 tol = 0.5 * e if e else 0.0
                 a = fresh[k]
@@ -230,6 +272,31 @@ def differences(fresh, shipped, path="") -> list[str]:
             else [f"{path}: {fresh} != {shipped}"]
         )
     return [] if fresh == shipped else [f"{path}: {fresh!r} != {shipped!r}"]
+
+
+def _band_differences(fresh, shipped, err, path) -> list[str]:
+    """The interval without the realisation term, the modes and the systematic interval of a
+    parameter: numbers to half the shipped error (bootstrap replicas and the fits of the
+    analysis choices sit on the same flat valleys), mode weights to 0.1, counts exactly."""
+    if (fresh is None) != (shipped is None):
+        return [f"{path}: {fresh!r} != {shipped!r}"]
+    if shipped is None:
+        return []
+    if isinstance(shipped, list):
+        if len(fresh) != len(shipped):
+            return [f"{path}: {len(fresh)} modes != {len(shipped)}"]
+        return [d for i, (a, b) in enumerate(zip(fresh, shipped, strict=True))
+                for d in _band_differences(a, b, err, f"{path}[{i}]")]  # fmt: skip
+    out = []
+    for k, v in shipped.items():
+        a = fresh.get(k)
+        tol = 0.1 if k == "weight" else (0.5 * err if err else 0.0)
+        if k == "n" or v is None or a is None:
+            if a != v:
+                out.append(f"{path}/{k}: {a} != {v}")
+        elif abs(a - v) > tol + REL * abs(v):
+            out.append(f"{path}/{k}: {a} != {v} (tolerance {tol:.2g})")
+    return out
 
 
 def test_differences_sees_a_moved_value(numbers):

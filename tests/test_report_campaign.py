@@ -1,0 +1,179 @@
+"""The campaign part of ``bagnold-analysis report`` (issue 31): its numbers are what the analysis
+prints, on small synthetic tables with a known truth (fixed seeds; tolerances from the measured
+errors): the realisation scatter per (N, rate) over every table, each realisation once; the
+finite size over every table (A, onset, safe (N, rate), the ratios of its figure); a compared
+table's fits side by side; the facts file, refused by name where it is not flat."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from bagnold_analysis import report_campaign as rc
+from bagnold_analysis import report_markdown, report_numbers
+from bagnold_analysis.cli import _parser
+from bagnold_analysis.errors import AnalysisError
+from bagnold_analysis.figures_campaign import fig_size_ratio, size_ratio_points
+from bagnold_analysis.figures_common import FigureSkipped
+from bagnold_analysis.finite_size import study
+from bagnold_analysis.fit import fit_scaling
+from bagnold_analysis.realisations import measure
+from bagnold_analysis.synthetic import LEADING_TRUTH, FiniteSize, Sampling, realistic_table
+
+SMALL = Sampling(rates=(1e-3, 3e-4, 1e-4, 3e-5), phi_min=0.836, phi_max=0.848, coarse_step=0.002,
+                 fine_step=0.001, fine_halfwidth=0.002, rel_err_fast=0.01, rel_err_slow=0.02)  # fmt: skip
+
+
+def _cells(s_true, rng, N=4096, rate=1e-4, n_points=12, rel_err=0.01) -> pd.DataFrame:
+    rows = []
+    for j in range(n_points):
+        for k in (1, 2):
+            v = 1e-3 * (1 + s_true * rng.standard_normal() + rel_err * rng.standard_normal())
+            rows.append({"N": N, "phi": 0.836 + 0.001 * j, "rate": rate, "seed": k, "p": v,
+                         "p_err": 1e-3 * rel_err, "sigma": v / 10, "sigma_err": 1e-4 * rel_err,
+                         "errors_converged": True})  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_union_counts_each_realisation_once():
+    a = _cells(0.0, np.random.default_rng(1))
+    b = a[a["seed"] == 1].assign(p=lambda d: d["p"] * 1.5)  # another run of the same seeds
+    c = a[a["seed"] == 1].assign(seed=3)  # a third realisation
+    u = rc.union([a, b, c])
+    assert len(u) == len(a) + len(c)
+    pd.testing.assert_series_equal(u["p"].iloc[: len(a)].reset_index(drop=True),
+                                   a["p"].reset_index(drop=True))  # fmt: skip
+
+
+def test_realisation_scatter_is_what_measure_prints_and_where_unmeasured():
+    rng = np.random.default_rng(7)
+    two = _cells(0.10, rng)
+    one = _cells(0.0, rng, rate=3e-5).query("seed == 1")
+    r = rc.realisation_numbers(rc.union([two, one]))
+    want = measure(pd.concat([two, one]), "p").cells
+    got = r["per_observable"]["p"]["cells"]
+    assert [c.to_dict() for c in want] == got and len(got) == 1
+    cell = got[0]
+    # the truth within three of the measured half widths (fixed seed)
+    assert abs(cell["s"] - 0.10) < 3 * 0.5 * (cell["s_hi"] - cell["s_lo"])
+    assert r["per_observable"]["p"]["unmeasured"] == [{"N": 4096.0, "rates": [3e-5]}]
+    assert r["n_state_points_two_seeds"] == 12
+    from bagnold_analysis.report_campaign_markdown import _realisation_section
+
+    text = "\n".join(_realisation_section(r))
+    assert f"{100 * cell['s']:.0f} % [{100 * cell['s_lo']:.0f}, {100 * cell['s_hi']:.0f}]" in text
+    assert "unmeasured (no state point with two seeds) at N = 4096 at 3e-5" in text
+
+
+@pytest.fixture(scope="module")
+def sizes():
+    """N = 4096 (the reference) with N = 1024 and N = 16384 at the state points |x| <= 0.15:
+    a finite-size correction p_N = p_inf (1 + 0.3 exp(-L/xi)), one seed."""
+    fs = FiniteSize(amplitude=0.3, A=0.3)
+    main = realistic_table(LEADING_TRUTH, SMALL, N=4096, finite_size=fs, realisations=None,
+                           check_N=16384, check_x=0.15, seed=3)  # fmt: skip
+    small = realistic_table(LEADING_TRUTH, SMALL, N=1024, finite_size=fs, realisations=None,
+                            seed=4)  # fmt: skip
+    return main, small
+
+
+def test_finite_size_numbers_are_what_the_study_prints(sizes, tmp_path):
+    main, small = sizes
+    df = rc.union([main, small])
+    res = rc.size_numbers(df, 0.35, "given", rc.ref_size(main))
+    want = study(df, 0.35)
+    assert res["ref_N"] == 4096.0 and res["table_N"] == [1024.0, 4096.0, 16384.0]
+    for o in ("p", "sigma"):
+        assert res["observables"][o]["amplitude"] == want["observables"][o]["amplitude"]
+        assert len(res["observables"][o]["pairs"]) == len(want["observables"][o]["pairs"]) > 0
+    assert {s["N"] for s in res["safe"]} == {1024.0, 4096.0, 16384.0, 65536.0}
+    # one ratio of the figure by hand: p_1024 / p_4096 at a common state point
+    pts = size_ratio_points(res["observables"]["p"]["pairs"], 4096.0)
+    pt = next(p for p in pts if p["N"] == 1024.0)
+    at = dict(phi=pt["phi"], rate=pt["rate"])
+    a = small[np.isclose(small.phi, at["phi"]) & np.isclose(small.rate, at["rate"])].iloc[0]
+    b = main[np.isclose(main.phi, at["phi"]) & np.isclose(main.rate, at["rate"])
+             & (main.N == 4096)].iloc[0]  # fmt: skip
+    assert pt["ratio"] == pytest.approx(a.p / b.p, rel=1e-12)
+    assert pt["err"] == pytest.approx(a.p / b.p * np.hypot(a.p_err / a.p, b.p_err / b.p), rel=1e-9)
+    # against the truth: at the largest L/xi of N = 1024 the ratio is 1 within its errors (3 sigma)
+    far = max((p for p in pts if p["N"] == 1024.0), key=lambda p: p["l_over_xi"])
+    assert abs(far["ratio"] - 1) < 3 * far["err"] + 0.3 * np.exp(-far["l_over_xi"])
+    assert fig_size_ratio(res, tmp_path / rc.SIZE_FIGURE).exists()
+
+
+def test_no_pairs_no_figure_and_said_why(sizes, tmp_path):
+    main, _ = sizes
+    res = rc.size_numbers(main[main.N == 4096], 0.35, "given", 4096.0)
+    with pytest.raises(FigureSkipped, match="no state point"):
+        fig_size_ratio(res, tmp_path / "x.png")
+    from bagnold_analysis.report_campaign_markdown import _pairs_table
+
+    assert _pairs_table(res) == ["No two sizes ran at equal (phi, rate)."]
+
+
+def test_facts_file_flat_or_refused_by_name(tmp_path):
+    good = tmp_path / "facts.json"
+    good.write_text(json.dumps({"campaign_cpu_hours": 12.5, "loop_runs": 31, "extra": "x"}))
+    f = rc.facts_numbers(good, "facts.json")
+    assert f["given"] == {"campaign_cpu_hours": 12.5, "loop_runs": 31}
+    assert f["unknown"] == {"extra": "x"}
+    from bagnold_analysis.report_campaign_markdown import _facts_section
+
+    text = "\n".join(_facts_section(f))
+    assert "| CPU of the campaign, all runs (`campaign_cpu_hours`) | 12.5 CPU-hours |" in text
+    assert "(`paper_campaign_cpu_years`) | not given |" in text
+    assert "`extra` (not a documented key) | x |" in text
+    none = "\n".join(_facts_section(rc.facts_numbers(None)))
+    assert none.count("not given") == len(rc.FACTS)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"campaign_cpu_hours": {"grid": 1}}))
+    with pytest.raises(AnalysisError, match="campaign_cpu_hours"):
+        rc.load_facts(bad)
+    bad.write_text("[1, 2]")
+    with pytest.raises(AnalysisError, match="flat JSON object"):
+        rc.load_facts(bad)
+
+
+def test_cli_takes_compare_and_facts():
+    a = _parser().parse_args(["report", "t.csv", "--out", "o", "--compare", "a.csv",
+                              "--compare", "b.csv", "--facts", "f.json"])  # fmt: skip
+    assert a.compare == ["a.csv", "b.csv"] and a.facts == "f.json"
+
+
+def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
+    """End to end on small tables (covariance errors, no systematics, no scan: fast): the
+    compared table's fits are fit_scaling's on it, side by side as the records say, the block
+    has every section and names its command."""
+    main, small = sizes
+    main.to_csv(tmp_path / "main.csv", index=False)
+    small.to_csv(tmp_path / "small.csv", index=False)
+    nums = report_numbers.compute_numbers(
+        tmp_path / "main.csv", table_arg="main.csv", bootstrap=0, seed=1, workers=1,
+        corrections=False, with_scan=False, compare=(str(tmp_path / "small.csv"),),
+        systematics=False,
+    )  # fmt: skip
+    json.dumps(nums, allow_nan=False)
+    comp = nums["campaign"]["compare"][0]
+    lo, hi = comp["phi_window"]
+    for r in comp["leading"]:
+        f = fit_scaling(small, r["observable"], "leading", rate_max=r["rate_max"], x_max=0.4,
+                        phi_min=lo, phi_max=hi, drop_invalid=True)  # fmt: skip
+        assert f.converged == r["converged"]
+        if f.converged:
+            assert r["phi_J"]["value"] == pytest.approx(f.value("phi_J"), rel=1e-6)
+            assert r["left_out"]["finite_size"]["n"] == f.rows["finite_size"]["n"]
+    for obs, row in comp["side_by_side"].items():
+        a, b = rc.narrowest(nums["leading"], obs), rc.narrowest(comp["leading"], obs)
+        for n, d in row["diff"].items():
+            z = abs(a[n]["value"] - b[n]["value"]) / np.hypot(a[n]["err"], b[n]["err"])
+            assert d["z"] == pytest.approx(z, rel=1e-12), (obs, n)
+    block = report_markdown.render_markdown(nums)
+    for head in ("### Realisation scatter per (N, rate)", "### Finite size over every table",
+                 "side by side", "### Campaign facts the analysis cannot compute"):  # fmt: skip
+        assert head in block, head
+    assert f"--compare {tmp_path / 'small.csv'}" in block.splitlines()[0]
+    assert "no facts file given" in block and "not given" in block
+    assert "the paper's windows reach 2e-8" in block
