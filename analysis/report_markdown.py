@@ -461,7 +461,9 @@ def render_summary(n: dict) -> str:
                     "-" for _ in names) + " | - |")  # fmt: skip
                 continue
             cells = [fmt_bands(r.get(k)) for k in names]
-            cells.append(f"{left_out_text(r)}; {realisation_text(r)}".replace("|", "\\|"))
+            cells.append(
+                f"{left_out_text(r)}; realisation term {realisation_text(r)}".replace("|", "\\|")
+            )
             L.append(f"| ours, {model}, {obs}, rate_max {r['rate_max']:g} | " + " | ".join(cells)
                      + " |")  # fmt: skip
         if model == "leading":

@@ -177,3 +177,11 @@ def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
     assert f"--compare {tmp_path / 'small.csv'}" in block.splitlines()[0]
     assert "no facts file given" in block and "not given" in block
     assert "the paper's windows reach 2e-8" in block
+
+
+def test_every_fact_key_is_documented():
+    from pathlib import Path
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "analysis.md").read_text()
+    for k in rc.FACTS:
+        assert f"| `{k}` |" in doc, k
