@@ -25,6 +25,7 @@ import stat
 from pathlib import Path
 
 from .errors import AnalysisError
+from .report_campaign_numbers import campaign_numbers
 from .report_markdown import render_markdown, render_summary
 from .report_numbers import (
     DEFAULT_BOOTSTRAP,
@@ -93,8 +94,13 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     nums = compute_numbers(table_path, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
-                           workers=workers, out=out, fss=fss, compare=tuple(compare or ()),
-                           facts=facts)  # fmt: skip
+                           workers=workers, out=out, fss=fss)  # fmt: skip
+    if compare or facts is not None:
+        nums["campaign"] = campaign_numbers(table_path, nums["table"], nums, compare=compare,
+                                            fss=fss, facts=facts, bootstrap=bootstrap, seed=seed,
+                                            workers=workers, out=out)  # fmt: skip
+        if nums["campaign"].get("figure"):
+            nums["figures"].append(nums["campaign"]["figure"])
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
         stale.unlink()  # a figure an earlier table drew and this one does not must not linger
     write_text_atomic(out / "numbers.json", json.dumps(nums, indent=1, allow_nan=False) + "\n")

@@ -124,13 +124,13 @@ def realisation_numbers(df: pd.DataFrame) -> dict:
     return out
 
 
-def size_inv_z(fit) -> tuple[float, str]:
-    """1/z of the finite-size study: the narrowest acceptable leading fit of p (its 1/z nu
-    times nu) where it determines 1/z nu, else the paper's."""
-    if fit is not None and fit.acceptable and fit.error("inv_znu") < fit.value("inv_znu"):
-        s = fit.value("inv_znu")
-        return float(s * NU), (f"the leading fit of p at rate_max {fit.rate_max:g}: 1/z nu = "
-                               f"{s:.3g} times nu = {NU:g}")  # fmt: skip
+def size_inv_z(rec: dict | None) -> tuple[float, str]:
+    """1/z of the finite-size study: the narrowest acceptable leading fit of p (its record in
+    numbers.json: 1/z nu times nu) where it determines 1/z nu, else the paper's."""
+    s = (rec or {}).get("inv_znu") or {}
+    if s.get("value") is not None and s.get("err") is not None and s["err"] < s["value"]:
+        return float(s["value"] * NU), (f"the leading fit of p at rate_max {rec['rate_max']:g}: "
+                                        f"1/z nu = {s['value']:.3g} times nu = {NU:g}")  # fmt: skip
     return float(INV_Z_REF), f"the paper's 1/z nu = {paper.INV_ZNU:g} times nu = {NU:g}"
 
 

@@ -5,7 +5,7 @@ campaigns side by side and the campaign's facts, from ``numbers.json``'s ``campa
 from __future__ import annotations
 
 from .report_campaign import FACTS, SIDE_PARAMS, SIZE_FIGURE
-from .report_markdown import (
+from .report_cells import (
     LABELS,
     fit_table,
     floor_sentence,

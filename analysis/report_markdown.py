@@ -12,59 +12,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from . import paper
 from .hardcore import I_MAX
+from .report_campaign_markdown import render_campaign
+from .report_cells import (
+    LABELS,
+    fit_table,
+    floor_sentence,
+    fmt_bands,
+    fmt_interval,
+    left_out_text,
+    pv,
+    realisation_text,
+    sci,
+)
 from .report_numbers import CORR_PARAMS, LEAD_PARAMS, PAPER_MATCH_FACTOR, rate_arg
-from .rows import describe_excluded, describe_rates
-
-LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "y",
-          "omega_z": "omega/z", "omega_nu": "omega nu"}  # fmt: skip
-
 
 # ----------------------------------------------------------------------------- cells
-
-
-#: an interval end beyond this (in the units of any scaling parameter) is shown as unbounded
-UNBOUNDED = 1e3
-
-
-def fmt_interval(d: dict | None) -> str:
-    """'v [lo, hi]' rounded to two significant digits of the half width."""
-    if not d or d.get("value") is None:
-        return "-"
-    v, e = d["value"], d.get("err")
-    if e is None or not np.isfinite(e) or e <= 0:
-        return f"{v:.4g}"
-    dec = max(0, 1 - int(np.floor(np.log10(e))))
-    if d.get("lo") is None:
-        return f"{v:.{dec}f} ± {e:.{dec}f}"
-    if not abs(d["hi"]) < UNBOUNDED:  # the bootstrap ran off to where the data say nothing
-        return f"{v:.{dec}f} [{d['lo']:.{dec}f}, unbounded]"
-    return f"{v:.{dec}f} [{d['lo']:.{dec}f}, {d['hi']:.{dec}f}]"
-
-
-def _status(r) -> str:
-    if not r["converged"]:
-        return "not converged: " + r["message"].split(":")[0]
-    if r["acceptable"]:
-        s = "acceptable"
-    elif r["chi2_pvalue"] is not None and r["chi2_pvalue"] < r["p_accept"]:
-        s = f"rejected: chi2 p-value {r['chi2_pvalue']:.1e} < {r['p_accept']:g}"
-    elif not r["selection_settled"]:
-        s = "rejected: the |x| selection did not settle"
-    elif r.get("n_rates") is not None and r["n_rates"] < r.get("min_rates", 0):
-        s = f"rejected: {r['n_rates']} rates with q and 1/znu free (needs {r['min_rates']})"
-    else:
-        s = "rejected: 1/znu <= 0"
-    if r.get("omega_z") and r["omega_z"]["value"] is not None and r["omega_z"]["value"] <= 0:
-        s += "; omega/z <= 0 (no decaying correction)"
-    elif r.get("correction_resolved") is False:
-        s += "; omega/z not resolved"
-    elif r.get("correction_needed") is False:
-        s += "; omega/z resolved but not needed (the leading form fits as well)"
-    return s
 
 
 def _e(v) -> str:
@@ -74,103 +38,6 @@ def _e(v) -> str:
 def _phi(v) -> str:
     """A packing fraction as the table has it (0.8425, not _e's 0.843)."""
     return "-" if v is None else f"{v:.6g}"
-
-
-def _chi(r) -> str:
-    return "-" if r["chi2_dof"] is None else f"{r['chi2_dof']:.2f}"
-
-
-def _pv(v, e) -> str:
-    return f"{v:g}" if e is None else f"{v:g} ± {e:g}"
-
-
-def sci(v: float) -> str:
-    """A rate as the paper writes it: 1e-4, 5e-6."""
-    mantissa, exponent = f"{v:e}".split("e")
-    return f"{float(mantissa):g}e{int(exponent)}"
-
-
-def _decimals(d: dict) -> int:
-    e = d.get("err")
-    return (
-        4 if e is None or not np.isfinite(e) or e <= 0 else max(0, 1 - int(np.floor(np.log10(e))))
-    )
-
-
-def _span(lo, hi, dec) -> str:
-    if lo is None or hi is None:
-        return "-"
-    top = "unbounded" if not abs(hi) < UNBOUNDED else f"{hi:.{dec}f}"
-    bottom = "unbounded" if not abs(lo) < UNBOUNDED else f"{lo:.{dec}f}"
-    return f"[{bottom}, {top}]"
-
-
-def fmt_bands(d: dict | None) -> str:
-    """A parameter with its three intervals: the statistical one (:func:`fmt_interval`), or,
-    where the value lies outside it, "multimodal" with the modes of its replicas; the interval
-    without the realisation term where that term is active ("w/o real."); the systematic
-    interval over the analysis choices ("syst"; "syst -" where no other choice is acceptable)."""
-    if not d or d.get("value") is None:
-        return "-"
-    dec = _decimals(d)
-    if d.get("modes"):
-        modes = ", ".join(f"{m['value']:.{dec}f} ({100 * m['weight']:.0f} %)" for m in d["modes"])
-        out = (f"multimodal: {d['value']:.{dec}f} outside its 68 % {_span(d['lo'], d['hi'], dec)}; "
-               f"modes {modes}")  # fmt: skip
-    else:
-        out = fmt_interval(d)
-    w = d.get("without")
-    if w:
-        out += f"; w/o real. {_span(w['lo'], w['hi'], dec)}"
-    sy = d.get("systematic")
-    if sy:
-        out += f"; syst {_span(sy['lo'], sy['hi'], dec)}" if sy["n"] > 1 else "; syst -"
-    return out
-
-
-def left_out_text(r: dict) -> str:
-    """Which rows of its window a fit left out and why, with counts; where the realisation
-    term is unmeasured."""
-    lo = r.get("left_out") or {}
-    if not lo:
-        return "-"
-    u, f = lo["unconverged"], lo["finite_size"]
-    parts = []
-    if f.get("note"):
-        parts.append(f["note"])
-    elif f["n"]:
-        parts.append(f"L/xi < {f['c']:g}: {describe_excluded(f['at'])}")
-    if u["n"]:
-        parts.append(f"unconverged errors: {describe_excluded(u['at'])}")
-    return "; ".join(parts) if parts else "none"
-
-
-def realisation_text(r: dict) -> str:
-    """The realisation term's status in a fit, and where it is unmeasured."""
-    st = r.get("realisation_term", "off")
-    where = ((r.get("left_out") or {}).get("realisation") or {}).get("unmeasured_at") or []
-    if st in ("unmeasured", "partly measured", "assumed") and where:
-        return f"{st} ({describe_rates(where)})"
-    return st
-
-
-def fit_table(rows, names, paper_col) -> list[str]:
-    head = ["obs", "rate_max"] + [LABELS[n] for n in names]
-    head += ["chi2/dof", "n", "status", "left out (why, rows)", "realisation term"]
-    lines = ["| " + " | ".join(head + [paper_col]) + " |", "|" + "---|" * (len(head) + 1)]
-    for r in rows:
-        cells = [r["observable"], rate_arg(r["rate_max"])] + [fmt_bands(r[n]) for n in names]
-        cells += [_chi(r), str(r["n_points"]), _status(r), left_out_text(r), realisation_text(r)]
-        if "paper" in r:
-            p = r["paper"]
-            cells.append("-" if p is None else f"beta {_pv(p['beta'], p['beta_err'])} at "
-                                               f"{p['rate_max']:g}")  # fmt: skip
-        else:
-            z = r.get("z_vs_table_I") or {}
-            zs = [f"{LABELS[k]} {v:.1f}" for k, v in z.items() if v is not None]
-            cells.append(", ".join(zs) if zs else "-")
-        lines.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
-    return lines
 
 
 def bands_legend(n: dict) -> str:
@@ -236,8 +103,6 @@ def render_markdown(n: dict) -> str:
     if "fss" in n:
         L += ["", *_fss_markdown(n["fss"])]
     if "campaign" in n:
-        from .report_campaign_markdown import render_campaign  # it imports this module
-
         L += render_campaign(n)
     if "figures" in n:
         L += ["", "### Figures", "", "Drawn: " + ", ".join(f"`{f}`" for f in n["figures"]) + ".",
@@ -297,21 +162,6 @@ def _leading_section(n: dict) -> list[str]:
     return L + [f"- {s}" for s in n["leading_verdict"]["summary"]] + [""] + _commands(n["leading"])
 
 
-def floor_sentence(n: dict) -> str:
-    """Where our windows end, against the paper's, and the windows the data do not reach."""
-    if "rate_floor" not in n:
-        return ""
-    out = (f"Every window holds the table's rates from its rate_max down to the table's floor, "
-           f"{sci(n['rate_floor'])}, of which the finite-size rule keeps those it calls safe; "
-           f"the paper's windows reach {sci(paper.RATE_MIN)} (N = {paper.N}), so a window of "
-           "ours and the paper's of the same rate_max are not the same window.")  # fmt: skip
-    miss = n.get("windows_not_reached") or []
-    if miss:
-        out += (f" Not reached: rate_max {', '.join(sci(w) for w in miss)} (fewer than "
-                f"{n['leading'][0]['min_rates']} of the table's rates at or below them).")  # fmt: skip
-    return out
-
-
 def corrections_summary(rows: list[dict]) -> str:
     """Where the data determine the correction to scaling (acceptable, omega/z resolved > 0 and
     needed beside the leading form), else why not, counted over the windows."""
@@ -344,7 +194,7 @@ def corrections_summary(rows: list[dict]) -> str:
 
 def _corrections_section(n: dict) -> list[str]:
     L = ["", f"### Corrections fit, Eq. (18)/(36), against Table I (|x| <= {n['x_max']:g})",
-         "", "Table I: " + ", ".join(f"{LABELS[k]} = {_pv(*v)}" for k, v in
+         "", "Table I: " + ", ".join(f"{LABELS[k]} = {pv(*v)}" for k, v in
                                      paper.TABLE_I.items()) + ". Last column: |ours - "
          "Table I| / combined error, per parameter.", ""]  # fmt: skip
     L += fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
@@ -388,12 +238,12 @@ def _hardcore_section(h: dict) -> list[str]:
           f"{_law(h['dilatancy'], ('phi_J', 'a'))}"
           + (f"; beta = 2/a = {fmt_interval(_vd(h['dilatancy'], 'beta'))}" if h["dilatancy"][
               "converged"] else "")
-          + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {_pv(*P['a'])}.",
+          + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {pv(*P['a'])}.",
           f"- friction, mu = mu_J + C (phi_J - phi)^(omega nu) (Fig. 16): "
           f"{_law(h['friction_phi'], ('phi_J', 'omega_nu', 'mu_J'))}.",
           f"- mu(rate) at phi = {_phi(h['phi_mu'])}{_mu_phi_reason(h)}, Eq. (38) (Fig. 14): "
           f"{_law(h['friction_rate'], ('h1', 'h2', 'omega_z'))}. Paper: omega/z = "
-          f"{_pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
+          f"{pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
           f"- points: {h['dilatancy']['rule']}."]  # fmt: skip
     return L + ["", "```bash", h["command"], "```"]
 
@@ -468,7 +318,7 @@ def render_summary(n: dict) -> str:
                      + " |")  # fmt: skip
         if model == "leading":
             L.append(_paper_leading_row())
-    L.append("| paper, Table I | " + " | ".join(_pv(*paper.TABLE_I[k]) for k in names) + " | - |")
+    L.append("| paper, Table I | " + " | ".join(pv(*paper.TABLE_I[k]) for k in names) + " | - |")
     return (f"_Generated by `bagnold-analysis report` from `{n['table']}`: value [68 % bootstrap "
             f"interval, {n['bootstrap']} replicas]; w/o real.: without the realisation term; "
             "syst: the spread over the analysis choices (x_max, phi window, order of f1); details in "
@@ -481,5 +331,5 @@ def _paper_leading_row() -> str:
     b = paper.LEADING_BETA
     broad, narrow = sorted(b, reverse=True)
     return (f"| paper, leading, rate_max {sci(broad)} / {sci(narrow)} | - | - | - | "
-            f"~{b[broad]['p'][0]:g} / {_pv(*b[narrow]['p'])} (p), {_pv(*b[narrow]['sigma'])}"
+            f"~{b[broad]['p'][0]:g} / {pv(*b[narrow]['p'])} (p), {pv(*b[narrow]['sigma'])}"
             f" (sigma) | - | - | - | windows to {sci(paper.RATE_MIN)}, N = {paper.N} |")  # fmt: skip

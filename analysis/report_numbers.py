@@ -381,10 +381,10 @@ def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=(), corr_fits=()):
 
 def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
                     workers=None, corrections=True, with_scan=True, out=None,
-                    fss=None, compare=(), facts=None, systematics=True) -> dict:  # fmt: skip
+                    fss=None, systematics=True) -> dict:  # fmt: skip
     """Every number of the report (module doc); with ``out``, the figures too; with ``fss``, the
-    finite-size check against that companion table (Fig. 17); with ``compare`` or ``facts``,
-    the campaign part (:func:`campaign_numbers`)."""
+    finite-size check against that companion table (Fig. 17); ``systematics``: each fit's
+    systematic interval (off: faster, for tests)."""
     table = load_table(table_path)
     table_arg = table_arg or str(table_path)
     sc, lead_fits, corr_fits = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
@@ -424,12 +424,6 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
             not_drawn["Fig. 17"] = f"{fss} shares no state point with the table at another N"
         nums["figures"] = names
         nums["not_drawn"] = not_drawn
-    if compare or facts is not None:
-        nums["campaign"] = campaign_numbers(table, table_arg, nums, lead_fits, compare=compare,
-                                            fss=fss, facts=facts, bootstrap=bootstrap, seed=seed,
-                                            workers=workers, out=out, systematics=systematics)  # fmt: skip
-        if nums["campaign"].get("figure"):
-            nums["figures"].append(nums["campaign"]["figure"])
     return nums
 
 
@@ -476,45 +470,3 @@ def fss_numbers(table, fss_path, fss_arg=None) -> dict:
     return {"table": arg, "table_sha256": table_sha256(fss_path), "rows": rows,
             "lowest_rate": low, "max_abs_z": max(zs) if zs else None,
             "n_beyond_2sigma": int(sum(z > 2 for z in zs)), "n_compared": len(zs)}  # fmt: skip
-
-
-# ----------------------------------------------------------------------------- the campaign part
-
-
-def campaign_numbers(table, table_arg, nums, lead_fits, *, compare=(), fss=None, facts=None,
-                     bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None, out=None,
-                     systematics=True) -> dict:  # fmt: skip
-    """The campaign part of the report (:mod:`.report_campaign`): the realisation scatter and
-    the finite size over the union of ``table``, the ``compare`` tables and ``fss``; the leading
-    fits of each ``compare`` table side by side (same windows' rule, bootstrap and seed); the
-    ``facts`` file; with ``out``, :data:`.report_campaign.SIZE_FIGURE`."""
-    from . import report_campaign as rc
-
-    others = [str(c) for c in compare] + ([str(fss)] if fss is not None else [])
-    df = rc.union([table] + [load_table(t) for t in others])
-    ref = _narrowest_acceptable(lead_fits, "p")
-    inv_z, how = rc.size_inv_z(ref)
-    c = {"tables": [table_arg, *others], "realisations": rc.realisation_numbers(df),
-         "finite_size": rc.size_numbers(df, inv_z, how, rc.ref_size(table)),
-         "facts": rc.facts_numbers(facts),
-         "lowest_safe_rate": rc.lowest_safe_rate(table, nums["leading"]), "compare": []}  # fmt: skip
-    for path in compare:
-        t = load_table(path)
-        sc, _, _ = scaling_numbers(t, str(path), bootstrap=bootstrap, seed=seed, workers=workers,
-                                   corrections=False, systematics=systematics)  # fmt: skip
-        c["compare"].append({
-            "table": str(path), "table_sha256": table_sha256(path), "n_rows": int(len(t)),
-            "N": sorted({int(n) for n in t.get("N", [])}), "n_phi": int(t["phi"].nunique()),
-            "rates": sorted({float(r) for r in t["rate"]}, reverse=True), **sc,
-            "lowest_safe_rate": rc.lowest_safe_rate(t, sc["leading"]),
-            "side_by_side": rc.side_by_side(nums, sc),
-        })  # fmt: skip
-    if out is not None:
-        from .figures_campaign import fig_size_ratio  # matplotlib-heavy (see draw_figures)
-        from .figures_common import FigureSkipped
-
-        try:
-            c["figure"] = fig_size_ratio(c["finite_size"], Path(out) / rc.SIZE_FIGURE).name
-        except FigureSkipped as exc:
-            c["figure"], c["figure_skipped"] = None, str(exc)
-    return c

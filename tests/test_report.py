@@ -240,10 +240,10 @@ def differences(fresh, shipped, path="") -> list[str]:
         if not isinstance(fresh, dict) or set(fresh) != set(shipped):
             return [f"{path}: keys differ"]
         for k, v in shipped.items():
-            if {"value", "lo", "hi", "err"} <= set(shipped) and k in ("without", "modes",
-                                                                        "systematic"):
+            band = {"value", "lo", "hi", "err"} <= set(shipped)
+            if band and k in ("without", "modes", "systematic"):
                 out += _band_differences(fresh[k], v, shipped["err"], f"{path}/{k}")
-            elif {"value", "lo", "hi", "err"} <= set(shipped) and k != "value":
+            elif band and k != "value":
                 e = shipped["err"]
                 tol = 0.5 * e if e else 0.0
                 a = fresh[k]

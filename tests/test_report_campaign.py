@@ -20,6 +20,7 @@ from bagnold_analysis.figures_common import FigureSkipped
 from bagnold_analysis.finite_size import study
 from bagnold_analysis.fit import fit_scaling
 from bagnold_analysis.realisations import measure
+from bagnold_analysis.report_campaign_numbers import campaign_numbers
 from bagnold_analysis.synthetic import LEADING_TRUTH, FiniteSize, Sampling, realistic_table
 
 SMALL = Sampling(rates=(1e-3, 3e-4, 1e-4, 3e-5), phi_min=0.836, phi_max=0.848, coarse_step=0.002,
@@ -152,9 +153,11 @@ def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
     small.to_csv(tmp_path / "small.csv", index=False)
     nums = report_numbers.compute_numbers(
         tmp_path / "main.csv", table_arg="main.csv", bootstrap=0, seed=1, workers=1,
-        corrections=False, with_scan=False, compare=(str(tmp_path / "small.csv"),),
-        systematics=False,
+        corrections=False, with_scan=False, systematics=False,
     )  # fmt: skip
+    nums["campaign"] = campaign_numbers(tmp_path / "main.csv", "main.csv", nums, bootstrap=0,
+                                        compare=(str(tmp_path / "small.csv"),), workers=1,
+                                        systematics=False)  # fmt: skip
     json.dumps(nums, allow_nan=False)
     comp = nums["campaign"]["compare"][0]
     lo, hi = comp["phi_window"]
