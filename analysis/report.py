@@ -103,6 +103,7 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
             nums["figures"].append(nums["campaign"]["figure"])
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
         stale.unlink()  # a figure an earlier table drew and this one does not must not linger
+    nums["readme"] = None if readme is None else Path(readme).name  # the header's command line
     write_text_atomic(out / "numbers.json", json.dumps(nums, indent=1, allow_nan=False) + "\n")
     block = render_markdown(nums)
     write_text_atomic(out / "numbers.md", block)

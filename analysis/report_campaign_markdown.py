@@ -113,8 +113,9 @@ def _compare_section(n: dict, comp: dict) -> list[str]:
          f"`{comp['table']}`: {comp['n_rows']} state points, N = "
          f"{', '.join(map(str, comp['N']))}, rates {max(comp['rates']):g} to "
          f"{min(comp['rates']):g}; the finite-size rule keeps its rates down to "
-         f"{_rate(comp['lowest_safe_rate'])}, this table's down to "
-         f"{_rate(n['campaign']['lowest_safe_rate'])}. The narrowest acceptable leading window "
+         f"{_rate(comp['lowest_safe_rate'], comp['rate_floor'])}, this table's down to "
+         f"{_rate(n['campaign']['lowest_safe_rate'], n['rate_floor'])}. The narrowest acceptable "
+         "leading window "
          "of each, with the same cells as above:", "",
          "| obs | table | rate_max | " + " | ".join(LABELS[k] for k in SIDE_PARAMS)
          + " | chi2/dof | n | left out | realisation term |",
@@ -153,8 +154,10 @@ def _compare_section(n: dict, comp: dict) -> list[str]:
     return L + [f"- {s}" for s in comp["leading_verdict"]["summary"]]
 
 
-def _rate(v) -> str:
-    return "none" if v is None else sci(v)
+def _rate(v, floor=None) -> str:
+    if v is None:
+        return "none"
+    return sci(v) + (" (the table's floor: every rate is safe)" if v == floor else "")
 
 
 def _facts_section(f: dict) -> list[str]:

@@ -421,7 +421,8 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
             names.append(fig_finite_size(table, load_table(fss), Path(out) / FSS_FIGURE).name)
             not_drawn.pop("Fig. 17", None)
         elif fss is not None:
-            not_drawn["Fig. 17"] = f"{fss} shares no state point with the table at another N"
+            not_drawn["Fig. 17"] = (f"{fss} shares no state point with the table at another N "
+                                    "(the campaign part's finite-size study joins its rows)")  # fmt: skip
         nums["figures"] = names
         nums["not_drawn"] = not_drawn
     return nums
