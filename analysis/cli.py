@@ -411,7 +411,8 @@ def _add_report(sub) -> None:
                    f"{README_END} in this file (the repository's README.md)")  # fmt: skip
     r.add_argument("--workers", type=int, help="bootstrap processes (default: all cores)")
     r.add_argument("--fss", metavar="TABLE", help="a companion table at another N on some of the "
-                   "same state points: the finite-size check and Fig. 17")  # fmt: skip
+                   "same state points: the finite-size check and Fig. 17 (with --compare or "
+                   "--facts, its rows also join the campaign part's finite-size study)")  # fmt: skip
     r.add_argument("--compare", metavar="TABLE", action="append",
                    help="another campaign's table (repeatable): its leading fits on its "
                    "finite-size-safe rows side by side, and its rows in the realisation and "

@@ -325,7 +325,7 @@ def test_full_regeneration_reproduces_the_report(numbers, tmp_path, monkeypatch)
 N4096 = ROOT / "data" / "vot2016-n4096"
 N4096_ARG = "data/vot2016-n4096/table.csv"
 N4096_COMMAND = (f"bagnold-analysis report {N4096_ARG} --out data/vot2016-n4096 --bootstrap 100 "
-                 f"--seed 1 --compare {TABLE_ARG} --fss {FSS_ARG}")  # fmt: skip
+                 f"--seed 1 --fss {FSS_ARG} --compare {TABLE_ARG}")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
