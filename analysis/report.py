@@ -8,7 +8,9 @@ One call (:func:`write_report`) reads a state-point table and writes, into ``out
   which also replaces the text between :data:`BEGIN` and :data:`END` in ``REPORT.md`` if that
   file exists, and, with ``readme``, the README's Results table between :data:`README_BEGIN` and
   :data:`README_END` (:func:`.report_markdown.render_summary`);
-* the figures of :func:`.figures.make_all` and a list of the paper's figures not drawn, and why.
+* the figures of :func:`.figures.make_all` and a list of the paper's figures not drawn, and why;
+* with ``compare`` (other campaigns' tables) or ``facts`` (a JSON file of the campaign's facts),
+  the campaign part (:mod:`.report_campaign`) and its figure.
 
 Every text file is written whole or not at all (:func:`write_text_atomic`). The command line
 (its options) is :mod:`.cli`'s.
@@ -23,6 +25,7 @@ import stat
 from pathlib import Path
 
 from .errors import AnalysisError
+from .report_campaign_numbers import campaign_numbers
 from .report_markdown import render_markdown, render_summary
 from .report_numbers import (
     DEFAULT_BOOTSTRAP,
@@ -81,7 +84,8 @@ def _replace_block_in(path: Path, block: str, begin: str = BEGIN, end: str = END
 
 def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None,
                  report: str | os.PathLike | None = None, table_arg=None,
-                 readme: str | os.PathLike | None = None, fss=None) -> dict:  # fmt: skip
+                 readme: str | os.PathLike | None = None, fss=None, compare=(),
+                 facts=None) -> dict:  # fmt: skip
     """Write figures, numbers.json, numbers.md and refresh REPORT.md's block (module doc);
     ``report`` is that REPORT.md (default: ``out/REPORT.md``, if it exists); the numbers are
     returned, with ``report_updated``."""
@@ -91,8 +95,15 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
     out.mkdir(parents=True, exist_ok=True)
     nums = compute_numbers(table_path, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
                            workers=workers, out=out, fss=fss)  # fmt: skip
+    if compare or facts is not None:
+        nums["campaign"] = campaign_numbers(table_path, nums["table"], nums, compare=compare,
+                                            fss=fss, facts=facts, bootstrap=bootstrap, seed=seed,
+                                            workers=workers, out=out)  # fmt: skip
+        if nums["campaign"].get("figure"):
+            nums["figures"].append(nums["campaign"]["figure"])
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
         stale.unlink()  # a figure an earlier table drew and this one does not must not linger
+    nums["readme"] = None if readme is None else Path(readme).name  # the header's command line
     write_text_atomic(out / "numbers.json", json.dumps(nums, indent=1, allow_nan=False) + "\n")
     block = render_markdown(nums)
     write_text_atomic(out / "numbers.md", block)

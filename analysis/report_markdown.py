@@ -12,58 +12,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from . import paper
 from .hardcore import I_MAX
+from .report_campaign_markdown import render_campaign
+from .report_cells import (
+    LABELS,
+    fit_table,
+    floor_sentence,
+    fmt_bands,
+    fmt_interval,
+    left_out_text,
+    pv,
+    realisation_text,
+    sci,
+)
 from .report_numbers import CORR_PARAMS, LEAD_PARAMS, PAPER_MATCH_FACTOR, rate_arg
 
-LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "y",
-          "omega_z": "omega/z", "omega_nu": "omega nu"}  # fmt: skip
-
-
 # ----------------------------------------------------------------------------- cells
-
-
-#: an interval end beyond this (in the units of any scaling parameter) is shown as unbounded
-UNBOUNDED = 1e3
-
-
-def fmt_interval(d: dict | None) -> str:
-    """'v [lo, hi]' rounded to two significant digits of the half width."""
-    if not d or d.get("value") is None:
-        return "-"
-    v, e = d["value"], d.get("err")
-    if e is None or not np.isfinite(e) or e <= 0:
-        return f"{v:.4g}"
-    dec = max(0, 1 - int(np.floor(np.log10(e))))
-    if d.get("lo") is None:
-        return f"{v:.{dec}f} ± {e:.{dec}f}"
-    if not abs(d["hi"]) < UNBOUNDED:  # the bootstrap ran off to where the data say nothing
-        return f"{v:.{dec}f} [{d['lo']:.{dec}f}, unbounded]"
-    return f"{v:.{dec}f} [{d['lo']:.{dec}f}, {d['hi']:.{dec}f}]"
-
-
-def _status(r) -> str:
-    if not r["converged"]:
-        return "not converged: " + r["message"].split(":")[0]
-    if r["acceptable"]:
-        s = "acceptable"
-    elif r["chi2_pvalue"] is not None and r["chi2_pvalue"] < r["p_accept"]:
-        s = f"rejected: chi2 p-value {r['chi2_pvalue']:.1e} < {r['p_accept']:g}"
-    elif not r["selection_settled"]:
-        s = "rejected: the |x| selection did not settle"
-    elif r.get("n_rates") is not None and r["n_rates"] < r.get("min_rates", 0):
-        s = f"rejected: {r['n_rates']} rates with q and 1/znu free (needs {r['min_rates']})"
-    else:
-        s = "rejected: 1/znu <= 0"
-    if r.get("omega_z") and r["omega_z"]["value"] is not None and r["omega_z"]["value"] <= 0:
-        s += "; omega/z <= 0 (no decaying correction)"
-    elif r.get("correction_resolved") is False:
-        s += "; omega/z not resolved"
-    elif r.get("correction_needed") is False:
-        s += "; omega/z resolved but not needed (the leading form fits as well)"
-    return s
 
 
 def _e(v) -> str:
@@ -75,36 +40,19 @@ def _phi(v) -> str:
     return "-" if v is None else f"{v:.6g}"
 
 
-def _chi(r) -> str:
-    return "-" if r["chi2_dof"] is None else f"{r['chi2_dof']:.2f}"
-
-
-def _pv(v, e) -> str:
-    return f"{v:g}" if e is None else f"{v:g} ± {e:g}"
-
-
-def _sci(v: float) -> str:
-    """A rate as the paper writes it: 1e-4, 5e-6."""
-    mantissa, exponent = f"{v:e}".split("e")
-    return f"{float(mantissa):g}e{int(exponent)}"
-
-
-def _fit_table(rows, names, paper_col) -> list[str]:
-    head = ["obs", "rate_max"] + [LABELS[n] for n in names] + ["chi2/dof", "n", "status"]
-    lines = ["| " + " | ".join(head + [paper_col]) + " |", "|" + "---|" * (len(head) + 1)]
-    for r in rows:
-        cells = [r["observable"], rate_arg(r["rate_max"])] + [fmt_interval(r[n]) for n in names]
-        cells += [_chi(r), str(r["n_points"]), _status(r)]
-        if "paper" in r:
-            p = r["paper"]
-            cells.append("-" if p is None else f"beta {_pv(p['beta'], p['beta_err'])} at "
-                                               f"{p['rate_max']:g}")  # fmt: skip
-        else:
-            z = r.get("z_vs_table_I") or {}
-            zs = [f"{LABELS[k]} {v:.1f}" for k, v in z.items() if v is not None]
-            cells.append(", ".join(zs) if zs else "-")
-        lines.append("| " + " | ".join(cells) + " |")
-    return lines
+def bands_legend(n: dict) -> str:
+    """The sentence that says what each cell of a fit table holds."""
+    return (f"Each cell: the value and its statistical interval, the central 68 % of "
+            f"{n['bootstrap']} parametric bootstrap replicas (seed {n['seed']}), which resample the "
+            "realisation term where it is measured; 'w/o real.': the same "
+            "fit's interval with the runs' own errors alone (shown only where the realisation "
+            "term is measured for some rows; where it is unmeasured the two are the same); "
+            "'syst': the range of the value over the acceptable variants of the analysis choices "
+            "(x_max 0.3/0.4/0.5, the phi window's offsets x0.75/x1.5, the order of f1 -1/+1, one "
+            "at a time, covariance fits; 'syst -': no variant acceptable); 'multimodal': the "
+            "value lies outside its own interval and its replicas fall into the modes given. "
+            "'left out': the rows of the window the finite-size rule (L/xi below it) and the "
+            "unconverged errors removed.")  # fmt: skip
 
 
 def _commands(rows) -> list[str]:
@@ -151,22 +99,48 @@ def render_markdown(n: dict) -> str:
         L += _corrections_section(n)
     L += _bagnold_section(n["bagnold"]) + _hardcore_section(n["hardcore"])
     if "scan" in n:
-        L += ["", f"### Window scan, Figs. 4, 6, 7, 9-12 ({n['scan']['errors']} errors)", ""]
-        L += [f"- {s}" for s in n["scan"]["summary"]] + ["", "```bash", n["scan"]["command"],
-                                                          "```"]  # fmt: skip
+        L += _scan_section(n["scan"])
     if "fss" in n:
         L += ["", *_fss_markdown(n["fss"])]
+    if "campaign" in n:
+        L += render_campaign(n)
     if "figures" in n:
         L += ["", "### Figures", "", "Drawn: " + ", ".join(f"`{f}`" for f in n["figures"]) + ".",
               "", "Not drawn:", ""] + [f"- {k}: {v}" for k, v in n["not_drawn"].items()]  # fmt: skip
     return "\n".join(L) + "\n"
 
 
+def _scan_section(sc: dict) -> list[str]:
+    """The window scan of the figures: what it holds, and that it gives no second verdict."""
+    if "n_fits" not in sc:  # a numbers.json of before issue 27
+        return ["", "### Window scan, Figs. 4, 6, 7, 9-12", ""] + [f"- {x}" for x in sc["summary"]]
+    return ["", f"### Window scan, Figs. 4, 6, 7, 9-12 ({sc['errors']} errors)", "",
+            f"{sc['n_fits']} fits (leading and corrections, p and sigma, rate_max "
+            f"{', '.join(f'{r:g}' for r in sc['rate_max'])} x x_max "
+            f"{', '.join(f'{x:g}' for x in sc['x_max'])}; {sc['n_converged']} converged, "
+            f"{sc['n_acceptable']} acceptable), drawn with their covariance errors (and the "
+            "bootstrap intervals of the fits above where a window is the same). The scan gives "
+            "no drift verdict of its own: the one verdict of each form is the one above, on the "
+            "bootstrap errors of the acceptable windows (a covariance verdict over every "
+            "converged window would rest on fits the data reject). `bagnold-analysis scan` "
+            "prints the scan's fits and its verdict, stating its errors.", "", "```bash",
+            sc["command"], "```"]  # fmt: skip
+
+
+def _campaign_args(n: dict) -> str:
+    c = n.get("campaign")
+    if not c:
+        return ""
+    out = "".join(f" --compare {t['table']}" for t in c["compare"])
+    return out + (f" --facts {c['facts']['file']}" if c["facts"]["file"] else "")
+
+
 def _header(n: dict) -> list[str]:
     """The line that says which command made the block, from which table."""
     cmd = (f"bagnold-analysis report {n['table']} --out {Path(n['table']).parent} "
            f"--bootstrap {n['bootstrap']} --seed {n['seed']}"
-           + (f" --fss {n['fss']['table']}" if "fss" in n else "") + " --readme README.md")  # fmt: skip
+           + (f" --fss {n['fss']['table']}" if "fss" in n else "") + _campaign_args(n)
+           + (f" --readme {n.get('readme', 'README.md')}" if n.get("readme", True) else ""))  # fmt: skip
     return [f"_Generated by `{cmd}` from `{n['table']}` (sha256 {n['table_sha256'][:12]}...): "
             f"{n['n_rows']} state points, N = {', '.join(map(str, n['N']))}, {n['n_phi']} phi, "
             f"rates {max(n['rates']):g} to {min(n['rates']):g}. Do not edit by hand._", ""]  # fmt: skip
@@ -176,23 +150,58 @@ def _leading_section(n: dict) -> list[str]:
     lo, hi = n["phi_window"]
     L = [f"### Leading fit, Eq. (11)/(35), as rate_max shrinks (|x| <= {n['x_max']:g}, "
          f"{lo:.5f} <= phi <= {hi:.5f})", "",
-         f"Values with the central 68 % of {n['bootstrap']} parametric bootstrap replicas "
-         f"(seed {n['seed']}). Last column: the paper's leading-fit beta for the nearest window "
+         bands_legend(n) + " Last column: the paper's leading-fit beta for the nearest window "
          f"(within a factor {PAPER_MATCH_FACTOR:g} in rate_max; '-': the paper has no window "
-         f"there, its rates stop at {_sci(paper.RATE_MAX)}).", ""]  # fmt: skip
-    L += _fit_table(n["leading"], LEAD_PARAMS, "paper")
-    L += ["", "Drift verdict (bootstrap errors, max pairwise z over the windows, threshold "
-          f"{n['leading_verdict']['threshold_sigma']:g} sigma):", ""]  # fmt: skip
+         f"there, its rates stop at {sci(paper.RATE_MAX)}).", ""]  # fmt: skip
+    L += fit_table(n["leading"], LEAD_PARAMS, "paper")
+    L += ["", floor_sentence(n)]
+    v = n["leading_verdict"]
+    L += ["", f"The drift verdict ({v.get('errors', 'bootstrap errors')}; the systematic "
+          "intervals do not enter it; max pairwise z over the acceptable windows, threshold "
+          f"{v['threshold_sigma']:g} sigma):", ""]  # fmt: skip
     return L + [f"- {s}" for s in n["leading_verdict"]["summary"]] + [""] + _commands(n["leading"])
+
+
+def corrections_summary(rows: list[dict]) -> str:
+    """Where the data determine the correction to scaling (acceptable, omega/z resolved > 0 and
+    needed beside the leading form), else why not, counted over the windows."""
+    det = [r for r in rows if r["acceptable"] and r.get("correction_determined")
+           and (r.get("omega_z") or {}).get("value") is not None and r["omega_z"]["value"] > 0]  # fmt: skip
+    if det:
+        return ("The data determine omega/z in: "
+                + ", ".join(f"{r['observable']} at rate_max {rate_arg(r['rate_max'])}" for r in det)
+                + ".")  # fmt: skip
+    why = {"not converged (too few points or no minimum)": 0, "rejected by chi2 or the selection": 0,
+           "acceptable, omega/z not resolved": 0, "acceptable, omega/z <= 0": 0,
+           "acceptable, resolved but not needed beside the leading form": 0}  # fmt: skip
+    for r in rows:
+        w = (r.get("omega_z") or {}).get("value")
+        if not r["converged"]:
+            why["not converged (too few points or no minimum)"] += 1
+        elif not r["acceptable"]:
+            why["rejected by chi2 or the selection"] += 1
+        elif w is not None and w <= 0:
+            why["acceptable, omega/z <= 0"] += 1
+        elif not r.get("correction_resolved"):
+            why["acceptable, omega/z not resolved"] += 1
+        else:
+            why["acceptable, resolved but not needed beside the leading form"] += 1
+    parts = [f"{k}: {v}" for k, v in why.items() if v]
+    return (f"The data determine omega/z in no window of the {len(rows)}, so nothing here is to "
+            "be set against Table I beyond the leading-form parameters; why, per window: "
+            + "; ".join(parts) + ".")  # fmt: skip
 
 
 def _corrections_section(n: dict) -> list[str]:
     L = ["", f"### Corrections fit, Eq. (18)/(36), against Table I (|x| <= {n['x_max']:g})",
-         "", "Table I: " + ", ".join(f"{LABELS[k]} = {_pv(*v)}" for k, v in
+         "", "Table I: " + ", ".join(f"{LABELS[k]} = {pv(*v)}" for k, v in
                                      paper.TABLE_I.items()) + ". Last column: |ours - "
          "Table I| / combined error, per parameter.", ""]  # fmt: skip
-    L += _fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
-    L += ["", "Do its parameters stay put as the window shrinks:", ""]
+    L += fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
+    v = n["corrections_verdict"]
+    L += ["", corrections_summary(n["corrections"])]
+    L += ["", f"Do its parameters stay put as the window shrinks (the drift verdict, "
+          f"{v.get('errors', 'bootstrap errors')}):", ""]  # fmt: skip
     L += [f"- {s}" for s in n["corrections_verdict"]["summary"]] + [""]
     return L + _commands(n["corrections"])
 
@@ -217,7 +226,7 @@ def _bagnold_section(b: dict) -> list[str]:
                 f"plateau; {b['n_plateau_points_I_le_hardcore_max']} plateau points at "
                 f"{b['n_plateau_phi_I_le_hardcore_max']} phi have I <= {I_MAX:g}, the range the "
                 f"hard-core laws use. Paper: {lo:g} < I < {hi:g} in the hard-core limit (N = "
-                f"{paper.N}, rates down to {_sci(paper.RATE_MIN)})."]  # fmt: skip
+                f"{paper.N}, rates down to {sci(paper.RATE_MIN)})."]  # fmt: skip
 
 
 def _hardcore_section(h: dict) -> list[str]:
@@ -229,12 +238,12 @@ def _hardcore_section(h: dict) -> list[str]:
           f"{_law(h['dilatancy'], ('phi_J', 'a'))}"
           + (f"; beta = 2/a = {fmt_interval(_vd(h['dilatancy'], 'beta'))}" if h["dilatancy"][
               "converged"] else "")
-          + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {_pv(*P['a'])}.",
+          + f". Paper: phi_J = {P['dilatancy_phi_J'][0]}, a = {pv(*P['a'])}.",
           f"- friction, mu = mu_J + C (phi_J - phi)^(omega nu) (Fig. 16): "
           f"{_law(h['friction_phi'], ('phi_J', 'omega_nu', 'mu_J'))}.",
           f"- mu(rate) at phi = {_phi(h['phi_mu'])}{_mu_phi_reason(h)}, Eq. (38) (Fig. 14): "
           f"{_law(h['friction_rate'], ('h1', 'h2', 'omega_z'))}. Paper: omega/z = "
-          f"{_pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
+          f"{pv(*P['omega_z_mu'])} at phi = {P['phi_mu']}.",
           f"- points: {h['dilatancy']['rule']}."]  # fmt: skip
     return L + ["", "```bash", h["command"], "```"]
 
@@ -243,7 +252,7 @@ def _fss_markdown(f: dict) -> list[str]:
     rows = f["rows"]
     if not rows:
         return ["### Finite-size check, Fig. 17", "", f"`{f['table']}` shares no state point "
-                "with the table."]  # fmt: skip
+                "with the table at another N (a run at the same N is no finite-size check)."]  # fmt: skip
     n0, n1 = rows[0]["N"], rows[0]["N_fss"]
     L = [f"### Finite-size check, Fig. 17 (N = {n0} against N = {n1}, `{f['table']}`)", "",
          f"z = (O(N = {n1}) - O(N = {n0})) / combined error; rel = O(N = {n1}) / O(N = {n0}) - 1.",
@@ -285,7 +294,10 @@ def _narrowest(rows, obs):
 def render_summary(n: dict) -> str:
     """The README's Results table: the narrowest acceptable windows against the paper."""
     names = CORR_PARAMS
-    L = ["| fit | " + " | ".join(LABELS[k] for k in names) + " |", "|---|" + "---|" * len(names)]
+    L = [
+        "| fit | " + " | ".join(LABELS[k] for k in names) + " | left out; realisation term |",
+        "|---|" + "---|" * (len(names) + 1),
+    ]
     for model, rows in (("leading", n["leading"]), ("corrections", n.get("corrections", []))):
         for obs in ("p", "sigma"):
             r = _narrowest(rows, obs)
@@ -296,16 +308,20 @@ def render_summary(n: dict) -> str:
                     else ""
                 )
                 L.append(f"| ours, {model}, {obs}: {why} | " + " | ".join(
-                    "-" for _ in names) + " |")  # fmt: skip
+                    "-" for _ in names) + " | - |")  # fmt: skip
                 continue
-            cells = [fmt_interval(r.get(k)) for k in names]
+            cells = [fmt_bands(r.get(k)) for k in names]
+            cells.append(
+                f"{left_out_text(r)}; realisation term {realisation_text(r)}".replace("|", "\\|")
+            )
             L.append(f"| ours, {model}, {obs}, rate_max {r['rate_max']:g} | " + " | ".join(cells)
                      + " |")  # fmt: skip
         if model == "leading":
             L.append(_paper_leading_row())
-    L.append("| paper, Table I | " + " | ".join(_pv(*paper.TABLE_I[k]) for k in names) + " |")
-    return (f"_Generated by `bagnold-analysis report` from `{n['table']}` "
-            f"(68 % bootstrap intervals, {n['bootstrap']} replicas); details in "
+    L.append("| paper, Table I | " + " | ".join(pv(*paper.TABLE_I[k]) for k in names) + " | - |")
+    return (f"_Generated by `bagnold-analysis report` from `{n['table']}`: value [68 % bootstrap "
+            f"interval, {n['bootstrap']} replicas]; w/o real.: without the realisation term; "
+            "syst: the spread over the analysis choices (x_max, phi window, order of f1); details in "
             f"[REPORT.md]({Path(n['table']).parent.as_posix()}/REPORT.md)._\n\n"
             + "\n".join(L) + "\n")  # fmt: skip
 
@@ -314,6 +330,6 @@ def _paper_leading_row() -> str:
     """The paper's leading-fit beta in its broad and its narrow window (Sec. V A, Fig. 7)."""
     b = paper.LEADING_BETA
     broad, narrow = sorted(b, reverse=True)
-    return (f"| paper, leading, rate_max {_sci(broad)} / {_sci(narrow)} | - | - | - | "
-            f"~{b[broad]['p'][0]:g} / {_pv(*b[narrow]['p'])} (p), {_pv(*b[narrow]['sigma'])}"
-            " (sigma) | - | - | - |")  # fmt: skip
+    return (f"| paper, leading, rate_max {sci(broad)} / {sci(narrow)} | - | - | - | "
+            f"~{b[broad]['p'][0]:g} / {pv(*b[narrow]['p'])} (p), {pv(*b[narrow]['sigma'])}"
+            f" (sigma) | - | - | - | windows to {sci(paper.RATE_MIN)}, N = {paper.N} |")  # fmt: skip
