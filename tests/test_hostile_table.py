@@ -22,9 +22,11 @@ from bagnoldwf import cli
 
 NUMBERS = ("0", "-1", "nan", "inf", "1e308", "abc")
 #: bad-looking values that are valid and so honoured (the command succeeds): no discard; a
-#: fit with no rate or |x| cut (inf, or as good as: 1e308) and one without bootstrap (0)
+#: fit with no rate or |x| cut (inf, or as good as: 1e308) and one without bootstrap (0); a
+#: proposal with no extra seeds (0)
 HONOURED = {("run", "--discard", "0"), ("fit", "--rate-max", "inf"), ("fit", "--rate-max", "1e308"),
-            ("fit", "--x-max", "inf"), ("fit", "--x-max", "1e308"), ("fit", "--bootstrap", "0")}  # fmt: skip
+            ("fit", "--x-max", "inf"), ("fit", "--x-max", "1e308"), ("fit", "--bootstrap", "0"),
+            ("propose", "--seed-points", "0")}  # fmt: skip
 SHIPPED_TABLE = Path(__file__).resolve().parents[1] / "data" / "vot2016-n1024" / "table.csv"
 PATHS = ("DIR", "/dev/null", "MISSING", "with space/x")
 RUN = "--N 64 --phi 0.84 --rate 1e-2 --strain 0.3 --sample-strain 0.002".split()
@@ -44,7 +46,8 @@ TABLE = {
     "table": (["STORE", "--csv", "OUT.csv"], {"STORE": "path"}),
     "facts": (["STORE", "--json", "OUT.json", "--no-paper"], {"STORE": "path"}),
     "pack": (["STORE", "OUT", "--thin", "1"], {"STORE": "path", "--thin": "num"}),
-    "propose": (["STORE", "--rate", "1e-3"], {"STORE": "path", "--rate": "num",
+    "propose": (["STORE", "--rate", "1e-3", "--phi-J", "0.843", "--inv-znu", "0.3"],
+                {"STORE": "path", "--rate": "num", "--phi-J": "num", "--inv-znu": "num",
                 "--x-max": "num", "--dx": "num", "--target-err": "num",
                 "--seed-points": "num"}),
     "crosscheck": (["--N", "16", "--steps", "10"], {"--N": "num", "--phi": "num",
