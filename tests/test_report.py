@@ -325,8 +325,13 @@ def test_full_regeneration_reproduces_the_report(numbers, tmp_path, monkeypatch)
 
 N4096 = ROOT / "data" / "vot2016-n4096"
 N4096_ARG = "data/vot2016-n4096/table.csv"
+N4096_FSS = N4096 / "fss16384_table.csv"  #: the N = 16384 chain at phi 0.843
+N4096_FSS_ARG = "data/vot2016-n4096/fss16384_table.csv"
+N4096_FACTS_ARG = (
+    "data/vot2016-n4096/facts.json"  #: bagnoldwf facts data/vot2016-n4096/store --flat
+)
 N4096_COMMAND = (f"bagnold-analysis report {N4096_ARG} --out data/vot2016-n4096 --bootstrap 100 "
-                 f"--seed 1 --fss {FSS_ARG} --compare {TABLE_ARG}")  # fmt: skip
+                 f"--seed 1 --fss {N4096_FSS_ARG} --compare {TABLE_ARG} --facts {N4096_FACTS_ARG}")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -340,6 +345,8 @@ def test_4096_numbers_were_made_from_the_shipped_tables(numbers_4096):
     assert n["table_sha256"] == report_numbers.table_sha256(N4096 / "table.csv"), (
         f"data/vot2016-n4096/table.csv changed since its numbers.json was written: rerun {N4096_COMMAND}"
     )
+    assert n["fss"]["table"] == N4096_FSS_ARG
+    assert n["fss"]["table_sha256"] == report_numbers.table_sha256(N4096_FSS)
     comp = n["campaign"]["compare"][0]
     assert comp["table"] == TABLE_ARG and comp["table_sha256"] == report_numbers.table_sha256(TABLE)
     assert n["bootstrap"] >= 100 and n["readme"] is None  # the README quotes the N = 1024 table
@@ -372,7 +379,7 @@ def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_
 
     c = numbers_4096["campaign"]
     main = load_table(N4096 / "table.csv")
-    df = rc.union([main, load_table(TABLE), load_table(FSS_TABLE)])
+    df = rc.union([main, load_table(TABLE), load_table(N4096_FSS)])
     assert json.loads(json.dumps(rc.realisation_numbers(df))) == c["realisations"]
     inv_z, how = rc.size_inv_z(rc.narrowest(numbers_4096["leading"], "p"))
     fs = rc.size_numbers(df, inv_z, how, rc.ref_size(main))
@@ -386,3 +393,21 @@ def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_
         assert len(new["pairs"]) == len(was["pairs"]) == new["n_pairs_with_ref"]
         assert new["agreement"]["onset"] == pytest.approx(was["agreement"]["onset"], rel=REL)
     assert fs["safe_rate"] == pytest.approx(old["safe_rate"], rel=REL)
+
+
+def test_4096_facts_are_what_the_shipped_store_says():
+    """The facts the N = 4096 report quotes are `bagnoldwf facts data/vot2016-n4096/store --flat`
+    of the shipped store (the priced paper's campaign aside: it follows this machine's cost
+    model)."""
+    from bagnoldwf.campaign import facts
+
+    shipped = json.loads((ROOT / N4096_FACTS_ARG).read_text())
+    fresh = facts.flat(facts.campaign_facts(N4096 / "store", with_paper=False))
+    for key in ("campaign_cpu_hours", "n_runs", "grid_runs", "grid_cpu_hours", "loop_runs",
+                "loop_cpu_hours", "loop_steps", "uniform_equivalent_runs",
+                "uniform_equivalent_cpu_hours", "loop_vs_uniform", "notes"):  # fmt: skip
+        want, got = shipped.get(key), fresh.get(key)
+        if isinstance(want, float):
+            assert got == pytest.approx(want), key
+        else:
+            assert got == want, key

@@ -15,8 +15,10 @@ the store knows come from here, as one flat JSON document (``bagnold-analysis re
   the step's window runs, with the chains a new N needs (``uniform_runs``, ``uniform_cpu_s``,
   priced like the estimate);
 * ``paper_campaign``: the paper's campaign (paperplan.make: N = 262144, rates 1e-4 .. 2e-8)
-  priced by the same pricer (pricing.pricer): ``runs``, ``cpu_s``, ``cpu_years``, ``price``;
-* ``price``: the pricer's source, in words; ``command``: how to make the document again;
+  priced by this machine's pricer (pricing.pricer: the stored cost model, else the store's
+  throughput): ``runs``, ``cpu_s``, ``cpu_years``, ``price``;
+* ``price``: the source of the other prices (the uniform grid's): the store's measured throughput,
+  so that the document is the same on every machine; ``command``: how to make the document again;
 * ``grid_runs``, ``grid_cpu_s``: the runs of the base plan (the first one the store was swept
   with) and their CPU; ``other_runs``, ``other_cpu_s``: those of neither the base plan nor a loop
   step (a plan written by ``propose --write``, e.g. second seeds at a stored rate).
@@ -38,7 +40,7 @@ from .. import store
 from ..model import Params
 from . import paperplan
 from . import plan as plan_
-from .pricing import Pricer, pricer
+from .pricing import Pricer, measured_throughput, pricer
 
 SECONDS_PER_YEAR = 365.25 * 86400
 
@@ -126,7 +128,11 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
     camp = store.Campaign(out)
     base = plan_.plans_of(camp.read_record())[0]  # the first plan: the uniform grid
     rows = _finished(out)
-    price = pricer(base.options.pair, out)
+    # the store's own runs and the uniform grid are priced by the store's measured throughput
+    # (the same on every machine); the paper's campaign by this machine's (today's cost model)
+    rate = measured_throughput(out)
+    price = (Pricer(base.options.pair, "measured in this store", atom_steps_per_s=rate)
+             if rate is not None else pricer(base.options.pair, out))  # fmt: skip
     have = {(r["N"], round(r["phi"], 6), r["rate"], r["seed"]) for r in rows}
     ladder = {r: base.strain_for(base.phis[0], r) for r in base.rates}
     steps = []
@@ -148,7 +154,7 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
         "other_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] not in grid | looped),
     }  # fmt: skip
     if with_paper:
-        facts["paper_campaign"] = paper_campaign(price)
+        facts["paper_campaign"] = paper_campaign(pricer(base.options.pair, out))
     return facts
 
 
