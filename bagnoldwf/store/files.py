@@ -77,11 +77,12 @@ def write_run(
     """Write one complete run file atomically (temp file, fsync, rename). ``compress``: the
     series and the end state gzip-compressed with the byte shuffle (lossless, read the same by
     every reader; a packed store's: its types, diameters, masses and ids compress to almost
-    nothing, so an N = 4096 run file shrinks by about half)."""
+    nothing, so an N = 4096 run file shrinks by about half), each array one chunk, in the newest
+    HDF5 file format (its smaller metadata: 192 against 154 KB for an N = 4096 run)."""
     z = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if compress else {}
 
     def write(tmp: Path) -> None:
-        with h5py.File(tmp, "w") as f:
+        with h5py.File(tmp, "w", **({"libver": "latest"} if compress else {})) as f:
             f.attrs["format"] = FORMAT
             for k, v in params.as_dict().items():
                 f.attrs[f"param_{k}"] = v
@@ -95,17 +96,25 @@ def write_run(
             fin = f.create_group("final")
             for name, (kind, _nd) in FINAL_FIELDS.items():
                 dt = np.int64 if kind == "i" else np.float64
-                fin.create_dataset(name, data=np.asarray(getattr(final, name), dtype=dt), **z)
+                _write_array(fin, name, np.asarray(getattr(final, name), dtype=dt), z)
             for k in ("Lx", "Ly", "xy", "strain"):
                 fin.attrs[k] = float(getattr(final, k))
 
     return atomic_write(path, writer=write)
 
 
+def _write_array(g, name: str, data: np.ndarray, z: dict) -> None:
+    """One dataset, compressed as ``z`` says in a single chunk (an empty one: plain)."""
+    if z and data.size:
+        g.create_dataset(name, data=data, chunks=data.shape, **z)
+    else:
+        g.create_dataset(name, data=data)
+
+
 def _write_series(g, series: dict[str, np.ndarray], z: dict) -> None:
     for col in samples.KNOWN:
         if col in series:
-            g.create_dataset(col, data=np.asarray(series[col], dtype=np.float64), **z)
+            _write_array(g, col, np.asarray(series[col], dtype=np.float64), z)
         elif col in samples.REQUIRED:
             raise StoreError(f"series column {col!r} missing")
 
