@@ -409,7 +409,12 @@ def _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window):
     if not np.all(np.isfinite(leading.params)):
         return f"the leading fit used as a start failed: {leading.message}"
     if mdl.key == "corrections":
-        out = _corrections_starts(mdl, leading, data, ln_r, start)
+        try:
+            out = _corrections_starts(mdl, leading, data, ln_r, start)
+        except (
+            np.linalg.LinAlgError
+        ) as e:  # the linear refit of f1 (a window of the N = 4096 table)
+            return f"no start for the corrections form from the leading fit (its linear refit: {e})"
     else:
         lp = leading.as_dict()
         a = [lp.get(f"a{k}", 0.0) for k in range(mdl.order + 1)]

@@ -157,3 +157,22 @@ def test_to_dict_has_the_issue_keys(table):
     d = fit_scaling(table, "sigma", "corrections", rate_max=1e-4, x_max=0.4).to_dict()
     keys = "phi_J phi_J_err q q_err inv_znu inv_znu_err beta beta_err y y_err chi2_dof n_points converged omega_z omega_z_err"
     assert set(keys.split()) <= set(d)
+
+
+def test_a_corrections_start_whose_linear_refit_fails_is_a_failed_fit_not_a_crash(
+    table, monkeypatch
+):
+    """The N = 4096 report crashed on one window of its corrections scan: the linear refit of
+    f1 that starts the corrections form raised LinAlgError (SVD did not converge). Such a
+    window is now a fit that did not converge, saying why."""
+    from bagnold_analysis import fit as F
+
+    lead = fit_scaling(table, "p", "leading", rate_max=1e-4)
+    assert lead.converged
+
+    def broken(*a, **k):
+        raise np.linalg.LinAlgError("SVD did not converge in Linear Least Squares")
+
+    monkeypatch.setattr(F, "_linear_log_fit", broken)
+    res = fit_scaling(table, "p", "corrections", rate_max=1e-4, leading=lead)
+    assert not res.converged and "linear refit" in res.message
