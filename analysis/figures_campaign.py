@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib.ticker as mticker
 import numpy as np
 
 from .figures_common import FigureSkipped, caption, plt, save
@@ -47,6 +48,10 @@ def fig_size_ratio(size: dict, path) -> Path:
         ax.axvline(size["c"], color="tab:red", lw=0.8, ls="--",
                    label=f"rule L/xi = {size['c']:g}")  # fmt: skip
         ax.set_xscale("log")
+        # plain labels at a few round values: the log axis' own minor labels overlap here
+        ax.xaxis.set_major_locator(mticker.FixedLocator([1, 2, 2.5, 5, 10, 20, 50, 100]))
+        ax.xaxis.set_major_formatter(mticker.FormatStrFormatter("%g"))
+        ax.xaxis.set_minor_formatter(mticker.NullFormatter())
         name = "p" if o == "p" else r"\sigma"
         ax.set_ylabel(f"${name}_N / {name}_{{{ref:g}}}$")
         ax.set_xlabel("L/xi of the smaller box of the pair")

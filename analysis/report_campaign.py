@@ -201,9 +201,8 @@ def side_by_side(main: dict, other: dict) -> dict:
                     continue
                 sx, sy = x.get("systematic"), y.get("systematic")
                 meet = None
-                if sx and sy:
-                    meet = bool(min(sx["hi"], x["hi"]) >= max(sy["lo"], y["lo"]) and
-                                min(sy["hi"], y["hi"]) >= max(sx["lo"], x["lo"]))  # fmt: skip
+                if sx and sy:  # the two systematic intervals overlap
+                    meet = bool(sx["hi"] >= sy["lo"] and sy["hi"] >= sx["lo"])
                 out_z = abs(x["value"] - y["value"]) / float(np.hypot(x["err"], y["err"]))
                 row["diff"][n] = {"delta": x["value"] - y["value"], "z": float(out_z),
                                   "bands_meet": meet}  # fmt: skip

@@ -369,9 +369,18 @@ def test_4096_central_values_are_what_the_analysis_prints(numbers_4096):
     for new, old in zip(fresh["leading"], numbers_4096["leading"], strict=True):
         key = (old["observable"], old["rate_max"])
         assert new["converged"] == old["converged"] and new["n_points"] == old["n_points"], key
-        assert new["left_out"] == old["left_out"], key
+        assert _same(new["left_out"], old["left_out"]), key
         for n in report_numbers.LEAD_PARAMS:
             assert _close(new[n]["value"], old[n]["value"], 1e-4), (key, n)
+
+
+def _same(a, b) -> bool:
+    """Nested records equal, their floats to 1e-9 (a fit's last bits move with its path)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, float) and isinstance(b, float):
+        return a == pytest.approx(b, rel=1e-9, nan_ok=True)
+    return a == b
 
 
 def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_4096):
@@ -391,7 +400,8 @@ def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_
         new, was = fs["observables"][o], old["observables"][o]
         assert new["amplitude"]["source"] == was["amplitude"]["source"]
         assert len(new["pairs"]) == len(was["pairs"]) == new["n_pairs_with_ref"]
-        assert new["agreement"]["onset"] == pytest.approx(was["agreement"]["onset"], rel=REL)
+        onset, was_onset = new["agreement"]["onset"], was["agreement"]["onset"]
+        assert (onset is None and was_onset is None) or onset == pytest.approx(was_onset, rel=REL)
     assert fs["safe_rate"] == pytest.approx(old["safe_rate"], rel=REL)
 
 
