@@ -188,3 +188,25 @@ def test_every_fact_key_is_documented():
     doc = (Path(__file__).resolve().parents[1] / "docs" / "analysis.md").read_text()
     for k in rc.FACTS:
         assert f"| `{k}` |" in doc, k
+
+
+def test_side_by_side_systematic_intervals_meet_when_they_overlap():
+    """The N = 4096 report said p's phi_J bands "do not meet" for [0.84152, 0.84193] against
+    [0.84071, 0.84207]: it intersected each band with its statistical interval first."""
+    from bagnold_analysis import report_campaign as rc
+
+    def record(value, stat, syst, other_syst=(0.0, 1.0)):
+        cell = {"value": value, "err": 0.0005, "lo": stat[0], "hi": stat[1],
+                "systematic": {"lo": syst[0], "hi": syst[1]}}  # fmt: skip
+        rest = {"value": 1.0, "err": 0.1, "lo": 0.9, "hi": 1.1,
+                "systematic": {"lo": other_syst[0], "hi": other_syst[1]}}  # fmt: skip
+        return {"leading": [{"observable": "p", "acceptable": True, "rate_max": 3e-4,
+                             "n_points": 20, "chi2_dof": 1.0, "realisation_term": "measured",
+                             "left_out": {}, "phi_J": cell,
+                             **{n: dict(rest) for n in rc.SIDE_PARAMS if n != "phi_J"}}]}  # fmt: skip
+
+    a = record(0.84168, (0.84153, 0.84271), (0.84152, 0.84193))
+    b = record(0.84198, (0.84194, 0.84374), (0.84071, 0.84207))
+    assert rc.side_by_side(a, b)["p"]["diff"]["phi_J"]["bands_meet"] is True
+    c = record(0.8450, (0.8445, 0.8455), (0.8440, 0.8460))
+    assert rc.side_by_side(a, c)["p"]["diff"]["phi_J"]["bands_meet"] is False
