@@ -40,7 +40,7 @@ from .. import store
 from ..model import Params
 from . import paperplan
 from . import plan as plan_
-from .pricing import Pricer, measured_throughput, pricer
+from .pricing import Pricer, pricer
 
 SECONDS_PER_YEAR = 365.25 * 86400
 
@@ -52,17 +52,15 @@ def _finished(out) -> list[dict]:
     rows = []
     for h5 in store.Campaign(out).run_files():
         try:
-            a = store.read_attrs(h5)
+            a, p = store.read_attrs(h5), store.read_params(h5)
         except store.StoreError:
             continue
         cpu = float(a.get("cpu_seconds") or 0.0)
         cpu = cpu if math.isfinite(cpu) else 0.0
-        nsteps = round(float(a["param_strain"]) / (float(a["param_rate"]) * float(a["param_dt"])))
         resumes = json.loads(a.get("resumed_at_steps") or "[]")
-        leg = nsteps - (resumes[-1] if resumes else 0)
-        rows.append({"name": h5.stem, "N": int(a["param_N"]), "phi": float(a["param_phi"]),
-                     "rate": float(a["param_rate"]), "seed": int(a["param_seed"]),
-                     "cpu_s": cpu * nsteps / leg if leg > 0 else cpu, "cpu_s_recorded": cpu})  # fmt: skip
+        leg = p.nsteps - (resumes[-1] if resumes else 0)
+        rows.append({"name": h5.stem, "N": p.N, "phi": p.phi, "rate": p.rate, "seed": p.seed,
+                     "cpu_s": cpu * p.nsteps / leg if leg > 0 else cpu, "cpu_s_recorded": cpu})  # fmt: skip
     return rows
 
 
@@ -84,20 +82,21 @@ def uniform_grid(base: plan_.Plan, rate: float, N: int, strain: float, have: set
     for phi in base.phis:
         todo = [(r, s) for r, s in sorted(ladder.items(), reverse=True)
                 if (N, round(phi, 6), r, base.seeds[0]) not in have]  # fmt: skip
+        point = base.point(phi, base.rates[0], base.seeds[0]).as_dict()
         for k, (r, s) in enumerate([*todo, (rate, strain)]):
-            p = base.point(phi, base.rates[0], base.seeds[0])
-            p = Params(**{**p.as_dict(), "N": N, "rate": r, "strain": s})
+            p = Params(**{**point, "N": N, "rate": r, "strain": s})
             cpu += price.seconds(N, p.nsteps, random_start=k == 0 and bool(todo))
             runs += 1
     return runs, cpu
 
 
-def _step(st: dict, base: plan_.Plan, rows: list[dict], have: set, ladder: dict, price) -> dict:
+def _step(st: dict, step_names: set[str], strain: float, base: plan_.Plan, rows: list[dict],
+          have: set, ladder: dict, price) -> dict:  # fmt: skip
+    """The facts of one recorded loop step whose plan runs ``step_names``, its window runs at
+    the median ``strain`` (module doc)."""
     prop, fit = st["proposal"], st["fit"]
     window = [r for r in prop["runs"] if r["role"] == "window"]
     N = window[0]["N"] if window else base.N
-    strain = _median_strain(st)
-    step_names = _step_names(st)
     placed = {r["name"] for r in rows}
     spent = sum(r["cpu_s"] for r in rows if r["name"] in step_names)
     u_runs, u_cpu = uniform_grid(base, st["rate"], N, strain, have, ladder, price)
@@ -129,19 +128,19 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
     base = plan_.plans_of(camp.read_record())[0]  # the first plan: the uniform grid
     rows = _finished(out)
     # the store's own runs and the uniform grid are priced by the store's measured throughput
-    # (the same on every machine); the paper's campaign by this machine's (today's cost model)
-    rate = measured_throughput(out)
-    price = (Pricer(base.options.pair, "measured in this store", atom_steps_per_s=rate)
-             if rate is not None else pricer(base.options.pair, out))  # fmt: skip
+    # (no stored cost model: the same on every machine); the paper's campaign by this machine's
+    # pricer (today's cost model)
+    price = pricer(base.options.pair, out, cost_model=None)
     have = {(r["N"], round(r["phi"], 6), r["rate"], r["seed"]) for r in rows}
     ladder = {r: base.strain_for(base.phis[0], r) for r in base.rates}
-    steps = []
+    steps, looped = [], set()
     for st in camp.steps():
-        steps.append(_step(st, base, rows, have, ladder, price))
-        ladder[st["rate"]] = _median_strain(st)  # the next step's uniform grid continues it
+        names, strain = _step_names(st), _median_strain(st)
+        steps.append(_step(st, names, strain, base, rows, have, ladder, price))
+        ladder[st["rate"]] = strain  # the next step's uniform grid continues it
+        looped |= names
     cpu = sum(r["cpu_s"] for r in rows)
     grid = {s.params.name for ch in base.chains() for s in ch}
-    looped = set().union(*(_step_names(st) for st in camp.steps()))
     facts = {
         "store": str(out), "command": f"bagnoldwf facts {out} --json FILE",
         "runs": len(rows), "cpu_s": cpu, "cpu_h": cpu / 3600.0,
