@@ -23,7 +23,7 @@ import sys
 from dataclasses import dataclass
 
 from .. import store
-from ..model import ParameterError, Params
+from ..model import Params
 from . import plan as plan_
 from . import propose as P
 from .plan import Plan, RunEntry
@@ -90,27 +90,13 @@ def proposal_plan(pl: Plan, prop: P.Proposal) -> Plan:
                                params=params)  # fmt: skip
 
 
-#: the largest 1/(z nu) the loop takes as given: the paper's is 0.32 and the fits of this project
-#: give 0.3-0.6; a window at 1/z nu = 2 is already a point at any rate below 1e-2
-INV_ZNU_MOST = 2.0
-
-
-def _finite(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 def fit_for(tab, x_max: float, phi_J=None, inv_znu=None, rate: float | None = None) -> P.FitUsed:
     """The values given (both or neither), else the first acceptable fit of the table
     (:func:`.planfit.fit_from_table`; with ``rate``, one whose phi_J error fits the window)."""
     if (phi_J is None) != (inv_znu is None):
         raise P.ProposalError("give both --phi-J and --inv-znu, or neither")
     if phi_J is not None:
-        if not (_finite(phi_J) and 0 < phi_J < 1):
-            raise ParameterError("phi_J", phi_J, "a finite number, 0 < phi_J < 1")
-        if not (_finite(inv_znu) and 0 < inv_znu <= INV_ZNU_MOST):
-            raise ParameterError(
-                "inv_znu", inv_znu, f"a finite number, 0 < inv_znu <= {INV_ZNU_MOST:g}"
-            )
+        P.check_given(phi_J, inv_znu)
         return P.FitUsed(phi_J, 0.0, inv_znu, 0.0, "given on the command line")
     return P.fit_from_table(tab, x_max, rate=rate)
 

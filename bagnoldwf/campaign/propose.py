@@ -51,7 +51,7 @@ from ..model import ParameterError, Params
 from .planfit import MIN_FIT_POINTS, FitUsed, ProposalError, check_window, fit_from_table
 
 __all__ = ["FitUsed", "MIN_FIT_POINTS", "ProposalError", "Proposal", "ProposedRun", "Settings",
-           "check_rate", "fit_from_table", "propose"]  # fmt: skip
+           "check_given", "check_rate", "fit_from_table", "propose"]  # fmt: skip
 
 if TYPE_CHECKING:  # tables are DataFrames; pandas itself costs the CLI half a second to import
     import pandas as pd
@@ -204,6 +204,22 @@ def _col(table: pd.DataFrame, name: str, default) -> np.ndarray:
     if name in table.columns:
         return table[name].fillna(default).to_numpy()
     return np.full(len(table), default)
+
+
+#: the largest 1/(z nu) taken as given: the paper's is 0.32 and the fits of this project give
+#: 0.3-0.6; a window at 1/z nu = 2 is already a point at any rate below 1e-2
+INV_ZNU_MOST = 2.0
+
+
+def check_given(phi_J, inv_znu) -> None:
+    """phi_J and 1/(z nu) given instead of fitted: finite, 0 < phi_J < 1, 0 < inv_znu <=
+    INV_ZNU_MOST."""
+    if not (_is_number(phi_J) and 0 < phi_J < 1):
+        raise ParameterError("phi_J", phi_J, "a finite number, 0 < phi_J < 1")
+    if not (_is_number(inv_znu) and 0 < inv_znu <= INV_ZNU_MOST):
+        raise ParameterError(
+            "inv_znu", inv_znu, f"a finite number, 0 < inv_znu <= {INV_ZNU_MOST:g}"
+        )
 
 
 def check_rate(rate) -> None:
