@@ -102,25 +102,27 @@ def coverage(strength: str, window: str, n: int, n_boot: int, *, workers: int | 
     failed-replica fraction, the fractions with the correction resolved and with the
     under-coverage warning, and the time taken (s)."""
     t0 = time.perf_counter()
-    jobs = [(strength, window, i, n_boot) for i in range(n)]
+    ok = _replicas(_one, [(strength, window, i, n_boot) for i in range(n)], workers)
+    res = _means(ok, (*CHECKED, "failed_fraction", "resolved", "warned"))
+    res.update(converged=len(ok) / n, n=n, n_boot=n_boot, seconds=time.perf_counter() - t0)
+    return res
+
+
+def _replicas(one, jobs: list, workers: int | None) -> list[dict]:
+    """``one(job)`` of every job, on ``workers`` processes (default: all cores); the replicas
+    that gave a result (``one`` returns None for a fit that did not converge)."""
     workers = default_workers() if workers is None else workers
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(_one, jobs))
+            rows = list(pool.map(one, jobs))
     else:
-        rows = [_one(j) for j in jobs]
-    ok = [r for r in rows if r is not None]
-    res = {k: float(np.mean([r[k] for r in ok])) if ok else np.nan for k in CHECKED}
-    res.update(
-        converged=len(ok) / n,
-        failed_fraction=float(np.mean([r["failed_fraction"] for r in ok])) if ok else np.nan,
-        resolved=float(np.mean([r["resolved"] for r in ok])) if ok else np.nan,
-        warned=float(np.mean([r["warned"] for r in ok])) if ok else np.nan,
-        n=n,
-        n_boot=n_boot,
-        seconds=time.perf_counter() - t0,
-    )
-    return res
+        rows = [one(j) for j in jobs]
+    return [r for r in rows if r is not None]
+
+
+def _means(rows: list[dict], keys) -> dict:
+    """The mean of each key over the rows (NaN without rows)."""
+    return {k: float(np.mean([r[k] for r in rows])) if rows else np.nan for k in keys}
 
 
 # ----------------------------------------------------------------------------- realisations, N
@@ -158,16 +160,7 @@ def campaign_coverage(rules: str, n: int, n_boot: int, *, workers: int | None = 
     the row rules ``CAMPAIGN_RULES[rules]``; plus the fraction converged, the mean number of rows
     the finite-size rule left out, the mean chi2_dof and the time taken (s)."""
     t0 = time.perf_counter()
-    jobs = [(rules, i, n_boot) for i in range(n)]
-    workers = default_workers() if workers is None else workers
-    if workers > 1:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            rows = list(pool.map(_one_campaign, jobs))
-    else:
-        rows = [_one_campaign(j) for j in jobs]
-    ok = [r for r in rows if r is not None]
-    res = {k: float(np.mean([r[k] for r in ok])) if ok else np.nan for k in CAMPAIGN_CHECKED}
-    res.update(converged=len(ok) / n, n=n, n_boot=n_boot, seconds=time.perf_counter() - t0,
-               n_excluded=float(np.mean([r["n_excluded"] for r in ok])) if ok else np.nan,
-               chi2_dof=float(np.mean([r["chi2_dof"] for r in ok])) if ok else np.nan)  # fmt: skip
+    ok = _replicas(_one_campaign, [(rules, i, n_boot) for i in range(n)], workers)
+    res = _means(ok, (*CAMPAIGN_CHECKED, "n_excluded", "chi2_dof"))
+    res.update(converged=len(ok) / n, n=n, n_boot=n_boot, seconds=time.perf_counter() - t0)
     return res
