@@ -20,14 +20,15 @@ def campaign_numbers(table, table_arg, nums, *, compare=(), fss=None, facts=None
     ``facts`` file; with ``out``, :data:`.report_campaign.SIZE_FIGURE`."""
     table = load_table(table)
     others = [str(c) for c in compare] + ([str(fss)] if fss is not None else [])
-    df = rc.union([table] + [load_table(t) for t in others])
+    loaded = {t: load_table(t) for t in others}  # each file read once
+    df = rc.union([table, *loaded.values()])
     inv_z, how = rc.size_inv_z(rc.narrowest(nums["leading"], "p"))
     c = {"tables": [table_arg, *others], "realisations": rc.realisation_numbers(df),
          "finite_size": rc.size_numbers(df, inv_z, how, rc.ref_size(table)),
          "facts": rc.facts_numbers(facts),
          "lowest_safe_rate": rc.lowest_safe_rate(table, nums["leading"]), "compare": []}  # fmt: skip
     for path in compare:
-        t = load_table(path)
+        t = loaded[str(path)]
         sc, _, _ = scaling_numbers(t, str(path), bootstrap=bootstrap, seed=seed, workers=workers,
                                    corrections=False, systematics=systematics)  # fmt: skip
         c["compare"].append({
