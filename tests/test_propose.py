@@ -107,6 +107,39 @@ def test_strain_is_bounded():
     assert max(r.strain for r in prop.runs if r.role == "window") == 7.0
 
 
+def test_every_run_is_long_enough_for_its_error_to_converge():
+    """A point whose error alone asks for little strain (C small) still gets the strain whose
+    kept series spans CONVERGED_MARGIN x TAU_RESOLVED tau, ancestors too; and a series of that
+    length at the proposed sampling, with that autocorrelation time, has errors that
+    stats.estimate calls converged (the rule the fits' row rule applies)."""
+    from bagnoldwf import stats
+
+    tau = 0.1
+    prop = P.propose(table(C=1e-3, tau=tau), FIT, 3e-5, Params(N=256), cost,
+                     ST(target_err=0.05, strain_min=0.01, strain_max=1e4))  # fmt: skip
+    least = P.CONVERGED_MARGIN * stats.TAU_RESOLVED * tau / 0.8
+    assert {r.role for r in prop.runs} == {"window", "ancestor"}
+    assert all(r.strain >= least * (1 - 1e-9) for r in prop.runs)
+    r = next(r for r in prop.runs if r.role == "window")
+    n = int(r.strain * 0.8 / r.sample_strain)
+    t_int = tau / r.sample_strain  # tau_int in samples; AR(1): (1 + a) / (2 (1 - a))
+    a = (2 * t_int - 1) / (2 * t_int + 1)
+    rng = np.random.default_rng(3)
+    kept = []
+    for _ in range(40):
+        x = np.empty(n)
+        x[0] = rng.normal()
+        for i in range(1, n):
+            x[i] = a * x[i - 1] + math.sqrt(1 - a * a) * rng.normal()
+        kept.append(stats.estimate(x).converged)
+    # the margin covers most of the scatter of the estimated tau: 90 % of such series converge
+    # (200 of them measured), so 40 give 36 +- 1.9; at the bare 50 tau 79 % do
+    assert sum(kept) >= 32
+    # and without the margin's rule the strain of the error alone is far too short
+    assert P.strain_for(1e-3, 256, 0.05, 0.2, (0.01, 1e4)) < 0.1 * least
+    assert P.converged_strain(math.nan, 0.2) == 0.0
+
+
 def test_sampling_interval_from_tau():
     prop = P.propose(table(tau=0.02), FIT, 3e-5, Params(N=256), cost)
     for r in prop.runs:

@@ -20,6 +20,12 @@ x = (phi - phi_J) / rate^(1/znu) stays small, and the strain per run grows near 
   measured at the store point nearest in x at each of the two lowest rates that have one, and
   carried to R by the power law C ~ rate^s between them (s clipped to [S_MIN, S_MAX]; with one
   rate, s = 0). The larger of p and sigma sets the strain, which is then clipped to the bounds.
+* **Converged errors.** A run's error counts as converged only when its kept series spans
+  ``stats.TAU_RESOLVED`` (50) autocorrelation times (``stats.estimate``), and the fits leave the
+  rest out. So every run, an ancestor too, gets at least CONVERGED_MARGIN x 50 tau / (1 - discard)
+  of strain, tau (in strain) carried from the nearest point as C is: a run planned for its error
+  alone (a point far above phi_J, whose relative error is small) would otherwise be too short
+  for its error to be trusted, and its CPU wasted.
 * **Sampling.** The sample interval is half the autocorrelation time (in strain) of the nearest
   point, scaled like C, and at most strain (1 - discard) / TARGET_SAMPLES: coarser sampling than
   tau loses no information and keeps run files small.
@@ -48,6 +54,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..model import ParameterError, Params
+from ..stats import TAU_RESOLVED
 from .planfit import MIN_FIT_POINTS, FitUsed, ProposalError, check_window, fit_from_table
 
 __all__ = ["FitUsed", "MIN_FIT_POINTS", "ProposalError", "Proposal", "ProposedRun", "Settings",
@@ -58,6 +65,9 @@ if TYPE_CHECKING:  # tables are DataFrames; pandas itself costs the CLI half a s
 
 S_MIN, S_MAX = -1.0, 0.5  #: clip of the fitted exponent of C(rate) (see the module docstring)
 TARGET_SAMPLES = 400  #: kept samples per run at least, for the autocorrelation estimate
+#: a run's kept strain is at least this times TAU_RESOLVED tau (the tau carried from a neighbour
+#: is itself uncertain, and a short series underestimates it)
+CONVERGED_MARGIN = 1.5
 PHI_DECIMALS = 5  #: proposed phi values are rounded to this many decimals
 #: the widest window the planner places: the scaling forms are expansions in x (the paper fits
 #: |x| <= 0.4 and shows its collapse out to |x| = 1)
@@ -182,6 +192,15 @@ def strain_for(
         return bounds[1]
     s = C / (N * (1.0 - discard) * target_err**2)
     return float(min(max(s, bounds[0]), bounds[1]))
+
+
+def converged_strain(tau: float, discard: float) -> float:
+    """The least strain whose kept part spans CONVERGED_MARGIN x TAU_RESOLVED autocorrelation
+    times ``tau`` (strain units), so that the run's error counts as converged (module doc); 0
+    where tau is unknown."""
+    if not np.isfinite(tau) or tau <= 0:
+        return 0.0
+    return float(CONVERGED_MARGIN * TAU_RESOLVED * tau / (1.0 - discard))
 
 
 def sample_interval(tau: float, strain: float, discard: float) -> float:
@@ -465,11 +484,13 @@ def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> 
     for r in missing:
         strain = float(np.median(table.loc[np.isclose(table["rate"], r), "strain"]))
         C, tau, _ = statistics_at(table, fit, phi, r, st.discard)
+        strain = min(max(strain, converged_strain(tau, st.discard)), st.strain_max)
         p = params(r, strain, sample_interval(tau, strain, st.discard))
         random_start = r == ladder[0]
         ancestors.append((p, random_start))
     C, tau, _how = statistics_at(table, fit, phi, rate, st.discard)
     strain = strain_for(C, base.N, st.target_err, st.discard, st.strain_bounds)
+    strain = min(max(strain, converged_strain(tau, st.discard)), st.strain_max)
     main = params(rate, strain, sample_interval(tau, strain, st.discard))
     parent = params(ladder[-1], 1.0, 1e-3).name
     x = float(x_of(phi, rate, fit.phi_J, fit.inv_znu))
