@@ -190,6 +190,61 @@ def test_pack_copies_runs_and_continues(base_store, tmp_path):
     assert all(r.get("skipped") for r in recs)
 
 
+def test_pack_with_chain_ends_keeps_the_end_states_a_smaller_rate_continues(base_store, tmp_path):
+    """`pack --end-states chain-ends`: each chain's last run keeps its end state (bit for bit),
+    the others keep series and summary and refuse read_final by name; the table is the same; a
+    smaller rate continues the chains from the packed store; a repack keeps the drop."""
+    from bagnoldwf.store import pack
+
+    out, planf = base_store
+    ends = pack.chain_ends(store.Campaign(out).run_files())
+    assert sorted(v is None for v in ends.values()) == [False, False, True, True]  # 2 chains of 2
+    dst = tmp_path / "ends"
+    recs = pack.pack(out, dst, end_states="chain-ends")
+    whole = pack.pack(out, tmp_path / "whole")
+    assert sum(r["bytes"] for r in recs) < sum(r["bytes"] for r in whole)
+    for f in store.Campaign(out).run_files():
+        g = store.Campaign(dst).run_file(f.stem)
+        assert store.read_series(g).keys() == store.read_series(f).keys()
+        if ends[f.stem] is None:
+            fa, fb = store.read_final(f).__dict__, store.read_final(g).__dict__
+            assert all(np.array_equal(fa[k], fb[k]) for k in fa)
+        else:
+            with pytest.raises(store.StoreError, match=f"not kept.*{ends[f.stem]}"):
+                store.read_final(g)
+    a, b = campaign_table.table(out), campaign_table.table(dst)
+    assert a.equals(b)
+    again = tmp_path / "again"
+    pack.pack(dst, again)  # "all" of a store whose end states were dropped: they stay dropped
+    assert pack.chain_ends(store.Campaign(again).run_files()) == ends
+    with pytest.raises(store.StoreError, match="not kept"):
+        store.read_final(store.Campaign(again).run_file(next(k for k, v in ends.items() if v)))
+    with pytest.raises(ValueError, match="end_states"):
+        pack.pack(out, tmp_path / "bad", end_states="some")
+    # the next smaller rate continues each chain from its kept end state
+    smaller = planf.read_text().replace(str(out), str(dst))
+    smaller = smaller.replace("rates = [2e-2, 1e-2]", "rates = [2e-2, 1e-2, 5e-3]")
+    (tmp_path / "smaller.toml").write_text(smaller + '"5e-3" = 1.0\n')
+    recs = sweep.sweep(plan.load(tmp_path / "smaller.toml"), progress=False)
+    assert sorted(r["state"] for r in recs if not r.get("skipped")) == ["done", "done"]
+    _linked(dst)
+
+
+def test_facts_base_plan_is_the_oldest_grid_not_a_pass_of_explicit_runs(tmp_path):
+    """The record lists plans by their latest sweep: a pass of second seeds swept before the
+    closed loop (grid.toml again) comes first, and must not be taken for the uniform grid."""
+    from bagnoldwf.campaign import facts
+
+    (tmp_path / "grid.toml").write_text(BASE.format(out=tmp_path))
+    (tmp_path / "seeds.toml").write_text(
+        f'[campaign]\nout = "{tmp_path}"\nN = 32\n\n[[run]]\nphi = 0.84\nrate = 2e-2\n'
+        "strain = 1.0\nseed = 2\n"
+    )
+    grid, seeds = plan.load(tmp_path / "grid.toml"), plan.load(tmp_path / "seeds.toml")
+    assert facts.base_plan([seeds, grid]) is grid
+    assert facts.base_plan([seeds]) is seeds
+
+
 def test_facts_count_the_store_and_the_loop_step_against_its_uniform_grid(base_store, tmp_path):
     """`bagnoldwf facts`: the runs and CPU of the store, one entry per loop step (what it placed,
     what it took, the uniform grid of the base plan's phi at that rate), the paper's campaign."""

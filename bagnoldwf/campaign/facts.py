@@ -19,8 +19,8 @@ the store knows come from here, as one flat JSON document (``bagnold-analysis re
   throughput): ``runs``, ``cpu_s``, ``cpu_years``, ``price``;
 * ``price``: the source of the other prices (the uniform grid's): the store's measured throughput,
   so that the document is the same on every machine; ``command``: how to make the document again;
-* ``grid_runs``, ``grid_cpu_s``: the runs of the base plan (the first one the store was swept
-  with) and their CPU; ``other_runs``, ``other_cpu_s``: those of neither the base plan nor a loop
+* ``grid_runs``, ``grid_cpu_s``: the runs of the base plan (:func:`base_plan`: the oldest
+  plan of the record with a [grid]) and their CPU; ``other_runs``, ``other_cpu_s``: those of neither the base plan nor a loop
   step (a plan written by ``propose --write``, e.g. second seeds at a stored rate).
 
 :func:`flat` turns the document into the flat key set that ``bagnold-analysis report --facts``
@@ -125,7 +125,7 @@ def paper_campaign(price: Pricer) -> dict:
 def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
     """The facts document of the store ``out`` (module doc)."""
     camp = store.Campaign(out)
-    base = plan_.plans_of(camp.read_record())[0]  # the first plan: the uniform grid
+    base = base_plan(plan_.plans_of(camp.read_record()))
     rows = _finished(out)
     # the store's own runs and the uniform grid are priced by the store's measured throughput
     # (no stored cost model: the same on every machine); the paper's campaign by this machine's
@@ -155,6 +155,14 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
     if with_paper:
         facts["paper_campaign"] = paper_campaign(pricer(base.options.pair, out))
     return facts
+
+
+def base_plan(plans: list[plan_.Plan]) -> plan_.Plan:
+    """The uniform grid: the oldest plan of the record with a [grid] (a plan of explicit runs,
+    such as propose --write's second seeds, or a loop step's, is not one), else the oldest. The
+    record lists plans in the order of their latest sweep, so the grid the closed loop was
+    started from may come after a pass of second seeds swept before the loop."""
+    return next((p for p in plans if p.phis), plans[0])
 
 
 def _median_strain(st: dict) -> float:

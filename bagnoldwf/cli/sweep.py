@@ -109,6 +109,13 @@ def _add_store_commands(sub) -> None:
         metavar="F",
         help="keep one sample per F autocorrelation times (each error bar changes < 5 %%)",
     )
+    k.add_argument(
+        "--end-states",
+        choices=pack.END_STATES,
+        default="all",
+        help="all, or chain-ends: only each chain's last (smallest-rate) run keeps its end state, "
+        "the one a smaller rate continues; the others keep series and summary [all]",
+    )
     k.set_defaults(func=_main_pack)
 
 
@@ -253,7 +260,7 @@ def _main_facts(a) -> int:
 
 
 def _main_pack(a) -> int:
-    recs = pack.pack(a.store, a.dest, thin=a.thin)
+    recs = pack.pack(a.store, a.dest, thin=a.thin, end_states=a.end_states)
     before = sum(r["bytes_before"] for r in recs)
     after = sum(r["bytes"] for r in recs)
     print(

@@ -11,6 +11,10 @@ read)::
     /deck             the complete LAMMPS deck (UTF-8 string)
     /series/<col>     float64 time series, one sample per row (samples.REQUIRED, plus the outputs' columns)
     /final/...        end state: ids, types, diameters, masses (N,), pos, vel (N, 2); attrs Lx Ly xy strain
+
+A packed store may leave out the end state of a run whose chain continued at a smaller rate
+(``pack --end-states chain-ends``): such a file has no /final and says why in its
+``final_dropped`` attribute, and :func:`read_final` refuses it with that reason.
 """
 
 from __future__ import annotations
@@ -68,18 +72,21 @@ def write_run(
     path: str | Path,
     params: Params,
     series: dict[str, np.ndarray],
-    final: Config,
+    final: Config | None,
     deck: str,
     summary: dict,
     meta: dict,
     compress: bool = False,
 ) -> Path:
-    """Write one complete run file atomically (temp file, fsync, rename). ``compress``: the
+    """Write one complete run file atomically (temp file, fsync, rename); ``final`` None (a
+    packed store's continued run, module doc) needs ``meta["final_dropped"]``, the reason. ``compress``: the
     series and the end state gzip-compressed with the byte shuffle (lossless, read the same by
     every reader; a packed store's: its types, diameters, masses and ids compress to almost
     nothing, so an N = 4096 run file shrinks by about half), each array one chunk, in the newest
     HDF5 file format (its smaller metadata: 192 against 154 KB for an N = 4096 run)."""
     z = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if compress else {}
+    if final is None and not meta.get("final_dropped"):
+        raise StoreError(f"{path}: a run file without its end state must say why (final_dropped)")
 
     def write(tmp: Path) -> None:
         with h5py.File(tmp, "w", **({"libver": "latest"} if compress else {})) as f:
@@ -93,6 +100,8 @@ def write_run(
             f.attrs["summary_json"] = json.dumps(summary)
             f.create_dataset("deck", data=deck, dtype=h5py.string_dtype("utf-8"))
             _write_series(f.create_group("series"), series, z)
+            if final is None:
+                return
             fin = f.create_group("final")
             for name, (kind, _nd) in FINAL_FIELDS.items():
                 dt = np.int64 if kind == "i" else np.float64
@@ -207,6 +216,8 @@ def _rate_attr(v) -> float | None:
 def read_final(path: str | Path) -> Config:
     """The end state of a run, checked for shapes, dtypes and consistency."""
     with _open(path) as f:
+        if "final" not in f and f.attrs.get("final_dropped"):
+            raise StoreError(f"{path}: its end state was not kept: {f.attrs['final_dropped']}")
         if "final" not in f:
             raise StoreError(f"{path}: group 'final' missing")
         g = f["final"]

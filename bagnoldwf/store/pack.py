@@ -9,12 +9,21 @@ samples (samples.summarize, with the coarser interval), and k is halved until p_
 sigma_err each change by less than MAX_ERR_CHANGE; the run file records ``thinned_every`` = k.
 The parameters stay those the run was made with, so a sweep of the same plan on the packed store
 sees every run as done and continues its chains from their end states.
+
+``end_states="chain-ends"`` keeps the end state only of each chain's last run (the smallest rate
+of each run name with its rate left out: N, phi, Q, alpha, seed), the one a closed loop or a
+smaller rate continues; the others, whose chain already went on, keep their series and summary
+and say in ``final_dropped`` which run continued them. An end state is 3/4 of an N = 4096 run
+file, so a campaign's store shrinks about fourfold; a plan that would start from a dropped end
+state (a new branch at a larger rate) is refused by name (files.read_final), and the live store
+still has it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +34,21 @@ from . import files
 from .campaign import Campaign
 
 MAX_ERR_CHANGE = 0.05  #: thinning may change a run's error bars by less than this (relative)
+END_STATES = ("all", "chain-ends")  #: what pack keeps of the end states (module doc)
+_RATE = re.compile(r"_rate[^_]+")
+
+
+def chain_ends(files_: list[Path]) -> dict[str, str | None]:
+    """For each run file's name, None when it is the last (smallest-rate) run of its chain,
+    else the name of that last run (the runs of a chain share their name but for its rate)."""
+    chains: dict[str, list[tuple[float, str]]] = {}
+    for f in files_:
+        chains.setdefault(_RATE.sub("", f.stem), []).append((files.read_params(f).rate, f.stem))
+    out = {}
+    for runs in chains.values():
+        last = min(runs)[1]
+        out.update({name: (None if name == last else last) for _, name in runs})
+    return out
 
 
 def thinned(series: dict, params, interval: float, every: int) -> tuple[dict, dict]:
@@ -55,19 +79,23 @@ def thin_run(src: Path, thin: float, before: int = 1) -> tuple[dict, dict, int]:
     return series, summ, 1
 
 
-def pack(src, dst, thin: float | None = None, stream=None) -> list[dict]:
+def pack(src, dst, thin: float | None = None, stream=None, end_states: str = "all") -> list[dict]:
     """Copy the store ``src`` to ``dst`` (see the module docstring); one record per run."""
     a, b = Campaign(src), Campaign(dst)
     if not a.is_store():
         raise files.StoreError(f"{src} is not a campaign store (no campaign.json, no runs/)")
     if thin is not None and not (0 < thin <= 10):
         raise ValueError(f"thin={thin!r} out of range: allowed 0 < f <= 10 (fraction of tau)")
+    if end_states not in END_STATES:
+        raise ValueError(f"end_states={end_states!r}: allowed {', '.join(END_STATES)}")
     if Path(dst).resolve() == Path(src).resolve():
         raise ValueError(f"pack {src} into itself: give another folder")
     b.prepare()
     a.copy_records(b)
     out = []
-    for f in a.run_files():
+    runs = a.run_files()
+    later = chain_ends(runs) if end_states == "chain-ends" else dict.fromkeys(f.stem for f in runs)
+    for f in runs:
         attrs = files.read_attrs(f)
         before = int(attrs.get("thinned_every", 1))
         if thin is None:
@@ -76,9 +104,15 @@ def pack(src, dst, thin: float | None = None, stream=None) -> list[dict]:
             series, summ, every = thin_run(f, thin, before)
         meta = {k: v for k, v in attrs.items() if not k.startswith(("param_", "summary_"))}
         meta = {k: v for k, v in meta.items() if k != "format"} | {"thinned_every": every * before}
-        dest = files.write_run(b.run_file(f.stem), files.read_params(f), series,
-                               files.read_final(f), files.read_deck(f), summ, meta,
-                               compress=True)  # fmt: skip
+        final = None
+        if "final_dropped" not in meta:  # a packed store's dropped end state stays dropped
+            if later[f.stem] is None:
+                final = files.read_final(f)
+            else:
+                meta["final_dropped"] = (f"pack --end-states chain-ends kept only the end state of "
+                                         f"its chain's last run, {later[f.stem]}")  # fmt: skip
+        dest = files.write_run(b.run_file(f.stem), files.read_params(f), series, final,
+                               files.read_deck(f), summ, meta, compress=True)  # fmt: skip
         out.append({"name": f.stem, "every": every, "bytes": dest.stat().st_size,
                     "bytes_before": f.stat().st_size})  # fmt: skip
     return out
