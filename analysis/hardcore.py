@@ -4,8 +4,9 @@
 * Friction law, Eq. (32): mu = mu_J + C_mu |phi - phi_J|^(omega nu) below phi_J (Fig. 16).
 * mu at fixed phi ~ phi_J against rate, Eq. (38): mu = h1 + h2 rate^(omega/z) (Fig. 14).
 
-Which points are in the hard-core limit (the rule, stated once): at each phi the rates are taken
-from the lowest upward; the Bagnold coefficient B_p = p/rate^2 of each is compared with that of the
+Which points are in the hard-core limit (the rule, stated once): at each phi, for each chain of it
+(N and seed: two realisations of one state point are not two rates), the rates are taken from the
+lowest upward; the Bagnold coefficient B_p = p/rate^2 of each is compared with that of the
 lowest rate, and the run of rates whose B_p agrees with it within ``tol_sigma`` combined standard
 errors is the hard-core plateau. A phi is in the hard-core limit if its plateau holds at least two
 rates (rate independence is then shown, not assumed); its plateau points are used, restricted to
@@ -83,7 +84,10 @@ def hardcore_points(
     df["I"] = df["rate"] / np.sqrt(df["p"])
     df["I_err"] = 0.5 * df["I"] * df["p_err"] / df["p"]
     keep = []
-    for _, g in df.groupby("phi"):
+    # one chain at a time: a plateau is a run of rates of one (N, seed), not two realisations of
+    # one state point (which agree within their errors at any phi)
+    chain = [c for c in ("N", "phi", "seed") if c in df.columns]
+    for _, g in df.groupby(chain, dropna=False):
         g = g.sort_values("rate")
         B, E = g["B_p"].to_numpy(), g["B_p_err"].to_numpy()
         run = 1
@@ -162,6 +166,11 @@ def fit_dilatancy(points: pd.DataFrame) -> LawFit:
                   msg, derived, points)  # fmt: skip
 
 
+#: a free phi_J of Eq. (32) closer to the largest phi of its points than this fraction of its own
+#: error ran to its bound: not determined
+BOUND_FRACTION = 0.1
+
+
 def fit_friction_phi(points: pd.DataFrame, phi_J: float | None = None) -> LawFit:
     """mu = mu_J + C |phi - phi_J|^(omega nu), Eq. (32), on hard-core points (phi < phi_J).
 
@@ -220,6 +229,13 @@ def fit_friction_phi(points: pd.DataFrame, phi_J: float | None = None) -> LawFit
         err = np.concatenate([[0.0], err])
     if cov is None:
         msg = "singular Jacobian"
+    elif phi_J is None and ok and not p[0] - top > BOUND_FRACTION * err[0]:
+        # phi_J is bounded by the largest phi of the points; a fit that ran to that bound (its
+        # log-distance parameter off to -inf) has found no phi_J: the law's singular point is not
+        # in the data
+        ok = False
+        msg = (f"phi_J at its bound, the largest phi of the points ({top:g}; phi_J - that = "
+               f"{p[0] - top:.2g}, its error {err[0]:.2g}): not determined")  # fmt: skip
     return LawFit("friction_phi", names, p, err, float(res.fun @ res.fun), len(points), ok, msg,
                   points=points)  # fmt: skip
 
@@ -295,7 +311,9 @@ def hardcore_analysis(
     table, *, phi_mu: float | None = None, phi_J: float | None = None,
     phi_J_scaling: float | None = None, tol_sigma: float = TOL_SIGMA, I_max: float = I_MAX,
 ) -> dict[str, LawFit]:  # fmt: skip
-    """All three laws (Sec. V D).
+    """All three laws (Sec. V D). Where no point is in the hard-core limit, Eqs. (29) and (32)
+    are returned undetermined, saying so, and Eq. (38) is still fitted (it needs none); without
+    a phi for it either, AnalysisError.
 
     ``phi_J`` fixes phi_J in Eq. (32); ``phi_J_scaling``, the phi_J of the corrections fit, is
     the fallback of Eq. (32) when phi_J free fails and, as in the paper (phi = 0.8434 beside
@@ -306,11 +324,16 @@ def hardcore_analysis(
     pts = hardcore_points(df, tol_sigma=tol_sigma, I_max=I_max, phi_J=phi_J)
     rule = (f"hard-core plateau: at each phi, rates from the lowest up whose B_p = p/rate^2 agrees "
             f"with the lowest-rate B_p within {tol_sigma:g} sigma, >= 2 rates, I <= {I_max:g}")  # fmt: skip
-    if len(pts) == 0:
+    if len(pts) == 0 and phi_mu is None and phi_J is None and phi_J_scaling is None:
         raise AnalysisError("no point of the table is in the hard-core limit by the rule: " + rule)
-    dil = fit_dilatancy(pts)
-    dil = replace(dil, rule=rule, message=f"{dil.message}; {DILATANCY_BIAS}")
-    fri = replace(_friction_with_fallback(pts, phi_J, phi_J_scaling), rule=rule)
+    if len(pts) == 0:  # Eqs. (29), (32) have nothing to fit; Eq. (38) needs no hard-core point
+        none = f"no point of the table is in the hard-core limit by the rule: {rule}"
+        dil = replace(fit_dilatancy(pts), message=none, rule=rule)
+        fri = replace(fit_friction_phi(pts), message=none, rule=rule)
+    else:
+        dil = fit_dilatancy(pts)
+        dil = replace(dil, rule=rule, message=f"{dil.message}; {DILATANCY_BIAS}")
+        fri = replace(_friction_with_fallback(pts, phi_J, phi_J_scaling), rule=rule)
     if phi_mu is None:
         last = dil.value("phi_J") if dil.converged else None  # never an unconverged fit's
         target = next((v for v in (phi_J, phi_J_scaling, last)

@@ -66,6 +66,9 @@ def _vd(d, n) -> dict:
 def _law(d, names) -> str:
     if not d.get("converged"):  # its parameters are nowhere in particular: no digits (issue 30)
         why = (d.get("message") or "").split(";")[0]
+        if d["n_points"] == 0:  # nothing to fit: the rule (the "points" line) found no point
+            return (f"{', '.join(LABELS.get(n, n) for n in names)} undetermined: no point of the "
+                    "table is in the hard-core limit by the rule (below)")  # fmt: skip
         return (f"{', '.join(LABELS.get(n, n) for n in names)} undetermined: the fit does not "
                 f"converge ({why}; n = {d['n_points']})")  # fmt: skip
     parts = []

@@ -3,6 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
+from bagnold_analysis import AnalysisError
 from bagnold_analysis.hardcore import (
     fit_dilatancy,
     fit_friction_phi,
@@ -33,6 +34,66 @@ def test_hardcore_rule_keeps_rate_independent_bagnold_coefficients():
     assert set(pts["phi"]) == {0.80}
     assert sorted(pts["rate"]) == [1e-7, 1e-6, 1e-5]
     np.testing.assert_allclose(pts["I"], pts["rate"] / np.sqrt(pts["p"]))
+
+
+def test_two_seeds_of_one_rate_are_not_a_plateau():
+    """Near phi_J B_p grows as the rate falls; two realisations (seeds) at the lowest rate agree
+    within their errors, which must not count as a rate-independent plateau (each chain alone:
+    none has one). Far below phi_J both chains have theirs."""
+    rates = np.array([3e-5, 1e-4, 3e-4])
+    rows = []
+    for phi in (0.80, 0.842):
+        for seed in (1, 2):
+            for r in rates:
+                B = 1e6 if phi == 0.80 else 1e6 * (r / 3e-5) ** -1.5
+                rows.append({"phi": phi, "rate": r, "seed": seed, "N": 4096, "p": B * r**2,
+                             "p_err": 0.02 * B * r**2, "sigma": 0.1 * B * r**2,
+                             "sigma_err": 2e-3 * B * r**2})  # fmt: skip
+    pts = hardcore_points(pd.DataFrame(rows))
+    assert set(pts["phi"]) == {0.80}
+    assert sorted(pts["seed"]) == [1, 1, 1, 2, 2, 2]
+
+
+def test_friction_law_whose_phi_J_ends_at_the_largest_phi_is_not_determined():
+    """Data whose singular point is their own largest phi (as near phi_J, where the hard-core
+    rule must not reach): phi_J free runs to its bound, the largest phi, and the law is not
+    determined, saying why; with the singular point beyond the data it is found."""
+    rng = np.random.default_rng(0)
+    phi = np.repeat(np.linspace(0.841, 0.844, 4), 2)
+    e = np.full(phi.size, 1e-3)
+    mu = 0.108 + 0.2 * (0.844 - phi) ** 0.8 + e * rng.standard_normal(phi.size)
+    straight = pd.DataFrame({"phi": phi, "mu": mu, "mu_err": e})
+    r = fit_friction_phi(straight)
+    assert not r.converged and "phi_J at its bound" in r.message
+    for seed in (0, 1, 2):
+        rng = np.random.default_rng(seed)
+        phi = np.linspace(0.80, 0.841, 18)
+        e = np.full(phi.size, 1e-4)
+        mu = 0.095 + 1.5 * (0.842 - phi) ** 0.6 + e * rng.standard_normal(phi.size)
+        r = fit_friction_phi(pd.DataFrame({"phi": phi, "mu": mu, "mu_err": e}))
+        assert r.converged and abs(r.value("phi_J") - 0.842) < 3 * r.stderr[0]
+
+
+def test_without_hard_core_points_the_rate_law_is_still_fitted():
+    """No plateau anywhere (every B_p grows as the rate falls): Eqs. (29) and (32) are
+    undetermined and say why; Eq. (38), mu(rate) at the phi nearest the scaling phi_J, needs no
+    hard-core point and is fitted; with no phi for it either, the analysis refuses."""
+    rng = np.random.default_rng(4)
+    rates = np.geomspace(3e-5, 1e-3, 7)
+    rows = [{"phi": phi, "rate": r, "p": r**0.5, "p_err": 0.01 * r**0.5,
+             "sigma": (0.1 + 0.8 * r**0.4 + 2e-4 * rng.standard_normal()) * r**0.5,
+             "sigma_err": 2e-4 * r**0.5} for phi in (0.841, 0.842, 0.843) for r in rates]  # fmt: skip
+    t = pd.DataFrame(rows)
+    t["mu"], t["mu_err"] = t["sigma"] / t["p"], 2e-4
+    res = hardcore_analysis(t, phi_J_scaling=0.8421)
+    for law in ("dilatancy", "friction_phi"):
+        assert not res[law].converged and res[law].n_points == 0
+        assert "no point of the table is in the hard-core limit" in res[law].message
+    fr = res["friction_rate"]
+    assert fr.converged and fr.points["phi"].iloc[0] == 0.842
+    assert abs(fr.value("omega_z") - 0.4) < 3 * fr.stderr[2]
+    with pytest.raises(AnalysisError, match="hard-core limit"):
+        hardcore_analysis(t)
 
 
 def test_dilatancy_fit_recovers_power_law():
