@@ -63,8 +63,9 @@ nav:
       - Safety: safety.md
       - Tests: testing.md
   - Results:
-      - The shipped campaign: results.md
-      - REPORT.md: data/vot2016-n1024/REPORT.md
+      - The shipped campaigns: results.md
+      - REPORT.md, N = 4096: data/vot2016-n4096/REPORT.md
+      - REPORT.md, N = 1024: data/vot2016-n1024/REPORT.md
       - The analysis notebook: notebooks/analysis_walkthrough.ipynb
   - For developers:
       - The module map: developers.md

@@ -17,9 +17,9 @@ from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullLocat
 from .errors import AnalysisError  # noqa: E402
 from .fit import FitResult  # noqa: E402
 
-#: where the shipped campaign's figures are, from the repository root (named when a table's own
-#: figures cannot all be drawn)
-SHIPPED_FIGURES = "data/vot2016-n1024/"
+#: where the shipped headline campaign's figures are, from the repository root (named when a
+#: table's own figures cannot all be drawn): the README's Results campaign since issue 31
+SHIPPED_FIGURES = "data/vot2016-n4096/"
 #: the colour of what a figure shows but does not trust (rejected fits, points outside |x| <= x_max)
 GREY = "0.62"
 CAPTION_SIZE = 7.5

@@ -1,5 +1,6 @@
 """MkDocs hook: the site takes a few files from outside docs/ as they are, so that they are
-written once: the shipped campaign's REPORT.md and figures (data/vot2016-n1024/, written by
+written once: the shipped campaigns' REPORT.md and figures (data/vot2016-n4096/ and
+data/vot2016-n1024/, written by
 ``bagnold-analysis report``) and the analysis notebook with its stored outputs (rendered by
 mkdocs-jupyter, not executed). Each keeps its repository path as its page path, so a link that
 works from the README (``data/vot2016-n1024/REPORT.md``) works from a page at the site's root."""
@@ -13,6 +14,8 @@ from mkdocs.structure.files import File
 
 #: files outside docs/ that the site carries, as globs from the repository root
 EXTERNAL = (
+    "data/vot2016-n4096/REPORT.md",
+    "data/vot2016-n4096/*.png",
     "data/vot2016-n1024/REPORT.md",
     "data/vot2016-n1024/*.png",
     "notebooks/analysis_walkthrough.ipynb",

@@ -37,6 +37,7 @@ def _nav_pages(nav) -> list[str]:
 def test_every_page_of_the_nav_exists():
     external = set(_external())
     assert "data/vot2016-n1024/REPORT.md" in external
+    assert "data/vot2016-n4096/REPORT.md" in external  # the README's headline campaign
     assert "notebooks/analysis_walkthrough.ipynb" in external
     missing = [
         p for p in _nav_pages(CONFIG["nav"]) if not (DOCS / p).is_file() and p not in external

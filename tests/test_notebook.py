@@ -1,4 +1,4 @@
-"""The notebook runs on the shipped table (issue 19) and is stored with its outputs.
+"""The notebook runs on the shipped tables (issues 19, 31) and is stored with its outputs.
 
 Executed with nbclient in a fresh kernel, as a reader would run it; every cell must run without an
 error. The stored copy must hold the outputs of a complete run (every code cell executed, in order),
@@ -31,6 +31,7 @@ def test_stored_notebook_has_the_outputs_of_a_full_run():
     assert not errors
     text = "".join(nbformat.writes(nb))
     assert "vot2016-n1024" in text and "image/png" in text  # the real data, and its figures
+    assert "vot2016-n4096" in text  # part C: the finite-size-safe campaign of the README
 
 
 def test_notebook_executes_on_the_shipped_table():
@@ -44,3 +45,4 @@ def test_notebook_executes_on_the_shipped_table():
     assert not [o for o in outs if o.output_type == "error"]
     printed = "".join(o.get("text", "") for o in outs if o.output_type == "stream")
     assert "state points, N = [1024]" in printed
+    assert "runs at N = 4096:" in printed and "lowest safe rate per N" in printed  # part C ran

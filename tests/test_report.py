@@ -84,12 +84,10 @@ def test_report_block_is_the_rendered_numbers(numbers):
     assert sorted(p.name for p in CAMPAIGN.glob("fig*.png")) == sorted(numbers["figures"])
 
 
-def test_readme_results_table_is_the_rendered_numbers(numbers):
-    text = (ROOT / "README.md").read_text()
-    block = report.extract_block(text, report.README_BEGIN, report.README_END)
-    assert block == report_markdown.render_summary(numbers)
-    assert "data/vot2016-n1024/fig05_collapse_leading.png" in text
-    assert "fig05_collapse_leading.png" in numbers["figures"]
+def test_the_1024_report_no_longer_writes_the_readme(numbers):
+    """Since issue 31 the README's Results quote the N = 4096 campaign (below)."""
+    assert numbers["readme"] is None
+    assert "--readme" not in report_markdown.render_markdown(numbers).splitlines()[0]
 
 
 def _close(a, b, rel=REL):
@@ -317,7 +315,6 @@ def test_full_regeneration_reproduces_the_report(numbers, tmp_path, monkeypatch)
                                 seed=numbers["seed"], report=tmp_path / "none.md",
                                 fss=FSS_ARG)  # fmt: skip
     fresh = json.loads((tmp_path / "numbers.json").read_text())
-    fresh["readme"] = numbers["readme"]  # the shipped run also rewrote the README's table
     assert differences(fresh, numbers) == []
 
 
@@ -331,7 +328,8 @@ N4096_FACTS_ARG = (
     "data/vot2016-n4096/facts.json"  #: bagnoldwf facts data/vot2016-n4096/store --flat
 )
 N4096_COMMAND = (f"bagnold-analysis report {N4096_ARG} --out data/vot2016-n4096 --bootstrap 100 "
-                 f"--seed 1 --fss {N4096_FSS_ARG} --compare {TABLE_ARG} --facts {N4096_FACTS_ARG}")  # fmt: skip
+                 f"--seed 1 --fss {N4096_FSS_ARG} --compare {TABLE_ARG} --facts {N4096_FACTS_ARG} "
+                 "--readme README.md")  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -349,7 +347,17 @@ def test_4096_numbers_were_made_from_the_shipped_tables(numbers_4096):
     assert n["fss"]["table_sha256"] == report_numbers.table_sha256(N4096_FSS)
     comp = n["campaign"]["compare"][0]
     assert comp["table"] == TABLE_ARG and comp["table_sha256"] == report_numbers.table_sha256(TABLE)
-    assert n["bootstrap"] >= 100 and n["readme"] is None  # the README quotes the N = 1024 table
+    assert n["bootstrap"] >= 100 and n["readme"] == "README.md"  # the README's Results
+
+
+def test_readme_results_table_is_the_rendered_4096_numbers(numbers_4096):
+    """The README's Results table and headline figure are the N = 4096 campaign's (issue 31)."""
+    text = (ROOT / "README.md").read_text()
+    block = report.extract_block(text, report.README_BEGIN, report.README_END)
+    assert block == report_markdown.render_summary(numbers_4096)
+    assert "data/vot2016-n4096/table.csv" in block.splitlines()[0]
+    assert "data/vot2016-n4096/fig05_collapse_leading.png" in text
+    assert "fig05_collapse_leading.png" in numbers_4096["figures"]
 
 
 def test_4096_report_block_is_the_rendered_numbers(numbers_4096):
@@ -421,3 +429,16 @@ def test_4096_facts_are_what_the_shipped_store_says():
             assert got == pytest.approx(want), key
         else:
             assert got == want, key
+
+
+@pytest.mark.slow
+def test_4096_full_regeneration_reproduces_the_report(numbers_4096, tmp_path, monkeypatch):
+    """The whole N = 4096 command (both campaigns' fits with their bootstraps and systematic
+    variants, the scan, the figures): 10-20 minutes on 2 cores."""
+    monkeypatch.chdir(ROOT)
+    report.write_report(N4096_ARG, tmp_path, bootstrap=numbers_4096["bootstrap"],
+                        seed=numbers_4096["seed"], report=tmp_path / "none.md", fss=N4096_FSS_ARG,
+                        compare=(TABLE_ARG,), facts=N4096_FACTS_ARG)  # fmt: skip
+    fresh = json.loads((tmp_path / "numbers.json").read_text())
+    fresh["readme"] = numbers_4096["readme"]  # the shipped run also rewrote the README's table
+    assert differences(fresh, numbers_4096) == []
