@@ -222,22 +222,28 @@ def fit_friction_phi(points: pd.DataFrame, phi_J: float | None = None) -> LawFit
         )
     p = np.array(nat(res.x))
     J = jac_nat(*p)
-    cov = _cov(J if phi_J is None else J[:, 1:])
+    ok, err, msg = _friction_verdict(p, _cov(J if phi_J is None else J[:, 1:]), msg, top,
+                                     phi_J is None)  # fmt: skip
+    return LawFit("friction_phi", names, p, err, float(res.fun @ res.fun), len(points), ok, msg,
+                  points=points)  # fmt: skip
+
+
+def _friction_verdict(p, cov, msg: str, top: float, free: bool) -> tuple[bool, np.ndarray, str]:
+    """(converged, errors of the four parameters, message) of a fit of Eq. (32) at ``p``."""
     ok = msg == "converged" and cov is not None and p[1] > 0
     err = np.full(4, np.nan) if cov is None else np.sqrt(np.abs(np.diag(cov)))
-    if phi_J is not None and cov is not None:
+    if not free and cov is not None:
         err = np.concatenate([[0.0], err])
     if cov is None:
         msg = "singular Jacobian"
-    elif phi_J is None and ok and not p[0] - top > BOUND_FRACTION * err[0]:
+    elif free and ok and not p[0] - top > BOUND_FRACTION * err[0]:
         # phi_J is bounded by the largest phi of the points; a fit that ran to that bound (its
         # log-distance parameter off to -inf) has found no phi_J: the law's singular point is not
         # in the data
         ok = False
         msg = (f"phi_J at its bound, the largest phi of the points ({top:g}; phi_J - that = "
                f"{p[0] - top:.2g}, its error {err[0]:.2g}): not determined")  # fmt: skip
-    return LawFit("friction_phi", names, p, err, float(res.fun @ res.fun), len(points), ok, msg,
-                  points=points)  # fmt: skip
+    return ok, err, msg
 
 
 def fit_friction_rate(table, phi: float, *, rate_max: float | None = None) -> LawFit:

@@ -41,6 +41,9 @@ x = (phi - phi_J) / rate^(1/znu) stays small, and the strain per run grows near 
   it is largest; a third where the scatter measured at that N (``bagnold_analysis.realisations``)
   exceeds the target error, which more strain cannot reach. With ``seed_points = 0``: one seed,
   and a second at every point where the measured scatter exceeds the target error.
+
+(About 510 lines: the rules above are one concept, how one proposal is placed, each a few small
+functions; the fit it rests on is planfit.py's.)
 """
 
 from __future__ import annotations
