@@ -162,6 +162,36 @@ def test_killed_loop_resumes_without_rerunning(base_store, tmp_path):
     _linked(out)
 
 
+def test_the_next_rate_waits_for_a_step_running_in_another_sweep(base_store, tmp_path):
+    """Two sweeps on one store: a recorded step whose runs another sweep holds is not finished,
+    and the loop must not propose the next rate from a table without them (it would place that
+    step's rate again, or the next one from half a step). It stops, saying why; once they are
+    free, the same loop finishes the step and goes on."""
+    import dataclasses
+    import shutil
+
+    out = tmp_path / "two"
+    shutil.copytree(base_store[0], out)
+    fit = loop.fit_for(campaign_table.table(out), 0.5, PHI_J, INV_ZNU)
+    prop, step_plan = loop.propose_from_store(out, 5e-3, _settings(), fit)
+    camp = store.Campaign(out)
+    camp.write_step({"rate": 5e-3, "fit": dataclasses.asdict(fit), "proposal": prop.as_dict(),
+                     "plan": step_plan.as_dict()})  # fmt: skip
+    names = loop.step_run_names(camp.steps()[0])
+    assert all(camp.take_lock(n) for n in names)  # held by this (live) process
+    limits = loop.LoopLimits(rate_floor=2.5e-3)
+    steps = loop.closed_loop(loop.base_plan(out), limits, _settings(), (PHI_J, INV_ZNU),
+                             progress=False)  # fmt: skip
+    assert "not done" in steps[-1]["stop"] and "running" in steps[-1]["stop"]
+    assert len(camp.steps()) == 1 and not any(camp.run_file(n).exists() for n in names)
+    for n in names:
+        camp.release_lock(n)
+    steps = loop.closed_loop(loop.base_plan(out), limits, _settings(), (PHI_J, INV_ZNU),
+                             progress=False)  # fmt: skip
+    assert "below the floor" in steps[-1]["stop"] and len(camp.steps()) == 2
+    assert all(camp.run_file(n).exists() for n in names)
+
+
 def test_pack_copies_runs_and_continues(base_store, tmp_path):
     out, planf = base_store
     from bagnoldwf.store import pack

@@ -40,6 +40,7 @@ from .. import store
 from ..model import Params
 from . import paperplan
 from . import plan as plan_
+from .loop import step_run_names
 from .pricing import Pricer, pricer
 
 SECONDS_PER_YEAR = 365.25 * 86400
@@ -135,7 +136,7 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
     ladder = {r: base.strain_for(base.phis[0], r) for r in base.rates}
     steps, looped = [], set()
     for st in camp.steps():
-        names, strain = _step_names(st), _median_strain(st)
+        names, strain = step_run_names(st), _median_strain(st)
         steps.append(_step(st, names, strain, base, rows, have, ladder, price))
         ladder[st["rate"]] = strain  # the next step's uniform grid continues it
         looped |= names
@@ -168,12 +169,6 @@ def base_plan(plans: list[plan_.Plan]) -> plan_.Plan:
 def _median_strain(st: dict) -> float:
     window = [r["strain"] for r in st["proposal"]["runs"] if r["role"] == "window"]
     return statistics.median(window) if window else math.nan
-
-
-def _step_names(st: dict) -> set[str]:
-    """The run names of one recorded loop step's plan."""
-    step_plan = plan_.from_dict(st["plan"])
-    return {step_plan.entry_point(e).name for e in step_plan.runs}
 
 
 def flat(doc: dict) -> dict:

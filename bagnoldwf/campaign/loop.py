@@ -10,7 +10,9 @@ are skipped, the interrupted one resumes from its checkpoint) and only then prop
 The next rate is the smallest rate in the store divided by the rate ladder's factor (the geometric
 mean ratio of the base plan's rates; sqrt(10) with one rate), rounded to 3 significant digits; a
 rate less than a factor sqrt(factor) below the floor becomes the floor.
-The loop stops at the first of: the next rate below the floor, the CPU budget spent (the CPU of
+A step whose runs are not all done after its sweep (running in another sweep on the same store,
+failed, or blocked) stops the loop, saying which: the next rate is proposed only from a finished
+step. The loop stops at the first of: that, the next rate below the floor, the CPU budget spent (the CPU of
 every run in the store, so a resumed loop counts what it spent before), phi_J's error at or below
 the target, or a proposal with no runs.
 """
@@ -20,6 +22,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+from collections import Counter
 from dataclasses import dataclass
 
 from .. import store
@@ -153,6 +156,13 @@ def closed_loop(
         sweep(dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out), **sweep_kw)
     ladder = pl.rates or tuple(sorted({e.rate for e in pl.runs}, reverse=True))
     while True:
+        open_ = _not_done(camp, steps[-1]) if steps else []
+        if open_:  # run elsewhere (two sweeps on one store), failed or blocked: wait for them
+            states = ", ".join(f"{n} {k}" for k, n in sorted(Counter(open_).items()))
+            why = (f"the step at rate {steps[-1]['rate']:g} has runs not done ({states}): the "
+                   "next rate is proposed only from a finished step; rerun to continue")  # fmt: skip
+            print(f"closed loop: stop: {why}", file=stream)
+            return [*steps, {"stop": why}]
         tab = table(pl.out)
         rate = next_rate(ladder, tab["rate"], limits.rate_floor)
         why = _stop(limits, rate, _spent(pl.out))
@@ -181,6 +191,18 @@ def closed_loop(
             file=stream,
         )
         sweep(step_plan, **sweep_kw)
+
+
+def step_run_names(st: dict) -> set[str]:
+    """The run names of one recorded loop step's plan."""
+    step_plan = plan_.from_dict(st["plan"])
+    return {step_plan.entry_point(e).name for e in step_plan.runs}
+
+
+def _not_done(camp: store.Campaign, st: dict) -> list[str]:
+    """The states (running, failed, pending, ...) of the recorded step's runs not done."""
+    states = (camp.status(name)["state"] for name in step_run_names(st))
+    return [x for x in states if x != "done"]
 
 
 def _stop(limits: LoopLimits, rate: float, spent: float) -> str | None:
