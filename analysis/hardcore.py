@@ -330,10 +330,8 @@ def hardcore_analysis(
     pts = hardcore_points(df, tol_sigma=tol_sigma, I_max=I_max, phi_J=phi_J)
     rule = (f"hard-core plateau: at each phi, rates from the lowest up whose B_p = p/rate^2 agrees "
             f"with the lowest-rate B_p within {tol_sigma:g} sigma, >= 2 rates, I <= {I_max:g}")  # fmt: skip
-    if len(pts) == 0 and phi_mu is None and phi_J is None and phi_J_scaling is None:
-        raise AnalysisError("no point of the table is in the hard-core limit by the rule: " + rule)
+    none = f"no point of the table is in the hard-core limit by the rule: {rule}"
     if len(pts) == 0:  # Eqs. (29), (32) have nothing to fit; Eq. (38) needs no hard-core point
-        none = f"no point of the table is in the hard-core limit by the rule: {rule}"
         dil = replace(fit_dilatancy(pts), message=none, rule=rule)
         fri = replace(fit_friction_phi(pts), message=none, rule=rule)
     else:
@@ -345,7 +343,8 @@ def hardcore_analysis(
         target = next((v for v in (phi_J, phi_J_scaling, last)
                        if v is not None and np.isfinite(v)), None)  # fmt: skip
         if target is None:
-            raise AnalysisError("cannot choose phi for mu(rate): give phi_mu or phi_J")
+            raise AnalysisError(none if len(pts) == 0 else
+                                "cannot choose phi for mu(rate): give phi_mu or phi_J")  # fmt: skip
         phi_mu = nearest_phi(df, target)
     rate = fit_friction_rate(df, phi_mu)
     return {"dilatancy": dil, "friction_phi": fri, "friction_rate": rate}

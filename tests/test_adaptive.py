@@ -156,8 +156,7 @@ def test_killed_loop_resumes_without_rerunning(base_store, tmp_path):
     after = {f.name: f.stat().st_mtime_ns for f in store.Campaign(out).run_files()}
     assert all(after[k] == v for k, v in before.items())
     step = store.Campaign(out).steps()[0]
-    names = {plan.from_dict(step["plan"]).entry_point(e).name for e in
-             plan.from_dict(step["plan"]).runs}  # fmt: skip
+    names = loop.step_run_names(step)
     assert names <= {Path(k).stem for k in after}
     _linked(out)
 

@@ -197,6 +197,11 @@ def strain_for(
     return float(min(max(s, bounds[0]), bounds[1]))
 
 
+def long_enough(strain: float, tau: float, st: Settings) -> float:
+    """``strain``, raised to :func:`converged_strain` of ``tau`` within ``st.strain_max``."""
+    return min(max(strain, converged_strain(tau, st.discard)), st.strain_max)
+
+
 def converged_strain(tau: float, discard: float) -> float:
     """The least strain whose kept part spans CONVERGED_MARGIN x TAU_RESOLVED autocorrelation
     times ``tau`` (strain units), so that the run's error counts as converged (module doc); 0
@@ -487,13 +492,13 @@ def _runs_for(table, fit, phi, rate, ladder, have, base, cost, st: Settings) -> 
     for r in missing:
         strain = float(np.median(table.loc[np.isclose(table["rate"], r), "strain"]))
         C, tau, _ = statistics_at(table, fit, phi, r, st.discard)
-        strain = min(max(strain, converged_strain(tau, st.discard)), st.strain_max)
+        strain = long_enough(strain, tau, st)
         p = params(r, strain, sample_interval(tau, strain, st.discard))
         random_start = r == ladder[0]
         ancestors.append((p, random_start))
     C, tau, _how = statistics_at(table, fit, phi, rate, st.discard)
     strain = strain_for(C, base.N, st.target_err, st.discard, st.strain_bounds)
-    strain = min(max(strain, converged_strain(tau, st.discard)), st.strain_max)
+    strain = long_enough(strain, tau, st)
     main = params(rate, strain, sample_interval(tau, strain, st.discard))
     parent = params(ladder[-1], 1.0, 1e-3).name
     x = float(x_of(phi, rate, fit.phi_J, fit.inv_znu))
