@@ -219,6 +219,40 @@ def test_pack_copies_runs_and_continues(base_store, tmp_path):
     assert all(r.get("skipped") for r in recs)
 
 
+def test_an_interrupted_pack_leaves_no_store_and_a_full_folder_is_refused(
+    base_store, tmp_path, monkeypatch
+):
+    """pack writes into a hidden sibling and renames it at the end: killed after its first run
+    (an exception from the second run's write), it leaves neither DIR nor the sibling; a DIR that
+    exists and holds anything is refused by name, an empty one is filled."""
+    from bagnoldwf.store import files, pack
+
+    out, _ = base_store
+    n = len(store.Campaign(out).run_files())
+    assert n >= 2
+    real, calls = files.write_run, []
+
+    def dies_at_the_second(*args, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kw)
+
+    monkeypatch.setattr(files, "write_run", dies_at_the_second)
+    dst = tmp_path / "packed"
+    with pytest.raises(KeyboardInterrupt):
+        pack.pack(out, dst)
+    assert not dst.exists() and list(tmp_path.iterdir()) == []
+    monkeypatch.setattr(files, "write_run", real)
+    dst.mkdir()  # an empty folder is taken
+    assert len(pack.pack(out, dst)) == n == len(store.Campaign(dst).run_files())
+    with pytest.raises(FileExistsError, match=f"{dst}.*not an empty folder"):
+        pack.pack(out, dst)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(FileExistsError, match="afile"):
+        pack.pack(out, tmp_path / "afile")
+
+
 def test_pack_with_chain_ends_keeps_the_end_states_a_smaller_rate_continues(base_store, tmp_path):
     """`pack --end-states chain-ends`: each chain's last run keeps its end state (bit for bit),
     the others keep series and summary and refuse read_final by name; the table is the same; a

@@ -17,13 +17,21 @@ and say in ``final_dropped`` which run continued them. An end state is 3/4 of an
 file, so a campaign's store shrinks about fourfold; a plan that would start from a dropped end
 state (a new branch at a larger rate) is refused by name (files.read_final), and the live store
 still has it.
+
+The copy is written into a hidden sibling folder (``.DIR.packing-PID``) and renamed to DIR only
+when every run is in it: an interrupted pack leaves no DIR that looks like a whole store (the
+sibling is removed on an error). DIR must not exist, or be an empty folder. Only finished run
+files are copied: a run still being written into a live store (its temporary file) is not, and
+the next pack takes it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -81,15 +89,37 @@ def thin_run(src: Path, thin: float, before: int = 1) -> tuple[dict, dict, int]:
 
 def pack(src, dst, thin: float | None = None, stream=None, end_states: str = "all") -> list[dict]:
     """Copy the store ``src`` to ``dst`` (see the module docstring); one record per run."""
-    a, b = Campaign(src), Campaign(dst)
+    a = Campaign(src)
     if not a.is_store():
         raise files.StoreError(f"{src} is not a campaign store (no campaign.json, no runs/)")
     if thin is not None and not (0 < thin <= 10):
         raise ValueError(f"thin={thin!r} out of range: allowed 0 < f <= 10 (fraction of tau)")
     if end_states not in END_STATES:
         raise ValueError(f"end_states={end_states!r}: allowed {', '.join(END_STATES)}")
-    if Path(dst).resolve() == Path(src).resolve():
+    dst = Path(dst)
+    if dst.resolve() == Path(src).resolve():
         raise ValueError(f"pack {src} into itself: give another folder")
+    if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
+        raise FileExistsError(
+            f"pack destination {dst} exists and is not an empty folder: pack writes a new "
+            "store; remove it or name another folder"
+        )
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.parent / f".{dst.name}.packing-{os.getpid()}"
+    shutil.rmtree(tmp, ignore_errors=True)  # a leftover of this pid's earlier, killed pack
+    try:
+        out = _copy(a, Campaign(tmp), thin, end_states)
+        if dst.exists():
+            dst.rmdir()
+        os.replace(tmp, dst)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out
+
+
+def _copy(a: Campaign, b: Campaign, thin: float | None, end_states: str) -> list[dict]:
+    """pack's copy of the store ``a`` into the new folder of ``b``."""
     b.prepare()
     a.copy_records(b)
     out = []
