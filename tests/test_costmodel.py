@@ -8,10 +8,19 @@ import pytest
 
 from bagnoldwf.campaign import costmodel as C
 from bagnoldwf.campaign import plan as P
-from bagnoldwf.campaign import pretend
+from bagnoldwf.campaign import pretend, pricing
+from bagnoldwf.engine import plugin, runner
 
 #: the estimate must be within this of the measured wall time (issue 7)
 REL_TOL = 0.25
+
+
+def _build() -> str:
+    """This checkout's plugin build key: the key a plugin entry measured here records."""
+    try:
+        return plugin.build_key()
+    except plugin.PluginUnavailable:
+        return ""
 
 
 def _entry():
@@ -21,6 +30,7 @@ def _entry():
         overhead_random_s=(0.2, 0.5, 1.7),
         overhead_config_s=(0.02, 0.03, 0.07),
         measured="now",
+        build=_build(),
     )
 
 
@@ -58,6 +68,30 @@ def test_store_roundtrip_merge_and_host(cm_file):
     assert C.load() is None
     with pytest.raises(C.CostModelError):
         C.CostModel.from_dict({"format": C.FORMAT, "pairs": {"x": {"N": [2, 1]}}})
+
+
+def test_a_plugin_entry_of_another_build_is_not_used(cm_file, capsys):
+    """The plugin path's entry records the build it measured; after a change of the kernel (a
+    new build key) pricing says so and does not use it, and `bagnoldwf costmodel` measures the
+    new speed; the same entry with this build's key is used. The key survives the file."""
+    if runner.resolve_pair("plugin") != "plugin":
+        pytest.skip("no plugin build here")
+    e = _entry()
+    assert e.build == plugin.build_key()
+    C.save(C.CostModel({"plugin": C.PairCost(**{**e.__dict__, "build": "0123456789abcdef"})}, 0.3))
+    assert C.load().entry("plugin").build == "0123456789abcdef"
+    p = pricing.pricer("plugin", None)
+    err = capsys.readouterr().err
+    assert (
+        p.source == "default for one core"
+        and "another build of the plugin (0123456789abcdef" in err
+    )
+    assert "bagnoldwf costmodel --pair plugin" in err
+    C.save(C.CostModel({"plugin": C.PairCost(**{**e.__dict__, "build": ""})}, 0.3))
+    assert pricing.pricer("plugin", None).source == "default for one core"
+    assert "not recorded" in capsys.readouterr().err
+    C.save(C.CostModel({"plugin": e}, 0.3))
+    assert pricing.pricer("plugin", None).source.startswith("stored cost model")
 
 
 def test_pretend_names_its_source(cm_file, tmp_path, capsys):

@@ -239,6 +239,59 @@ def test_tuned_path_is_the_previous_path_bit_for_bit(tmp_path, dense_config, lib
     assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
 
 
+@pytest.mark.parametrize("kernel", ["packed", "scalar"])
+def test_folded_kick_and_written_records_change_no_bit(
+    tmp_path, dense_config, lib, monkeypatch, kernel
+):
+    """fix bagnold/nve (1) leaves a step's final kick to the next step's first loop where nothing
+    reads v in between and (2) writes pair bagnold's packed records of the local atoms in its
+    position update: the same positions, velocities, samples, and the velocities read by thermo
+    output (ke every 7 steps) and by an end_of_step fix (fix print every 13 steps) as with each
+    kick in its own loop and the pair packing every atom (BAGNOLDWF_NO_FOLD=1,
+    BAGNOLDWF_NO_RECORDS=1); most kicks fold, and the packed kernel takes the records on most
+    steps (the others build the list)."""
+    from lammps import lammps
+
+    cfg = dense_config
+    p = Params(N=cfg.N, phi=0.84, rate=1e-2, strain=0.3, sample_strain=1e-2)
+    (tmp_path / "start.data").write_text(write_data(cfg))
+    start = deck.DataStart(str(tmp_path / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
+    out = {}
+    for on in ("1", "0"):
+        monkeypatch.setenv("BAGNOLDWF_NO_FOLD", "0" if on == "1" else "1")
+        monkeypatch.setenv("BAGNOLDWF_NO_RECORDS", "0" if on == "1" else "1")
+        text = _plugin_deck(tmp_path, lib, p, start, f"on{on}")
+        old = "pair_style      bagnold ${alpha} ${k_d}\n"
+        text = text.replace(old, old[:-1] + f" kernel {kernel}\n")
+        reads = tmp_path / f"reads{on}.txt"
+        i = text.index("\nrun ") + 1  # before the first run: the readers of v between steps
+        extra = (
+            "variable v2 atom vx*vx+vy*vy\ncompute kv all reduce sum v_v2\n"
+            f'fix readv all print 13 "$(c_kv:%.17g)" file {reads} screen no\n'
+            "thermo 7\nthermo_style custom step ke\nthermo_modify format float %.17g\n"
+        )
+        lmp = lammps(cmdargs=["-log", str(tmp_path / f"log{on}"), "-screen", "none", "-nocite"])
+        try:
+            lmp.commands_string(text[:i] + extra + text[i:])
+            snap = runner.snapshot(lmp)
+            counts = [lmp.extract_fix("integrate", 0, 1, k) for k in (0, 1)]
+            out[on] = (snap["x"], snap["v"], (tmp_path / f"on{on}.txt").read_text(),
+                       reads.read_text(), counts)  # fmt: skip
+        finally:
+            lmp.close()
+        log = (tmp_path / f"log{on}").read_text().splitlines()
+        out[on] += ([ln for ln in log if ln.split()[:1] and ln.split()[0].isdigit()],)
+    (xa, va, sa, ra, na, la), (xb, vb, sb, rb, nb, lb) = out["1"], out["0"]
+    assert np.array_equal(xa, xb) and np.array_equal(va, vb) and sa == sb
+    assert ra == rb and len(ra.splitlines()) >= p.nsteps // 13
+    assert la == lb and len(la) >= p.nsteps // 7
+    assert nb == [0, 0] and na[0] > p.nsteps // 2, (na, nb)
+    if kernel == "packed":  # the scalar kernel has no records to take
+        assert na[1] > p.nsteps // 2
+    else:
+        assert na[1] == 0
+
+
 def test_tuned_path_relaxes_a_random_start_as_the_previous_path(tmp_path, lib):
     """A random start's FIRE relaxation tallies the energy at every force evaluation: the packed
     kernel's tallying variant there, and on the sampling steps after it, gives the previous

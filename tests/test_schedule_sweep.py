@@ -11,7 +11,7 @@ from bagnoldwf import store
 from bagnoldwf.campaign import costmodel as C
 from bagnoldwf.campaign import paperplan, pretend, sweep
 from bagnoldwf.campaign import plan as P
-from bagnoldwf.engine import runner
+from bagnoldwf.engine import plugin, runner
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -88,6 +88,7 @@ def _model(pair: str) -> C.CostModel:
         overhead_random_s=(0.1, 0.1),
         overhead_config_s=(0.01, 0.01),
         mpi=C.fit_scaling((32, 64), (3.2e-3, 6.4e-3), (1.7e-3, 3.3e-3), launch_s=0.3),
+        build=plugin.build_key() if pair == "plugin" else "",  # measured with this kernel
     )
     return C.CostModel({pair: e}, 0.1, socket.gethostname())
 

@@ -176,6 +176,9 @@ class PairCost:
     phi: float = CAL_PHI
     rate: float = CAL_RATE
     mpi: MpiScaling | None = None  #: None: never measured with ranks (runs are one rank)
+    #: the plugin path: plugin.build_key() of the build measured ("" for the stock path, or a
+    #: file written before the key was recorded); pricing ignores an entry of another build
+    build: str = ""
 
     def __post_init__(self):
         n = len(self.N)
@@ -236,6 +239,7 @@ class PairCost:
             "overhead_random_s": list(self.overhead_random_s),
             "overhead_config_s": list(self.overhead_config_s),
             "measured": self.measured,
+            **({"build": self.build} if self.build else {}),
             "phi": self.phi,
             "rate": self.rate,
             **({"mpi": self.mpi.as_dict()} if self.mpi is not None else {}),
@@ -305,6 +309,7 @@ class CostModel:
                     overhead_random_s=tuple(float(x) for x in v["overhead_random_s"]),
                     overhead_config_s=tuple(float(x) for x in v["overhead_config_s"]),
                     measured=str(v.get("measured", "")),
+                    build=str(v.get("build", "")),
                     phi=float(v.get("phi", CAL_PHI)),
                     rate=float(v.get("rate", CAL_RATE)),
                     mpi=MpiScaling.from_dict(v["mpi"]) if v.get("mpi") else None,

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import store
-from ..engine import runner
+from ..engine import plugin, runner
 from . import costmodel
 
 #: one core of this machine, stock deck, N ~ 1e3 (benchmarks/overhead.py)
@@ -102,7 +102,9 @@ def pricer(
     store is ``out``: the first source of the module docstring that has a price.
 
     cost_model: "stored" (costmodel.load()), a CostModel, or None to skip source 2; a model
-    without an entry for the pair path says so on ``stream`` (default stderr)."""
+    without an entry for the pair path says so on ``stream`` (default stderr), and so does a
+    stored plugin entry measured with another build of the plugin (its ``build`` key is not
+    plugin.build_key(): a changed kernel), which is not used."""
     stream = stream if stream is not None else sys.stderr
     if atom_steps_per_s is not None:
         return Pricer(pair, "given", atom_steps_per_s=float(atom_steps_per_s))
@@ -128,6 +130,16 @@ def _stored(cost_model, pair: str, stream) -> tuple[costmodel.CostModel | None, 
         print(
             f"note: the stored cost model has no entry for pair path {path!r}; "
             f"run `bagnoldwf costmodel --pair {path}`",
+            file=stream,
+        )
+        return None, pair
+    stale = cost_model == "stored" and path == "plugin"  # a model given is the caller's choice
+    if stale and model.pairs[path].build != (key := plugin.build_key()):
+        was = model.pairs[path].build or "not recorded"
+        print(
+            f"note: the stored cost model's plugin entry was measured with another build of the "
+            f"plugin ({was}; this one is {key}), so its speed is not this kernel's: it is not "
+            "used; run `bagnoldwf costmodel --pair plugin`",
             file=stream,
         )
         return None, pair

@@ -36,7 +36,7 @@ from ..campaign.costmodel import (
     load,
     save,
 )
-from ..engine import runner
+from ..engine import plugin, runner
 from ..model import ParameterError, Params
 
 DEFAULT_SIZES = (256, 1024, 4096)
@@ -141,6 +141,7 @@ def calibrate(
         overhead_config_s=tuple(ovc),
         measured=now,
         mpi=scaling,
+        build=plugin.build_key() if resolved == "plugin" else "",
     )
     return resolved, entry, po
 

@@ -9,11 +9,15 @@
 #include "comm.h"
 #include "group.h"
 #include "memory.h"
+#include "modify.h"
 #include "neighbor.h"
+#include "output.h"
+#include "pair_bagnold.h"
 #include "pair.h"
 #include "update.h"
 
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #ifdef __SSE2__
@@ -40,11 +44,15 @@ namespace {
 
 // AFFINE (1: the box changes by its tilt alone; 2: any 2D change): also, from x after the drift,
 // the bounding box of the non-affine displacements na = (x - xh) - B (xh - c), B = aff[0..2] as
-// (B00, B01, B11), c = aff[3..4]; out: -min na_x, -min na_y, max na_x, max na_y
-template <int AFFINE>
+// (B00, B01, B11), c = aff[3..4]; out: -min na_x, -min na_y, max na_x, max na_y.
+// TWICE: the previous step's final kick first (v += dtfm f with the same f; the two adds in
+// their order, so the bits of two loops)
+// REC: also each atom's packed record (x, y, vx, vy) for pair bagnold, into rec (64-byte aligned)
+template <int AFFINE, int TWICE, int REC>
 BAGNOLD_NVE_CLONES void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
                                    const double *__restrict f, const double *__restrict dtfm,
-                                   const double *__restrict xhold, const double *aff, double *out)
+                                   const double *__restrict xhold, const double *aff, double *out,
+                                   double *__restrict rec)
 {
   const __m128d tv = _mm_set1_pd(dtv);
   const double inf = std::numeric_limits<double>::infinity();
@@ -56,10 +64,17 @@ BAGNOLD_NVE_CLONES void kick_drift(int n, double dtv, double *__restrict x, doub
     c = _mm_set_pd(aff[4], aff[3]);
   }
   for (int i = 0; i < n; i++) {
-    const __m128d vi = _mm_add_pd(_mm_loadu_pd(v + 3 * i), _mm_mul_pd(_mm_load1_pd(dtfm + i), _mm_loadu_pd(f + 3 * i)));
+    const __m128d kf = _mm_mul_pd(_mm_load1_pd(dtfm + i), _mm_loadu_pd(f + 3 * i));
+    __m128d vi = _mm_loadu_pd(v + 3 * i);
+    if (TWICE) vi = _mm_add_pd(vi, kf);
+    vi = _mm_add_pd(vi, kf);
     _mm_storeu_pd(v + 3 * i, vi);
     const __m128d xi = _mm_add_pd(_mm_loadu_pd(x + 3 * i), _mm_mul_pd(tv, vi));
     _mm_storeu_pd(x + 3 * i, xi);
+    if (REC) {
+      _mm_store_pd(rec + 4 * i, xi);
+      _mm_store_pd(rec + 4 * i + 2, vi);
+    }
     if (AFFINE) {
       const __m128d xh = _mm_loadu_pd(xhold + 2 * i);
       const __m128d p = _mm_sub_pd(xh, c);
@@ -89,18 +104,29 @@ BAGNOLD_NVE_CLONES void kick(int n, double *__restrict v, const double *__restri
   }
 }
 #else
-template <int AFFINE>
+template <int AFFINE, int TWICE, int REC>
 void kick_drift(int n, double dtv, double *__restrict x, double *__restrict v,
                 const double *__restrict f, const double *__restrict dtfm,
-                const double *__restrict xhold, const double *aff, double *out)
+                const double *__restrict xhold, const double *aff, double *out,
+                double *__restrict rec)
 {
   const double inf = std::numeric_limits<double>::infinity();
   double mnx = inf, mny = inf, mxx = -inf, mxy = -inf;
   for (int i = 0; i < n; i++) {
+    if (TWICE) {
+      v[3 * i] += dtfm[i] * f[3 * i];
+      v[3 * i + 1] += dtfm[i] * f[3 * i + 1];
+    }
     v[3 * i] += dtfm[i] * f[3 * i];
     v[3 * i + 1] += dtfm[i] * f[3 * i + 1];
     x[3 * i] += dtv * v[3 * i];
     x[3 * i + 1] += dtv * v[3 * i + 1];
+    if (REC) {
+      rec[4 * i] = x[3 * i];
+      rec[4 * i + 1] = x[3 * i + 1];
+      rec[4 * i + 2] = v[3 * i];
+      rec[4 * i + 3] = v[3 * i + 1];
+    }
     if (AFFINE) {
       const double px = xhold[2 * i] - aff[3], py = xhold[2 * i + 1] - aff[4];
       const double nx = (x[3 * i] - xhold[2 * i]) - (aff[0] * px + aff[1] * py);
@@ -129,11 +155,25 @@ void kick(int n, double *__restrict v, const double *__restrict f,
 }
 #endif
 
+template <int AFFINE>
+void kick_drift_n(int twice, int n, double dtv, double *x, double *v, const double *f,
+                  const double *dtfm, const double *xhold, const double *aff, double *out,
+                  double *rec)
+{
+  if (twice) {
+    if (rec) kick_drift<AFFINE, 1, 1>(n, dtv, x, v, f, dtfm, xhold, aff, out, rec);
+    else kick_drift<AFFINE, 1, 0>(n, dtv, x, v, f, dtfm, xhold, aff, out, rec);
+  } else {
+    if (rec) kick_drift<AFFINE, 0, 1>(n, dtv, x, v, f, dtfm, xhold, aff, out, rec);
+    else kick_drift<AFFINE, 0, 0>(n, dtv, x, v, f, dtfm, xhold, aff, out, rec);
+  }
+}
+
 }  // namespace
 
 FixBagnoldNVE::FixBagnoldNVE(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), dtv(0.0), dtf(0.0), affine(0), dtfm(nullptr), xhold(nullptr), maxhold(0), lastbuild(-1),
-    nbuilds(0), saved_once(-1)
+    nbuilds(0), saved_once(-1), deferred(0), fold(1), nfolded(0), records_ok(1), records(nullptr)
 {
   if (narg != 3 && !(narg == 5 && strcmp(arg[3], "rebuild") == 0))
     error->all(FLERR, "Illegal fix bagnold/nve command: expected fix ID all bagnold/nve [rebuild lammps|affine]");
@@ -143,12 +183,17 @@ FixBagnoldNVE::FixBagnoldNVE(LAMMPS *lmp, int narg, char **arg) :
       error->all(FLERR, "fix bagnold/nve: rebuild must be lammps or affine, not {}", arg[4]);
   }
   if (igroup != 0) error->all(FLERR, "fix bagnold/nve is for group all only");
+  if (const char *e = getenv("BAGNOLDWF_NO_FOLD")) fold = !(e[0] && strcmp(e, "0") != 0);
+  if (const char *e = getenv("BAGNOLDWF_NO_RECORDS")) records_ok = !(e[0] && strcmp(e, "0") != 0);
   if (domain->dimension != 2) error->all(FLERR, "fix bagnold/nve is for 2D systems only");
   if (!atom->rmass_flag) error->all(FLERR, "fix bagnold/nve needs per-atom masses (atom_style sphere)");
   time_integrate = 1;
   scalar_flag = 1;  // f_ID: the builds this fix asked for
+  vector_flag = 1;  // f_ID[1]: the final kicks folded into the next step's first; f_ID[2]: the
+  size_vector = 2;  // force computations that took the local records this fix wrote
   global_freq = 1;
   extscalar = 0;
+  extvector = 0;
   if (affine) {
     force_reneighbor = 1;
     next_reneighbor = -1;
@@ -171,6 +216,22 @@ int FixBagnoldNVE::setmask()
 
 void FixBagnoldNVE::init()
 {
+  deferred = 0;  // a run that ended without its last step (an error) leaves nothing deferred
+  // the fixes whose end_of_step may read v (every one but fix deform, which changes the box
+  // only: with remap v the velocities change in Domain::pbc, at a build, after the next kick)
+  readers.clear();
+  int movers = 0;  // fixes that may change x or v between the position update and the forces
+  for (int i = 0; i < modify->nfix; i++) {
+    if ((modify->fmask[i] & END_OF_STEP) && strcmp(modify->fix[i]->style, "deform") != 0)
+      readers.push_back(modify->fix[i]);
+    if (modify->fmask[i] & (POST_INTEGRATE | PRE_FORCE)) movers++;
+  }
+  // pair bagnold's packed records of the local atoms, written here: where pair bagnold is the
+  // pair style and no fix moves atoms between this update and the forces (post_integrate,
+  // pre_force; pre_exchange and pre_neighbor come with a build, where the pair packs all)
+  records = nullptr;
+  if (records_ok && movers == 0 && force->pair && strcmp(force->pair_style, "bagnold") == 0)
+    records = dynamic_cast<PairBagnold *>(force->pair);
   dtv = update->dt;
   dtf = 0.5 * update->dt * force->ftm2v;  // as fix nve
   if (!affine) return;
@@ -236,11 +297,21 @@ double FixBagnoldNVE::compute_scalar()
   return static_cast<double>(nbuilds);
 }
 
+double FixBagnoldNVE::compute_vector(int i)
+{
+  if (i == 0) return static_cast<double>(nfolded);
+  return records ? static_cast<double>(records->records_used) : 0.0;
+}
+
 void FixBagnoldNVE::initial_integrate(int /*vflag*/)
 {
   const int n = atom->nlocal;
+  const int twice = deferred;
+  deferred = 0;
+  double *const rec = records ? records->records_for(n) : nullptr;
+  if (rec) records->records_written(update->ntimestep);
   if (!affine) {
-    if (n) kick_drift<0>(n, dtv, atom->x[0], atom->v[0], atom->f[0], dtfm, nullptr, nullptr, nullptr);
+    if (n) kick_drift_n<0>(twice, n, dtv, atom->x[0], atom->v[0], atom->f[0], dtfm, nullptr, nullptr, nullptr, rec);
     return;
   }
   // B = (h - h0) h0^-1, the affine displacement per unit position since the build (2D, upper
@@ -257,8 +328,8 @@ void FixBagnoldNVE::initial_integrate(int /*vflag*/)
   if (n) {
     double *x = atom->x[0], *v = atom->v[0];
     const double *f = atom->f[0];
-    if (aff[0] == 0.0 && aff[2] == 0.0) kick_drift<1>(n, dtv, x, v, f, dtfm, xhold, aff, loc);
-    else kick_drift<2>(n, dtv, x, v, f, dtfm, xhold, aff, loc);
+    if (aff[0] == 0.0 && aff[2] == 0.0) kick_drift_n<1>(twice, n, dtv, x, v, f, dtfm, xhold, aff, loc, rec);
+    else kick_drift_n<2>(twice, n, dtv, x, v, f, dtfm, xhold, aff, loc, rec);
   }
   MPI_Allreduce(loc, all, 4, MPI_DOUBLE, MPI_MAX, world);
   // D: the diagonal of the bounding box of the non-affine displacements
@@ -286,9 +357,26 @@ void FixBagnoldNVE::initial_integrate(int /*vflag*/)
   }
 }
 
+bool FixBagnoldNVE::v_read_after(bigint step) const
+{
+  // v is read before the next step's first kick: on the run's last step, an output step (thermo,
+  // dump, restart: Output::next), or where an end_of_step fix other than fix deform runs
+  // (Modify::end_of_step calls fix i when step % nevery == 0)
+  if (step >= update->laststep || step == output->next) return true;
+  for (const Fix *fx : readers)
+    if (step % fx->nevery == 0) return true;
+  return false;
+}
+
 void FixBagnoldNVE::final_integrate()
 {
   const int n = atom->nlocal;
+  if (records) records->records_stale();  // v changes now, or the next step's first kick changes it
+  if (fold && !v_read_after(update->ntimestep)) {
+    deferred = 1;  // the next step's first kick does this one with it (kick_drift TWICE)
+    nfolded++;
+    return;
+  }
   if (n == 0) return;
   kick(n, atom->v[0], atom->f[0], dtfm);
 }

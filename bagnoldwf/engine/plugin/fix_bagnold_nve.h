@@ -32,7 +32,20 @@
    during a run (Neighbor::build_once; as it was in a minimisation, where no position update runs
    here, and when the fix is deleted). Needs `neigh_modify every 1 delay 0 check yes`, the
    deck's setting. The forces are those of a list built every step; the build steps (and so
-   the order of the neighbours in the sums) differ from LAMMPS' check. */
+   the order of the neighbours in the sums) differ from LAMMPS' check.
+
+   The final kick of a step on which nothing reads v before the next step (not the run's last
+   step, no output, no end_of_step fix due but fix deform's) is done by the next step's first
+   loop, before its own kick: v += dtfm f twice with the same f, in the same order, so the bits
+   of two loops with one pass over x, v and f. BAGNOLDWF_NO_FOLD=1 in the environment turns this
+   off (kick in final_integrate on every step), for benchmarks. f_ID is the number of builds the
+   fix asked for, f_ID[1] the number of final kicks folded, f_ID[2] the force computations that
+   took the local records written here (below).
+
+   Under pair bagnold (and no fix that moves atoms between the position update and the forces)
+   the position update also writes each local atom's packed record (x, y, vx, vy) of the pair's
+   packed kernel, which then copies only the ghosts' on that step unless the list is built
+   (pair_bagnold.h: records_for); BAGNOLDWF_NO_RECORDS=1 turns this off, for benchmarks. */
 
 #ifdef FIX_CLASS
 // clang-format off
@@ -44,6 +57,8 @@ FixStyle(bagnold/nve,FixBagnoldNVE);
 #define BAGNOLDWF_FIX_BAGNOLD_NVE_H
 
 #include "fix.h"
+
+#include <vector>
 
 namespace LAMMPS_NS {
 
@@ -60,9 +75,11 @@ class FixBagnoldNVE : public Fix {
   void setup_post_neighbor() override;
   void post_neighbor() override;
   double compute_scalar() override;
+  double compute_vector(int) override;
 
  private:
   void fill_dtfm();
+  bool v_read_after(bigint step) const;
 
  protected:
   double dtv, dtf;
@@ -75,6 +92,12 @@ class FixBagnoldNVE : public Fix {
   bigint lastbuild;    // the step of the last build
   bigint nbuilds;      // builds this fix asked for
   int saved_once;      // Neighbor::build_once before this fix changed it (-1: not yet)
+  int deferred;        // 1: this step's final kick is left to the next step's first
+  int fold;            // 0: never defer (BAGNOLDWF_NO_FOLD=1, for benchmarks)
+  bigint nfolded;      // final kicks folded into the next step's first (f_ID[1])
+  std::vector<Fix *> readers;  // the end_of_step fixes that may read v (all but fix deform)
+  int records_ok;      // 0: never write pair bagnold's records (BAGNOLDWF_NO_RECORDS=1)
+  class PairBagnold *records;  // pair bagnold, whose local records the position update writes
 };
 
 }  // namespace LAMMPS_NS

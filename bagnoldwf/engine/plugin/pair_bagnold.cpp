@@ -8,6 +8,7 @@
 #include "memory.h"
 #include "neigh_list.h"
 #include "neighbor.h"
+#include "update.h"
 
 #include <cmath>
 #include <cstdint>
@@ -75,7 +76,7 @@ BAGNOLD_CLONES void pack_records(long n, const double *__restrict x, const doubl
 
 PairBagnold::PairBagnold(LAMMPS *lmp) :
     PairBagnoldRef(lmp), param(nullptr), ntp1(0), kernel(AUTO), buf(nullptr), ibuf(nullptr), packed(nullptr),
-    npacked(0), rows(nullptr), nb(nullptr), nrows(0), maxrows(0), maxnb(0), rows_ncalls(-1), rows_list(nullptr), rows_param(nullptr)
+    records_used(0), npacked(0), local_step(-1), rows(nullptr), nb(nullptr), nrows(0), maxrows(0), maxnb(0), rows_ncalls(-1), rows_list(nullptr), rows_param(nullptr)
 {
   buf = (double *) memory->smalloc(sizeof(double) * NDOUBLE * STRIDE, "pair:buf");  // malloc: 16-byte aligned at least
   ibuf = (int *) memory->smalloc(sizeof(int) * NINT * STRIDE, "pair:ibuf");
@@ -298,19 +299,34 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_blocks()
 }
 
 #ifdef __SSE2__
+double *PairBagnold::records_for(int n)
+{
+  if (!packed || n > npacked) return nullptr;
+  return (double *) (((uintptr_t) packed + 63) & ~(uintptr_t) 63);
+}
+
 const double *PairBagnold::pack()
 {
   // each atom's (x, y, vx, vy) in one 32-byte record, so a neighbour's position and velocity are
   // two aligned 16-byte loads from one cache line (atom->x and atom->v are n x 3 rows, 24 bytes
-  // apart)
-  const int nall = atom->nlocal + atom->nghost;
+  // apart). The local atoms' records are fix bagnold/nve's where its position update of this
+  // step wrote them and nothing moved the atoms since: no list build on this step (exchange,
+  // sort and the periodic remap of x and v come with one), not a setup (a run's first force
+  // computation, after whatever changed x or v between runs)
+  const int nlocal = atom->nlocal, nall = nlocal + atom->nghost;
+  int first = 0;
+  if (local_step == update->ntimestep && !update->setupflag && neighbor->ago != 0 && nall <= npacked) {
+    first = nlocal;
+    records_used++;
+  }
+  local_step = -1;
   if (nall > npacked) {
     npacked = nall + nall / 8 + 64;
     memory->sfree(packed);
     packed = (double *) memory->smalloc(sizeof(double) * 4 * npacked + 64, "pair:packed");
   }
   double *const P = (double *) (((uintptr_t) packed + 63) & ~(uintptr_t) 63);  // 64-byte aligned
-  pack_records(nall, atom->x[0], atom->v[0], P);
+  pack_records(nall - first, atom->x[0] + 3 * first, atom->v[0] + 3 * first, P + 4 * first);
   return P;
 }
 

@@ -70,6 +70,17 @@ class PairBagnold : public PairBagnoldRef {
     double dsq[2], d[2], k[2];
   };
 
+  //! fix bagnold/nve's hand-off of the packed records: the buffer for the first n (local) atoms'
+  //! (x, y, vx, vy), or nullptr where the packed kernel has none that large (its size is set at
+  //! each pack, and the local atoms change only at a build)
+  double *records_for(int n);
+  //! the local atoms' records were written in this step's position update (fix bagnold/nve);
+  //! the force computation of the same step, without a list build, packs the ghosts only
+  void records_written(bigint step) { local_step = step; }
+  //! x or v changed after that (the final kick): pack every atom
+  void records_stale() { local_step = -1; }
+  bigint records_used;  //!< the force computations that took them
+
  protected:
   Param *param;
   int ntp1;     // ntypes + 1
@@ -78,6 +89,7 @@ class PairBagnold : public PairBagnoldRef {
   int *ibuf;    // ... their atoms j, the rows' atoms i and ends
   double *packed;  // the packed kernel's (x, y, vx, vy) records, local + ghost
   int npacked;     // ... how many fit
+  bigint local_step;  // the step whose position update wrote the local atoms' records (-1: none)
   Row *rows;       // the compact copy of the list at its last build
   Neighbour2 *nb;
   long nrows, maxrows, maxnb;
