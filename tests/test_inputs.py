@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -160,6 +161,14 @@ def test_a_speedup_measured_under_load_does_not_replace_a_quieter_one(monkeypatc
     assert calibration.busy(2)
     monkeypatch.setattr(calibration.os, "getloadavg", lambda: (0.1, 0.1, 0.1))
     assert not calibration.busy(2)
+    # after 40 s of its own 2 ranks the load average is 1.0 more on an idle 2-core machine:
+    # that is the measurement's own load, not another process's; 0.9 beyond it would be
+    monkeypatch.setattr(calibration.os, "getloadavg", lambda: (1.1, 0.5, 0.2))
+    own = calibration.own_load(2, 40.0)
+    assert own == pytest.approx(2 * (1 - math.exp(-40 / 60))) and calibration.busy(2)
+    assert not calibration.busy(2, own=own)
+    monkeypatch.setattr(calibration.os, "getloadavg", lambda: (2.0, 0.5, 0.2))
+    assert calibration.busy(2, own=own)
     assert "UNDER LOAD" in C.describe_scaling(loaded.mpi)
     assert C.MpiScaling.from_dict(loaded.mpi.as_dict()).loaded
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 import os
 import socket
 import subprocess
@@ -146,15 +147,22 @@ def calibrate(
     return resolved, entry, po
 
 
-def busy(ranks: int = 2) -> bool:
+def busy(ranks: int = 2, own: float = 0.0) -> bool:
     """Whether other processes leave fewer free cores than ``ranks`` (the 1-minute load
-    average against the cores, with half a core of slack for the machine's own noise): a
-    speed-up measured then is the load's, not MPI's."""
+    average less ``own``, what this process's own runs added to it, against the cores, with half
+    a core of slack for the machine's own noise): a speed-up measured then is the load's, not
+    MPI's."""
     try:
         load1 = os.getloadavg()[0]
     except OSError:
         return False
-    return (os.cpu_count() or 1) - load1 < ranks - 0.5
+    return (os.cpu_count() or 1) - (load1 - own) < ranks - 0.5
+
+
+def own_load(ranks: int, seconds: float) -> float:
+    """What ``ranks`` busy processes for the last ``seconds`` add to the 1-minute load average
+    (an exponential average with a 60 s time constant, from zero)."""
+    return ranks * (1.0 - math.exp(-max(seconds, 0.0) / 60.0))
 
 
 def keep_quieter(new: PairCost, old: PairCost | None) -> tuple[PairCost, str | None]:
@@ -182,7 +190,7 @@ def _load() -> str:
 def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, tmp) -> MpiScaling:
     """Per N the step time with 2 ranks (long against short run, as for one rank) and the
     extra launch cost of mpiexec; the scaling model fitted to them (cost model's docstring (campaign/costmodel.py))."""
-    load0, loaded = _load(), busy(2)
+    load0, loaded, start = _load(), busy(2), time.monotonic()
     t1, t2, launch, used = [], [], [], []
     keep = [k for k, N in enumerate(sizes) if N >= MPI_MIN_N] or [len(sizes) - 1]
     for N, r, o1 in ((sizes[k], thr[k], ovr[k]) for k in keep):
@@ -206,7 +214,10 @@ def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, 
         load=f"{load0} (before), {_load()} (after)",
         measured=time.strftime("%Y-%m-%dT%H:%M:%S"),
     )
-    return dataclasses.replace(scaling, loaded=loaded or busy(2))
+    # after: the load less what the 2-rank runs themselves added (on 2 cores they alone would
+    # count as load)
+    after = busy(2, own=own_load(2, time.monotonic() - start))
+    return dataclasses.replace(scaling, loaded=loaded or after)
 
 
 def _cal_params(N: int, steps: int, seed: int, dt: float = 0.1):
