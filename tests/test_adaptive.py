@@ -191,6 +191,33 @@ def test_the_next_rate_waits_for_a_step_running_in_another_sweep(base_store, tmp
     assert all(camp.run_file(n).exists() for n in names)
 
 
+def test_a_step_runs_its_chains_nearest_phi_J_first(tmp_path, monkeypatch):
+    """The loop sweeps a step (new or resumed) with its chains in order of |phi - phi_J|, each
+    chain's runs by descending rate, so a step cut short has its most informative points done;
+    the recorded plan keeps its order."""
+    runs = [{"phi": phi, "rate": r, "strain": 1.0, "seed": sd}
+            for phi in (0.838, 0.840, 0.843, 0.844, 0.846) for sd in (1, 2) for r in (1e-2, 1e-3)]  # fmt: skip
+    d = {"campaign": {"out": str(tmp_path / "s"), "N": 16}, "run": runs}
+    step_plan = plan.from_dict(d)
+    ordered = loop.nearest_first(step_plan, 0.8438)
+    firsts = [(ch[0].params.phi, ch[0].params.seed) for ch in ordered.chains()]
+    assert firsts == [(0.844, 1), (0.844, 2), (0.843, 1), (0.843, 2), (0.846, 1), (0.846, 2),
+                      (0.840, 1), (0.840, 2), (0.838, 1), (0.838, 2)]  # fmt: skip
+    assert all([e.params.rate for e in ch] == [1e-2, 1e-3] for ch in ordered.chains())
+    assert [e.phi for e in step_plan.runs][:2] == [0.838, 0.838]  # the recorded order
+    # the closed loop's resume sweeps each recorded step in this order
+    swept = []
+    monkeypatch.setattr(loop, "sweep", lambda pl, **kw: swept.append(pl))
+    camp = store.Campaign(tmp_path / "s")
+    camp.prepare()
+    camp.write_step(
+        {"rate": 1e-3, "fit": {"phi_J": 0.8438}, "proposal": {}, "plan": step_plan.as_dict()}
+    )
+    monkeypatch.setattr(loop, "_not_done", lambda camp, st: ["x"])  # then stop: a run not done
+    loop.closed_loop(plan.from_dict(d), loop.LoopLimits(1e-4), P.Settings(), stream=sys.stderr)
+    assert [e.phi for e in swept[1].runs] == [e.phi for e in ordered.runs]
+
+
 def test_pack_copies_runs_and_continues(base_store, tmp_path):
     out, planf = base_store
     from bagnoldwf.store import pack

@@ -6,6 +6,8 @@ This module composes: the store's table (table.table) and plan record, a fit
 chosen N) and the sweep itself. Each step's fit and proposal are recorded in the store (store.Campaign.write_step)
 before it runs, so a killed loop resumes: it first sweeps every recorded step again (finished runs
 are skipped, the interrupted one resumes from its checkpoint) and only then proposes a new rate.
+A step's chains are swept nearest its fit's phi_J first (nearest_first), so a step cut short by
+a chunk's end has its most informative points done.
 
 The next rate is the smallest rate in the store divided by the rate ladder's factor (the geometric
 mean ratio of the base plan's rates; sqrt(10) with one rate), rounded to 3 significant digits; a
@@ -153,7 +155,8 @@ def closed_loop(
     sweep(pl, **sweep_kw)
     steps = camp.steps()
     for st in steps:  # resume: every recorded step first
-        sweep(dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out), **sweep_kw)
+        recorded = dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out)
+        sweep(nearest_first(recorded, st["fit"]["phi_J"]), **sweep_kw)
     ladder = pl.rates or tuple(sorted({e.rate for e in pl.runs}, reverse=True))
     while True:
         open_ = _not_done(camp, steps[-1]) if steps else []
@@ -190,7 +193,16 @@ def closed_loop(
             f"{fit.source}: phi_J = {fit.phi_J:.5f} +- {fit.phi_J_err:.1g}",
             file=stream,
         )
-        sweep(step_plan, **sweep_kw)
+        sweep(nearest_first(step_plan, fit.phi_J), **sweep_kw)
+
+
+def nearest_first(step_plan: Plan, phi_J: float) -> Plan:
+    """The step's plan with its chains nearest phi_J first (by |phi - phi_J|, then phi and
+    seed; each chain's runs by descending rate). A sweep starts its chains in plan order, so a
+    step cut short (a chunk's end, the budget, the session) has done first the points that weigh
+    most in the fits and in the finite-size check; the recorded plan keeps its own order."""
+    runs = sorted(step_plan.runs, key=lambda e: (abs(e.phi - phi_J), e.phi, e.seed, -e.rate))
+    return dataclasses.replace(step_plan, runs=tuple(runs))
 
 
 def step_run_names(st: dict) -> set[str]:
