@@ -8,7 +8,7 @@ order of preference:
 2. the stored cost model of this machine (costmodel.py) where it has an entry for the pair path
    the runs use: per-run and per-process overheads, throughput per N, the MPI scaling;
 3. the median throughput of the runs already in the store (their ``atom_steps_per_second``);
-4. DEFAULT_ATOM_STEPS_PER_S, one core of this machine.
+4. DEFAULT_ATOM_STEPS_PER_S of the pair path, one core of this machine.
 
 Sources 1, 3 and 4 price a run as N * nsteps / rate, at one rank only.
 """
@@ -23,8 +23,11 @@ from .. import store
 from ..engine import plugin, runner
 from . import costmodel
 
-#: one core of this machine, stock deck, N ~ 1e3 (benchmarks/overhead.py)
-DEFAULT_ATOM_STEPS_PER_S = 7.0e6
+#: atom-steps per second of one core of this machine per pair path: the stock deck and the
+#: plugin's tuned deck at phi = 0.84, N = 1024-16384, rates 1e-4 and 1e-5 (benchmarks/
+#: throughput.py, 2026-12-22, the 2-core AMD EPYC of docs/formulations.md: 3.0-3.6 M and
+#: 26.7-34.5 M)
+DEFAULT_ATOM_STEPS_PER_S = {"harmonic": 3.2e6, "plugin": 3.0e7}
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,8 @@ def pricer(
     rate = measured_throughput(out) if out is not None and Path(out).exists() else None
     if rate is not None:
         return Pricer(pair, "measured in this store", atom_steps_per_s=rate)
-    return Pricer(pair, "default for one core", atom_steps_per_s=DEFAULT_ATOM_STEPS_PER_S)
+    path = runner.resolve_pair(pair)
+    return Pricer(path, "default for one core", atom_steps_per_s=DEFAULT_ATOM_STEPS_PER_S[path])
 
 
 def _stored(cost_model, pair: str, stream) -> tuple[costmodel.CostModel | None, str]:
