@@ -205,6 +205,9 @@ def test_a_step_runs_its_chains_nearest_phi_J_first(tmp_path, monkeypatch):
                       (0.840, 1), (0.840, 2), (0.838, 1), (0.838, 2)]  # fmt: skip
     assert all([e.params.rate for e in ch] == [1e-2, 1e-3] for ch in ordered.chains())
     assert [e.phi for e in step_plan.runs][:2] == [0.838, 0.838]  # the recorded order
+    # to the store's record the reordered plan is the same plan: it replaces it in the history
+    rec = plan.record(ordered, plan.record(step_plan, plan.record(plan.from_dict(d))))
+    assert rec["history"] == [] and rec["plan"] == ordered.as_dict()
     # the closed loop's resume sweeps each recorded step in this order
     swept = []
     monkeypatch.setattr(loop, "sweep", lambda pl, **kw: swept.append(pl))
@@ -271,8 +274,12 @@ def test_an_interrupted_pack_leaves_no_store_and_a_full_folder_is_refused(
         pack.pack(out, dst)
     assert not dst.exists() and list(tmp_path.iterdir()) == []
     monkeypatch.setattr(files, "write_run", real)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()  # a pid that is gone: its pack's sibling is a leftover
+    (tmp_path / f".packed.packing-{dead.pid}").mkdir()
     dst.mkdir()  # an empty folder is taken
     assert len(pack.pack(out, dst)) == n == len(store.Campaign(dst).run_files())
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["packed"]  # the leftover is gone
     with pytest.raises(FileExistsError, match=f"{dst}.*not an empty folder"):
         pack.pack(out, dst)
     (tmp_path / "afile").write_text("x")

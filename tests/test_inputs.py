@@ -161,14 +161,22 @@ def test_a_speedup_measured_under_load_does_not_replace_a_quieter_one(monkeypatc
     assert calibration.busy(2)
     monkeypatch.setattr(calibration.os, "getloadavg", lambda: (0.1, 0.1, 0.1))
     assert not calibration.busy(2)
-    # after 40 s of its own 2 ranks the load average is 1.0 more on an idle 2-core machine:
-    # that is the measurement's own load, not another process's; 0.9 beyond it would be
+    # 40 s of its own 2 ranks just now add 1.0 to the load average of an idle 2-core machine:
+    # that is the measurement's own load, not another process's; 0.9 beyond it would be. A
+    # 1-rank run that ended a minute ago adds exp(-1) - exp(-2) of a process.
     monkeypatch.setattr(calibration.os, "getloadavg", lambda: (1.1, 0.5, 0.2))
-    own = calibration.own_load(2, 40.0)
+    own = calibration.own_load(100.0, [(60.0, 100.0, 2)])
     assert own == pytest.approx(2 * (1 - math.exp(-40 / 60))) and calibration.busy(2)
     assert not calibration.busy(2, own=own)
     monkeypatch.setattr(calibration.os, "getloadavg", lambda: (2.0, 0.5, 0.2))
     assert calibration.busy(2, own=own)
+    runs = [(0.0, 30.0, 1), (30.0, 70.0, 2)]
+    assert calibration.own_load(130.0, runs) == pytest.approx(
+        math.exp(-100 / 60) - math.exp(-130 / 60) + 2 * (math.exp(-1) - math.exp(-100 / 60))
+    )
+    # a loaded scaling keeps an earlier quiet one only of the same build
+    other = C.PairCost(**{**quiet.__dict__, "build": "another"})
+    assert calibration.keep_quieter(loaded, other) == (loaded, None)
     assert "UNDER LOAD" in C.describe_scaling(loaded.mpi)
     assert C.MpiScaling.from_dict(loaded.mpi.as_dict()).loaded
 

@@ -249,14 +249,15 @@ def test_folded_kick_and_written_records_change_no_bit(
     output (ke every 7 steps) and by an end_of_step fix (fix print every 13 steps) as with each
     kick in its own loop and the pair packing every atom (BAGNOLDWF_NO_FOLD=1,
     BAGNOLDWF_NO_RECORDS=1); most kicks fold, and the packed kernel takes the records on most
-    steps (the others build the list)."""
+    steps (the others build the list). Then a run cut short by the timer after a folded step
+    (its post_run does the kick left over) ends in the same state."""
     from lammps import lammps
 
     cfg = dense_config
     p = Params(N=cfg.N, phi=0.84, rate=1e-2, strain=0.3, sample_strain=1e-2)
     (tmp_path / "start.data").write_text(write_data(cfg))
     start = deck.DataStart(str(tmp_path / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
-    out = {}
+    out, cut = {}, {}
     for on in ("1", "0"):
         monkeypatch.setenv("BAGNOLDWF_NO_FOLD", "0" if on == "1" else "1")
         monkeypatch.setenv("BAGNOLDWF_NO_RECORDS", "0" if on == "1" else "1")
@@ -277,6 +278,11 @@ def test_folded_kick_and_written_records_change_no_bit(
             counts = [lmp.extract_fix("integrate", 0, 1, k) for k in (0, 1)]
             out[on] = (snap["x"], snap["v"], (tmp_path / f"on{on}.txt").read_text(),
                        reads.read_text(), counts)  # fmt: skip
+            # the timer stops the next run after its 11th step (step 311: no thermo, print or
+            # sample there, so its kick was left to a step that never comes)
+            lmp.commands_string("timer timeout 0.000001 every 11\nrun 100\ntimer timeout off")
+            assert lmp.get_thermo("step") == p.nsteps + 11
+            cut[on] = runner.snapshot(lmp), lmp.extract_fix("integrate", 0, 1, 0) - counts[0]
         finally:
             lmp.close()
         log = (tmp_path / f"log{on}").read_text().splitlines()
@@ -290,6 +296,37 @@ def test_folded_kick_and_written_records_change_no_bit(
         assert na[1] > p.nsteps // 2
     else:
         assert na[1] == 0
+    (ca, fa), (cb, fb) = cut["1"], cut["0"]
+    steps = range(p.nsteps + 1, p.nsteps + 12)  # thermo (7), print (13), samples (10) read v
+    assert fa == sum(1 for k in steps if k % 7 and k % 13 and k % 10) and fb == 0
+    assert np.array_equal(ca["x"], cb["x"]) and np.array_equal(ca["v"], cb["v"])
+
+
+def test_no_records_under_another_fix_that_moves_atoms(tmp_path, dense_config, lib, monkeypatch):
+    """A fix that may move atoms after fix bagnold/nve's update (here fix recenter, another
+    initial_integrate) turns the written records off: the pair packs every atom, and the run is
+    the one without records."""
+    from lammps import lammps
+
+    cfg = dense_config
+    p = Params(N=cfg.N, phi=0.84, rate=1e-2, strain=0.1, sample_strain=1e-2)
+    (tmp_path / "start.data").write_text(write_data(cfg))
+    start = deck.DataStart(str(tmp_path / "start.data"), cfg.Lx, cfg.Ly, cfg.xy, cfg.strain)
+    out = {}
+    for on in ("1", "0"):
+        monkeypatch.setenv("BAGNOLDWF_NO_RECORDS", "0" if on == "1" else "1")
+        text = _plugin_deck(tmp_path, lib, p, start, f"mv{on}")
+        i = text.index("\nrun ") + 1
+        lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
+        try:
+            lmp.commands_string(text[:i] + "fix rc all recenter INIT INIT NULL\n" + text[i:])
+            snap = runner.snapshot(lmp)
+            out[on] = snap["x"], snap["v"], lmp.extract_fix("integrate", 0, 1, 1)
+        finally:
+            lmp.close()
+    (xa, va, na), (xb, vb, nb) = out["1"], out["0"]
+    assert na == nb == 0
+    assert np.array_equal(xa, xb) and np.array_equal(va, vb)
 
 
 def test_tuned_path_relaxes_a_random_start_as_the_previous_path(tmp_path, lib):

@@ -7,7 +7,9 @@ chosen N) and the sweep itself. Each step's fit and proposal are recorded in the
 before it runs, so a killed loop resumes: it first sweeps every recorded step again (finished runs
 are skipped, the interrupted one resumes from its checkpoint) and only then proposes a new rate.
 A step's chains are swept nearest its fit's phi_J first (nearest_first), so a step cut short by
-a chunk's end has its most informative points done.
+a chunk's end has its most informative points done (on a pool, serially or on Dask, which start
+chains in plan order; with ``--cores`` or ``--ranks auto`` the list scheduler starts the longest
+remaining chain first instead).
 
 The next rate is the smallest rate in the store divided by the rate ladder's factor (the geometric
 mean ratio of the base plan's rates; sqrt(10) with one rate), rounded to 3 significant digits; a
@@ -198,10 +200,11 @@ def closed_loop(
 
 def nearest_first(step_plan: Plan, phi_J: float) -> Plan:
     """The step's plan with its chains nearest phi_J first (by |phi - phi_J|, then phi and
-    seed; each chain's runs by descending rate). A sweep starts its chains in plan order, so a
-    step cut short (a chunk's end, the budget, the session) has done first the points that weigh
-    most in the fits and in the finite-size check; the recorded plan keeps its own order."""
-    runs = sorted(step_plan.runs, key=lambda e: (abs(e.phi - phi_J), e.phi, e.seed, -e.rate))
+    seed; plan.entry_chains puts each chain's runs in descending rate). A sweep on a pool starts
+    its chains in plan order, so a step cut short (a chunk's end, the budget, the session) has
+    done first the points that weigh most in the fits and in the finite-size check; the
+    recorded plan keeps its own order."""
+    runs = sorted(step_plan.runs, key=lambda e: (abs(e.phi - phi_J), e.phi, e.seed))
     return dataclasses.replace(step_plan, runs=tuple(runs))
 
 

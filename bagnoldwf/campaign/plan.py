@@ -39,6 +39,7 @@ TOML writer and the campaign record are one concept, the plan on disk.)
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 import tomllib
@@ -452,8 +453,17 @@ def record(plan: Plan, previous: dict | None = None) -> dict:
     history = []
     if previous is not None:
         history = [p.as_dict() for p in plans_of(previous)]
-    history = [h for h in history if h != plan.as_dict()]
+    now = _same_runs(plan.as_dict())
+    history = [h for h in history if _same_runs(h) != now]
     return {"plan": plan.as_dict(), "format": RECORD_FORMAT, "history": history}
+
+
+def _same_runs(d: dict) -> dict:
+    """A plan's dict with its explicit runs in one canonical order: two plans that differ only
+    in the order of their runs (loop.nearest_first) are the same plan to the record."""
+    if "run" not in d:
+        return d
+    return {**d, "run": sorted(d["run"], key=lambda e: json.dumps(e, sort_keys=True))}
 
 
 def plans_of(rec: dict) -> list[Plan]:

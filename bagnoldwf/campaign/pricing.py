@@ -26,8 +26,9 @@ from . import costmodel
 #: atom-steps per second of one core of this machine per pair path: the stock deck and the
 #: plugin's tuned deck at phi = 0.84, N = 1024-16384, rates 1e-4 and 1e-5 (benchmarks/
 #: throughput.py, 2026-12-22, the 2-core AMD EPYC of docs/formulations.md: 3.0-3.6 M and
-#: 26.7-34.5 M)
-DEFAULT_ATOM_STEPS_PER_S = {"harmonic": 3.2e6, "plugin": 3.0e7}
+#: 26.7-34.5 M); "auto" is priced as the plugin (the default where a compiler is), without
+#: building it, so the default is the same on every machine
+DEFAULT_ATOM_STEPS_PER_S = {"harmonic": 3.2e6, "plugin": 3.0e7, "auto": 3.0e7}
 
 
 @dataclass(frozen=True)
@@ -117,8 +118,7 @@ def pricer(
     rate = measured_throughput(out) if out is not None and Path(out).exists() else None
     if rate is not None:
         return Pricer(pair, "measured in this store", atom_steps_per_s=rate)
-    path = runner.resolve_pair(pair)
-    return Pricer(path, "default for one core", atom_steps_per_s=DEFAULT_ATOM_STEPS_PER_S[path])
+    return Pricer(pair, "default for one core", atom_steps_per_s=DEFAULT_ATOM_STEPS_PER_S[pair])
 
 
 def _stored(cost_model, pair: str, stream) -> tuple[costmodel.CostModel | None, str]:

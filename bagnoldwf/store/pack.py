@@ -105,8 +105,11 @@ def pack(src, dst, thin: float | None = None, stream=None, end_states: str = "al
             "store; remove it or name another folder"
         )
     dst.parent.mkdir(parents=True, exist_ok=True)
+    for old in dst.parent.glob(f".{dst.name}.packing-*"):  # left by a killed pack
+        pid = old.name.rsplit("-", 1)[-1]
+        if pid.isdigit() and (int(pid) == os.getpid() or not _alive(int(pid))):
+            shutil.rmtree(old, ignore_errors=True)
     tmp = dst.parent / f".{dst.name}.packing-{os.getpid()}"
-    shutil.rmtree(tmp, ignore_errors=True)  # a leftover of this pid's earlier, killed pack
     try:
         out = _copy(a, Campaign(tmp), thin, end_states)
         if dst.exists():
@@ -116,6 +119,16 @@ def pack(src, dst, thin: float | None = None, stream=None, end_states: str = "al
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 def _copy(a: Campaign, b: Campaign, thin: float | None, end_states: str) -> list[dict]:

@@ -159,17 +159,31 @@ def busy(ranks: int = 2, own: float = 0.0) -> bool:
     return (os.cpu_count() or 1) - (load1 - own) < ranks - 0.5
 
 
-def own_load(ranks: int, seconds: float) -> float:
-    """What ``ranks`` busy processes for the last ``seconds`` add to the 1-minute load average
-    (an exponential average with a 60 s time constant, from zero)."""
-    return ranks * (1.0 - math.exp(-max(seconds, 0.0) / 60.0))
+#: (start, end, processes) of this process's own timed runs (monotonic clock), for own_load
+_OWN_RUNS: list[tuple[float, float, int]] = []
+
+
+def own_load(now: float | None = None, runs=None) -> float:
+    """What this process's own timed runs (``runs``, default every one so far: 1 process at 1
+    rank, R at R ranks) add to the 1-minute load average at ``now``: the load average is an
+    exponential average of the runnable processes with a 60 s time constant, so a run of k
+    processes from t0 to t1 adds k (exp(-(now - t1)/60) - exp(-(now - t0)/60))."""
+    now = time.monotonic() if now is None else now
+    runs = _OWN_RUNS if runs is None else runs
+    tau = 60.0
+    return sum(
+        k * (math.exp(-max(now - t1, 0.0) / tau) - math.exp(-max(now - t0, 0.0) / tau))
+        for t0, t1, k in runs
+    )
 
 
 def keep_quieter(new: PairCost, old: PairCost | None) -> tuple[PairCost, str | None]:
     """The entry to store: ``new``, except that a 2-rank scaling measured under load does not
-    replace an earlier one measured without (then the earlier scaling is kept, and a note says
-    so)."""
+    replace an earlier one of the same build measured without (then the earlier scaling is
+    kept, and a note says so)."""
     if new.mpi is None or not new.mpi.loaded or old is None or old.mpi is None or old.mpi.loaded:
+        return new, None
+    if old.build != new.build:  # another kernel's scaling is not this one's
         return new, None
     note = (
         f"the 2-rank speed-up measured now ({new.mpi.load}) was under load: kept the quieter "
@@ -190,7 +204,9 @@ def _load() -> str:
 def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, tmp) -> MpiScaling:
     """Per N the step time with 2 ranks (long against short run, as for one rank) and the
     extra launch cost of mpiexec; the scaling model fitted to them (cost model's docstring (campaign/costmodel.py))."""
-    load0, loaded, start = _load(), busy(2), time.monotonic()
+    # before and after: the load less what this calibration's own runs added to it (its 1-rank
+    # runs just before, its 2-rank runs: on 2 cores they alone would count as load)
+    load0, loaded = _load(), busy(2, own=own_load())
     t1, t2, launch, used = [], [], [], []
     keep = [k for k, N in enumerate(sizes) if N >= MPI_MIN_N] or [len(sizes) - 1]
     for N, r, o1 in ((sizes[k], thr[k], ovr[k]) for k in keep):
@@ -214,10 +230,7 @@ def _measure_mpi(sizes, thr, ovr, atom_steps, short_steps, seed, repeats, pair, 
         load=f"{load0} (before), {_load()} (after)",
         measured=time.strftime("%Y-%m-%dT%H:%M:%S"),
     )
-    # after: the load less what the 2-rank runs themselves added (on 2 cores they alone would
-    # count as load)
-    after = busy(2, own=own_load(2, time.monotonic() - start))
-    return dataclasses.replace(scaling, loaded=loaded or after)
+    return dataclasses.replace(scaling, loaded=loaded or busy(2, own=own_load()))
 
 
 def _cal_params(N: int, steps: int, seed: int, dt: float = 0.1):
@@ -229,8 +242,11 @@ def _cal_params(N: int, steps: int, seed: int, dt: float = 0.1):
 
 def _timed(p, pair: str, tmp, start=None, ranks: int = 1):
     """(wall seconds, Result) of one run as a sweep worker runs it, its run file written."""
-    t0 = time.perf_counter()
-    res = runner.run(p, start, pair=pair, ranks=ranks)
+    t0, m0 = time.perf_counter(), time.monotonic()
+    try:
+        res = runner.run(p, start, pair=pair, ranks=ranks)
+    finally:
+        _OWN_RUNS.append((m0, time.monotonic(), ranks))
     store.write_result(Path(tmp) / f"{p.name}.h5", res)
     return time.perf_counter() - t0, res
 

@@ -216,7 +216,7 @@ int FixBagnoldNVE::setmask()
 
 void FixBagnoldNVE::init()
 {
-  deferred = 0;  // a run that ended without its last step (an error) leaves nothing deferred
+  deferred = 0;  // post_run() did a deferred kick; an error that ended a run leaves none to do
   // the fixes whose end_of_step may read v (every one but fix deform, which changes the box
   // only: with remap v the velocities change in Domain::pbc, at a build, after the next kick)
   readers.clear();
@@ -224,11 +224,14 @@ void FixBagnoldNVE::init()
   for (int i = 0; i < modify->nfix; i++) {
     if ((modify->fmask[i] & END_OF_STEP) && strcmp(modify->fix[i]->style, "deform") != 0)
       readers.push_back(modify->fix[i]);
-    if (modify->fmask[i] & (POST_INTEGRATE | PRE_FORCE)) movers++;
+    if ((modify->fmask[i] & (POST_INTEGRATE | PRE_FORCE)) ||
+        ((modify->fmask[i] & INITIAL_INTEGRATE) && modify->fix[i] != this))
+      movers++;
   }
   // pair bagnold's packed records of the local atoms, written here: where pair bagnold is the
-  // pair style and no fix moves atoms between this update and the forces (post_integrate,
-  // pre_force; pre_exchange and pre_neighbor come with a build, where the pair packs all)
+  // pair style and no other fix may move atoms between this update and the forces (another
+  // time integrator, post_integrate, pre_force; pre_exchange and pre_neighbor come with a build,
+  // where the pair packs all)
   records = nullptr;
   if (records_ok && movers == 0 && force->pair && strcmp(force->pair_style, "bagnold") == 0)
     records = dynamic_cast<PairBagnold *>(force->pair);
@@ -300,7 +303,20 @@ double FixBagnoldNVE::compute_scalar()
 double FixBagnoldNVE::compute_vector(int i)
 {
   if (i == 0) return static_cast<double>(nfolded);
-  return records ? static_cast<double>(records->records_used) : 0.0;
+  // the pair of the last init(), if it is still the pair style (a pair_style command between
+  // runs replaces it)
+  const bool live = records && force->pair == static_cast<Pair *>(records);
+  return live ? static_cast<double>(records->records_used) : 0.0;
+}
+
+void FixBagnoldNVE::post_run()
+{
+  // a run that stopped before its last step (timer timeout) after a step whose final kick was
+  // left to the next: do it now, with that step's forces (Verlet::cleanup, before anything
+  // changes f), so v is whole after every run
+  if (!deferred) return;
+  deferred = 0;
+  if (atom->nlocal) kick(atom->nlocal, atom->v[0], atom->f[0], dtfm);
 }
 
 void FixBagnoldNVE::initial_integrate(int /*vflag*/)

@@ -37,12 +37,16 @@
    The final kick of a step on which nothing reads v before the next step (not the run's last
    step, no output, no end_of_step fix due but fix deform's) is done by the next step's first
    loop, before its own kick: v += dtfm f twice with the same f, in the same order, so the bits
-   of two loops with one pass over x, v and f. BAGNOLDWF_NO_FOLD=1 in the environment turns this
+   of two loops with one pass over x, v and f. A run that stops early (timer timeout) does the
+   kick left over in post_run(). fix deform is taken not to read v: with variable-style
+   parameters whose variables read velocities (ke, temp, a pressure with its kinetic part) set
+   BAGNOLDWF_NO_FOLD=1. BAGNOLDWF_NO_FOLD=1 in the environment turns this
    off (kick in final_integrate on every step), for benchmarks. f_ID is the number of builds the
    fix asked for, f_ID[1] the number of final kicks folded, f_ID[2] the force computations that
-   took the local records written here (below).
+   took the local records written here (below), on this rank (MPI rank 0's count in thermo).
 
-   Under pair bagnold (and no fix that moves atoms between the position update and the forces)
+   Under pair bagnold (and no other fix that may move atoms between the position update and the
+   forces: another time integrator, post_integrate, pre_force)
    the position update also writes each local atom's packed record (x, y, vx, vy) of the pair's
    packed kernel, which then copies only the ghosts' on that step unless the list is built
    (pair_bagnold.h: records_for); BAGNOLDWF_NO_RECORDS=1 turns this off, for benchmarks. */
@@ -76,6 +80,7 @@ class FixBagnoldNVE : public Fix {
   void post_neighbor() override;
   double compute_scalar() override;
   double compute_vector(int) override;
+  void post_run() override;
 
  private:
   void fill_dtfm();

@@ -298,12 +298,14 @@ template <int HERTZ, int NEWTON> void PairBagnold::eval_blocks()
   flush();
 }
 
-#ifdef __SSE2__
 double *PairBagnold::records_for(int n)
 {
+  // (a build without SSE2 has no packed kernel: packed stays null, so never any records)
   if (!packed || n > npacked) return nullptr;
   return (double *) (((uintptr_t) packed + 63) & ~(uintptr_t) 63);
 }
+
+#ifdef __SSE2__
 
 const double *PairBagnold::pack()
 {
