@@ -221,6 +221,49 @@ def test_a_step_runs_its_chains_nearest_phi_J_first(tmp_path, monkeypatch):
     assert [e.phi for e in swept[1].runs] == [e.phi for e in ordered.runs]
 
 
+def test_a_resumed_step_is_cut_to_the_budget_left_farthest_from_phi_J_first(tmp_path, monkeypatch):
+    """A step recorded before is swept again on resume; with --budget-cpu its chains are taken
+    nearest phi_J first while the price of their runs not done fits the budget left, a chain
+    already done costs nothing and stays, and the loop stops saying which chains were cut."""
+    from bagnoldwf.campaign.pricing import Pricer
+
+    runs = [{"phi": phi, "rate": r, "strain": 1.0, "seed": 1}
+            for phi in (0.838, 0.843, 0.844, 0.846) for r in (1e-2, 1e-3)]  # fmt: skip
+    d = {"campaign": {"out": str(tmp_path / "s"), "N": 16}, "run": runs}
+    step_plan = loop.nearest_first(plan.from_dict(d), 0.8438)  # 0.844, 0.843, 0.846, 0.838
+    price = Pricer("harmonic", "given", atom_steps_per_s=1e6)
+    chains = step_plan.chains()
+    costs = [sum(price.run(s) for s in ch) for ch in chains]
+    done = {s.params.name for s in chains[3]}  # the farthest chain is done already
+
+    class Camp:
+        def status(self, name):
+            return {"state": "done" if name in done else "pending"}
+
+    left = costs[0] + costs[1] + 0.5 * costs[2]
+    cut, dropped = loop.within_budget(step_plan, Camp(), left, price)
+    assert dropped == [(0.846, 1)]
+    assert [e.phi for e in cut.runs] == [0.844, 0.844, 0.843, 0.843, 0.838, 0.838]
+    everything, none = loop.within_budget(step_plan, Camp(), sum(costs), price)
+    assert none == [] and everything.runs == step_plan.runs
+    _, all_ = loop.within_budget(step_plan, Camp(), -1.0, price)  # spent: only the done one kept
+    assert all_ == [(0.844, 1), (0.843, 1), (0.846, 1)]
+    # the loop's resume: the cut plan is swept and the loop stops, naming the budget
+    swept = []
+    monkeypatch.setattr(loop, "sweep", lambda pl, **kw: swept.append(pl))
+    monkeypatch.setattr(loop, "pricer", lambda pair, out: price)
+    monkeypatch.setattr(loop, "_spent", lambda out: 1000.0)
+    camp = store.Campaign(tmp_path / "s")
+    camp.prepare()
+    camp.write_step(
+        {"rate": 1e-3, "fit": {"phi_J": 0.8438}, "proposal": {}, "plan": step_plan.as_dict()}
+    )
+    limits = loop.LoopLimits(1e-4, budget_cpu=1000.0 + costs[0] + 0.5 * costs[1])
+    steps = loop.closed_loop(plan.from_dict(d), limits, P.Settings(), stream=sys.stderr)
+    assert [e.phi for e in swept[1].runs] == [0.844, 0.844]
+    assert "CPU budget" in steps[-1]["stop"] and "0.843/1" in steps[-1]["stop"]
+
+
 def test_pack_copies_runs_and_continues(base_store, tmp_path):
     out, planf = base_store
     from bagnoldwf.store import pack

@@ -18,7 +18,9 @@ A step whose runs are not all done after its sweep (running in another sweep on 
 failed, or blocked) stops the loop, saying which: the next rate is proposed only from a finished
 step. The loop stops at the first of: that, the next rate below the floor, the CPU budget spent (the CPU of
 every run in the store, so a resumed loop counts what it spent before), phi_J's error at or below
-the target, or a proposal with no runs.
+the target, or a proposal with no runs. A new step's proposal is cut to the budget left by the
+planner; a recorded step resumed is cut to it by within_budget (its chains farthest from phi_J
+left out first), and a step so cut ends the loop.
 """
 
 from __future__ import annotations
@@ -156,9 +158,22 @@ def closed_loop(
     camp = store.Campaign(pl.out)
     sweep(pl, **sweep_kw)
     steps = camp.steps()
+    cut = None
     for st in steps:  # resume: every recorded step first
         recorded = dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out)
-        sweep(nearest_first(recorded, st["fit"]["phi_J"]), **sweep_kw)
+        recorded = nearest_first(recorded, st["fit"]["phi_J"])
+        if limits.budget_cpu is not None:
+            left = limits.budget_cpu - _spent(pl.out)
+            recorded, dropped = within_budget(recorded, camp, left, pricer(pl.options.pair, pl.out))
+            if dropped:
+                phis = ", ".join(f"{phi:g}/{seed}" for phi, seed in dropped)
+                cut = (f"CPU budget: the step at rate {st['rate']:g} was cut to the {left:.0f} "
+                       f"CPU s left ({len(dropped)} chains not run, phi/seed {phis})")  # fmt: skip
+                print(f"closed loop: {cut}", file=stream)
+        sweep(recorded, **sweep_kw)
+    if cut is not None:
+        print(f"closed loop: stop: {cut}", file=stream)
+        return [*steps, {"stop": cut}]
     ladder = pl.rates or tuple(sorted({e.rate for e in pl.runs}, reverse=True))
     while True:
         open_ = _not_done(camp, steps[-1]) if steps else []
@@ -206,6 +221,26 @@ def nearest_first(step_plan: Plan, phi_J: float) -> Plan:
     recorded plan keeps its own order."""
     runs = sorted(step_plan.runs, key=lambda e: (abs(e.phi - phi_J), e.phi, e.seed))
     return dataclasses.replace(step_plan, runs=tuple(runs))
+
+
+def within_budget(step_plan: Plan, camp: store.Campaign, left: float, price) -> tuple[Plan, list]:
+    """A recorded step's plan cut to the CPU seconds ``left``: its chains in plan order (nearest
+    phi_J first, nearest_first) while the price of their runs not yet done (``price``, a
+    pricing.Pricer) fits; from the first chain that does not fit, every chain with a run not done
+    is left out. Returns (the plan, the (phi, seed) of the chains left out). A new step's
+    proposal is cut by the planner (propose.Settings.budget_cpu); this cuts a step recorded
+    before, resumed by a loop whose budget has been spent on it since."""
+    kept, dropped, total = set(), [], 0.0
+    for ch in step_plan.chains():
+        key = (ch[0].params.phi, ch[0].params.seed)
+        cost = sum(price.run(s) for s in ch if camp.status(s.params.name)["state"] != "done")
+        if cost > 0 and (dropped or total + cost > left):
+            dropped.append(key)
+            continue
+        total += cost
+        kept.add(key)
+    runs = tuple(e for e in step_plan.runs if (e.phi, e.seed) in kept)
+    return dataclasses.replace(step_plan, runs=runs), dropped
 
 
 def step_run_names(st: dict) -> set[str]:
