@@ -410,6 +410,7 @@ def test_facts_count_the_store_and_the_loop_step_against_its_uniform_grid(base_s
     files = store.Campaign(out).run_files()
     assert got["runs"] == len(files) == len(campaign_table.table(out))
     assert got["cpu_s"] >= got["cpu_s_recorded"] > 0
+    assert loop._spent(out) == pytest.approx(got["cpu_s"])  # the budget counts what facts does
     assert sum(g["runs"] for g in got["by_seed"]) == got["runs"] and len(got["by_seed"]) == 2
     (step,) = got["loop_steps"]
     prop = store.Campaign(out).steps()[0]["proposal"]

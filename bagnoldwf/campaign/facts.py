@@ -31,7 +31,6 @@ Pure reading: nothing in the store changes.
 
 from __future__ import annotations
 
-import json
 import math
 import statistics
 from pathlib import Path
@@ -53,15 +52,12 @@ def _finished(out) -> list[dict]:
     rows = []
     for h5 in store.Campaign(out).run_files():
         try:
-            a, p = store.read_attrs(h5), store.read_params(h5)
+            p = store.read_params(h5)
+            cpu, recorded = store.run_cpu_seconds(h5)
         except store.StoreError:
             continue
-        cpu = float(a.get("cpu_seconds") or 0.0)
-        cpu = cpu if math.isfinite(cpu) else 0.0
-        resumes = json.loads(a.get("resumed_at_steps") or "[]")
-        leg = p.nsteps - (resumes[-1] if resumes else 0)
         rows.append({"name": h5.stem, "N": p.N, "phi": p.phi, "rate": p.rate, "seed": p.seed,
-                     "cpu_s": cpu * p.nsteps / leg if leg > 0 else cpu, "cpu_s_recorded": cpu})  # fmt: skip
+                     "cpu_s": cpu, "cpu_s_recorded": recorded})  # fmt: skip
     return rows
 
 

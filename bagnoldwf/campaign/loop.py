@@ -140,10 +140,12 @@ def next_rate(pl_rates, store_rates, floor: float | None = None) -> float:
 
 
 def _spent(out) -> float:
+    """The CPU seconds of every finished run of the store (store.run_cpu_seconds: a resumed
+    run's whole, as ``bagnoldwf facts`` counts it)."""
     total = 0.0
     for h5 in store.Campaign(out).run_files():
         try:
-            total += float(store.read_attrs(h5).get("cpu_seconds") or 0.0)
+            total += store.run_cpu_seconds(h5)[0]
         except store.StoreError:
             continue
     return total

@@ -20,6 +20,7 @@ from .files import (
     read_params,
     read_series,
     read_summary,
+    run_cpu_seconds,
     write_result,
     write_run,
 )
@@ -38,6 +39,7 @@ __all__ = [
     "read_params",
     "read_series",
     "read_summary",
+    "run_cpu_seconds",
     "write_result",
     "write_run",
 ]

@@ -20,6 +20,7 @@ A packed store may leave out the end state of a run whose chain continued at a s
 from __future__ import annotations
 
 import json
+import math
 import os
 import stat
 import tempfile
@@ -268,6 +269,18 @@ def read_summary(path: str | Path) -> dict:
 def read_attrs(path: str | Path) -> dict:
     with _open(path) as f:
         return {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
+
+
+def run_cpu_seconds(path: str | Path) -> tuple[float, float]:
+    """(the whole run's CPU seconds, the CPU recorded) of a run file. The file records the CPU
+    of its last leg only (``cpu_seconds``); a resumed run's whole is that leg's scaled by the
+    run's steps over the leg's (``resumed_at_steps``). A missing or non-finite record is 0."""
+    a, p = read_attrs(path), read_params(path)
+    cpu = float(a.get("cpu_seconds") or 0.0)
+    cpu = cpu if math.isfinite(cpu) else 0.0
+    resumes = json.loads(a.get("resumed_at_steps") or "[]")
+    leg = p.nsteps - (resumes[-1] if resumes else 0)
+    return (cpu * p.nsteps / leg if leg > 0 else cpu), cpu
 
 
 def read_deck(path: str | Path) -> str:
