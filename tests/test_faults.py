@@ -1,5 +1,6 @@
 """Faults end with a clear message and a non-zero exit; earlier results are untouched."""
 
+import os
 import resource
 import signal
 import subprocess
@@ -79,6 +80,24 @@ def test_signal_during_a_run_then_resume(earlier, sig, code):
     assert len(new) == 1
     assert store.read_attrs(new[0])["resumed_at_steps"] != "[]"
     new[0].unlink()
+
+
+def test_a_second_sigterm_during_the_shutdown_is_ignored():
+    """`timeout` and batch systems send SIGTERM to the command and then to its process group: a
+    second signal raised inside the shutdown of the first (seen on a sweep: its message
+    interrupted by a traceback) must be ignored."""
+    from bagnoldwf import cli
+
+    old = signal.signal(signal.SIGTERM, cli._terminated)
+    try:
+        with pytest.raises(cli.Terminated):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler runs before this ends
+        os.kill(os.getpid(), signal.SIGTERM)  # the group's copy: ignored, nothing raised
+        time.sleep(0.05)
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def test_full_disk_is_an_error_not_data(earlier, tmp_path):

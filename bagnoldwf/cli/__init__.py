@@ -32,6 +32,9 @@ class Terminated(KeyboardInterrupt):
 
 
 def _terminated(signum, frame):
+    # once: `timeout` (and a batch system) signal the process and then its group, and a second
+    # SIGTERM raised inside the handler of the first would end the shutdown with a traceback
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise Terminated()
 
 
