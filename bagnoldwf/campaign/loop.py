@@ -160,19 +160,7 @@ def closed_loop(
     camp = store.Campaign(pl.out)
     sweep(pl, **sweep_kw)
     steps = camp.steps()
-    cut = None
-    for st in steps:  # resume: every recorded step first
-        recorded = dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out)
-        recorded = nearest_first(recorded, st["fit"]["phi_J"])
-        if limits.budget_cpu is not None:
-            left = limits.budget_cpu - _spent(pl.out)
-            recorded, dropped = within_budget(recorded, camp, left, pricer(pl.options.pair, pl.out))
-            if dropped:
-                phis = ", ".join(f"{phi:g}/{seed}" for phi, seed in dropped)
-                cut = (f"CPU budget: the step at rate {st['rate']:g} was cut to the {left:.0f} "
-                       f"CPU s left ({len(dropped)} chains not run, phi/seed {phis})")  # fmt: skip
-                print(f"closed loop: {cut}", file=stream)
-        sweep(recorded, **sweep_kw)
+    cut = _resume(steps, pl, limits, camp, stream, sweep_kw)  # every recorded step first
     if cut is not None:
         print(f"closed loop: stop: {cut}", file=stream)
         return [*steps, {"stop": cut}]
@@ -213,6 +201,25 @@ def closed_loop(
             file=stream,
         )
         sweep(nearest_first(step_plan, fit.phi_J), **sweep_kw)
+
+
+def _resume(steps, pl: Plan, limits: LoopLimits, camp, stream, sweep_kw) -> str | None:
+    """Sweep every recorded step again (nearest phi_J first; with a budget, cut to what is left:
+    within_budget). Returns why a step was cut, or None."""
+    cut = None
+    for st in steps:
+        recorded = dataclasses.replace(plan_.from_dict(st["plan"]), out=pl.out)
+        recorded = nearest_first(recorded, st["fit"]["phi_J"])
+        if limits.budget_cpu is not None:
+            left = limits.budget_cpu - _spent(pl.out)
+            recorded, dropped = within_budget(recorded, camp, left, pricer(pl.options.pair, pl.out))
+            if dropped:
+                phis = ", ".join(f"{phi:g}/{seed}" for phi, seed in dropped)
+                cut = (f"CPU budget: the step at rate {st['rate']:g} was cut to the {left:.0f} "
+                       f"CPU s left ({len(dropped)} chains not run, phi/seed {phis})")  # fmt: skip
+                print(f"closed loop: {cut}", file=stream)
+        sweep(recorded, **sweep_kw)
+    return cut
 
 
 def nearest_first(step_plan: Plan, phi_J: float) -> Plan:
