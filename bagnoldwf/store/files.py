@@ -181,7 +181,12 @@ def _open(path: str | Path) -> h5py.File:
 
 def read_params(path: str | Path) -> Params:
     with _open(path) as f:
-        d = {k[len("param_") :]: f.attrs[k] for k in f.attrs if k.startswith("param_")}
+        return _params(f.attrs, path)
+
+
+def _params(attrs, path: str | Path) -> Params:
+    """The Params of a run file's attributes (its ``param_*`` keys)."""
+    d = {k[len("param_") :]: attrs[k] for k in attrs if k.startswith("param_")}
     try:
         return Params.from_dict(d)
     except (TypeError, ValueError) as e:
@@ -275,7 +280,8 @@ def run_cpu_seconds(path: str | Path) -> tuple[float, float]:
     """(the whole run's CPU seconds, the CPU recorded) of a run file. The file records the CPU
     of its last leg only (``cpu_seconds``); a resumed run's whole is that leg's scaled by the
     run's steps over the leg's (``resumed_at_steps``). A missing or non-finite record is 0."""
-    a, p = read_attrs(path), read_params(path)
+    a = read_attrs(path)  # one open: the params are among the attributes
+    p = _params(a, path)
     cpu = float(a.get("cpu_seconds") or 0.0)
     cpu = cpu if math.isfinite(cpu) else 0.0
     resumes = json.loads(a.get("resumed_at_steps") or "[]")
