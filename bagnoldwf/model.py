@@ -18,6 +18,7 @@ K_E = 1.0  #: elastic stiffness k_e (the energy unit)
 M_SMALL = 1.0  #: small-disk mass m_s (the mass unit)
 N_MIN = 16  #: below this the periodic box is smaller than a few particle diameters
 SEED_MAX = 2**31 - 1  #: LAMMPS seeds are positive 32-bit integers
+PART_MAX = 99  #: the parts one state point's run may be continued in (Params.part)
 DT_ADVISED = 0.25  #: above this the CLI warns (accuracy, numerical heating in dense packings)
 #: LAMMPS takes the step count of one `run` and every N of a fix as 32-bit integers: a deck runs
 #: longer runs in legs of at most this many steps, and no sampling interval may exceed it
@@ -167,6 +168,7 @@ _RANGES = (
     ("dt", lambda p: _is_num(p.dt) and 0.0 < p.dt <= pair_oscillator_dt_limit(p.Q), _dt_allowed),
     ("seed", lambda p: _is_int(p.seed) and 1 <= p.seed <= SEED_MAX, f"an integer 1..{SEED_MAX}"),
     ("discard", lambda p: _is_num(p.discard) and 0.0 <= p.discard < 1.0, "0 <= discard < 1"),
+    ("part", lambda p: _is_int(p.part) and 1 <= p.part <= PART_MAX, f"an integer 1..{PART_MAX}"),
 )  # fmt: skip
 
 
@@ -182,6 +184,10 @@ class Params:
     ("volume", or "pressure" with ``pressure`` > 0 the target elastic normal pressure p_yy in
     k_e/d_s^2, 0 otherwise, and the barostat coupling time tau_b = barostat_strain / rate;
     then phi is the packing fraction of the start box only, and the run samples phi).
+    ``part``: 1 for a run from its start state; k > 1 for the continuation of part k - 1 of the
+    same state point from its end state (campaign/extend.py), which keeps all its samples
+    (discard 0: its start is already the steady state) and is one row with its other parts in
+    the analysis table (samples.combine_parts).
     """
 
     N: int = 1024
@@ -200,6 +206,7 @@ class Params:
     ensemble: str = "volume"
     pressure: float = 0.0
     barostat_strain: float = 1.0
+    part: int = 1
 
     def __post_init__(self):
         self._check_effects()
@@ -235,6 +242,9 @@ class Params:
 
     def _check_consistency(self) -> None:
         """What depends on several fields: skin, sampling, the step count and the box size."""
+        _check(self.part == 1 or self.discard == 0.0, "discard", self.discard,
+               f"0 for part {self.part} (a continuation keeps all its samples: it starts from "
+               "the steady state of the part before it)")  # fmt: skip
         _check(
             _is_num(self.skin) and 0.05 <= self.skin <= 2.0,
             "skin",
@@ -340,9 +350,10 @@ class Params:
         # the effects' tags only when they differ from the paper's model: old names stay valid
         tags = "" if self.dissipation == "CDn" else f"_{self.dissipation}"
         tags += f"_P{self.pressure:.4e}" if self.ensemble == "pressure" else ""
+        part = f"_part{self.part}" if self.part > 1 else ""
         return (
             f"N{self.N}_phi{self.phi:.6f}_rate{self.rate:.4e}_Q{self.Q:g}_a{self.alpha:g}"
-            f"{tags}_seed{self.seed}"
+            f"{tags}_seed{self.seed}{part}"
         )
 
     def as_dict(self) -> dict:

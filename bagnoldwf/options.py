@@ -94,7 +94,8 @@ def defaults(cls) -> dict:
     return {f.name: f.default for f in dataclasses.fields(cls)}
 
 
-#: the Params fields that a grid point fixes (phi, rate, strain) or the plan's seeds list
-GRID_FIELDS = ("phi", "rate", "strain", "seed")
+#: the Params fields that a grid point fixes (phi, rate, strain), the plan's seeds list, or an
+#: explicit run alone ([[run]] part: a continuation, campaign/extend.py)
+GRID_FIELDS = ("phi", "rate", "strain", "seed", "part")
 PARAM_KINDS = field_kinds(Params)
 OPTION_KINDS = field_kinds(RunOptions)

@@ -238,6 +238,54 @@ def summarize(series: dict[str, np.ndarray], p: Params) -> dict:
     }
 
 
+def combine_parts(parts: list[tuple[dict, Params]]) -> dict:
+    """The summary of one state point's run continued in parts (model.Params.part), from each
+    part's summary and Params, parts in order: one row of the analysis table.
+
+    Each part's kept strain w_i = strain_i (1 - discard_i) weighs its means: X = sum w_i X_i / W
+    for every X with an X_err. The parts are one trajectory, so they share one autocorrelation
+    time, estimated best from all of them: tau = sum w_i tau_i / W (in strain). Each part's error
+    of p and sigma is rescaled to it (err_i^2 is proportional to tau_i: a short part's tau, and so
+    its error, is the less certain), mu's by the larger of the two ratios, and the parts count as
+    independent (they are correlated only over a few tau across each boundary):
+    err^2 = sum (w_i err_i)^2 tau / tau_i / W^2. The whole's errors count as converged when its
+    kept strain spans stats.TAU_RESOLVED tau of p and of sigma. ``strain`` and ``n_samples`` are
+    the sums, ``parts`` the number of parts; the rest is part 1's."""
+    if [p.part for _, p in parts] != list(range(1, len(parts) + 1)):
+        raise ValueError(f"parts {[p.part for _, p in parts]} of {parts[0][1].name}: "
+                         "expected 1, 2, ... without a gap")  # fmt: skip
+    if len(parts) == 1:
+        return parts[0][0]
+    w = np.array([p.strain * (1.0 - p.discard) for _, p in parts])
+    W = float(w.sum())
+    summ = [s for s, _ in parts]
+    tau = {k: float(np.dot(w, [s[k] for s in summ]) / W) for k in ("tau_p", "tau_sigma")}
+    ratio = {
+        "p": np.array([tau["tau_p"] / s["tau_p"] for s in summ]),
+        "sigma": np.array([tau["tau_sigma"] / s["tau_sigma"] for s in summ]),
+    }
+    ratio["mu"] = np.maximum(ratio["p"], ratio["sigma"])
+    out = dict(summ[0])
+    for k in summ[0]:
+        if f"{k}_err" not in summ[0]:
+            continue
+        x = np.array([s[k] for s in summ], float)
+        e = np.array([s[f"{k}_err"] for s in summ], float)
+        r = ratio.get(k, np.ones(len(summ)))
+        out[k] = float(np.dot(w, x) / W)
+        out[f"{k}_err"] = float(np.sqrt(np.sum((w * e) ** 2 * r)) / W)
+    r2 = parts[0][1].rate ** 2
+    for b, k in (("B_p", "p"), ("B_sigma", "sigma")):
+        out[b], out[f"{b}_err"] = out[k] / r2, out[f"{k}_err"] / r2
+    out.update(tau)
+    out["strain"] = float(sum(p.strain for _, p in parts))
+    out["n_samples"] = int(sum(s["n_samples"] for s in summ))
+    out["strain_end"] = float(sum(s["strain_end"] - s["strain_start"] for s in summ))
+    out["errors_converged"] = bool(W >= stats.TAU_RESOLVED * max(tau.values()))
+    out["parts"] = len(parts)
+    return out
+
+
 def _pair(name: str, e: stats.Estimate) -> dict:
     return {name: e.mean, f"{name}_err": e.err}
 

@@ -34,6 +34,8 @@ TOML writer and the campaign record are one concept, the plan on disk.)
     rate = 3e-6                 # end state (start, in the same store), or the run before it at the
     strain = 4.0                # same (phi, seed), or starts at random; seed and sample_strain
     start = "N1024_phi0.843100_rate1.0000e-05_Q1_a2_seed1"   # are optional
+    # part = 2                  # a continuation of the state point's run (`bagnoldwf extend`):
+                                # its start is the part before it, and it discards nothing
 """
 
 from __future__ import annotations
@@ -63,7 +65,7 @@ _CAMPAIGN = {"out": str, "seeds": list, **PLAN_PARAMS, **OPTION_KINDS}
 _GRID = {"phi": (list, dict), "rates": list}
 _SECTIONS = ("campaign", "grid", "strain", "run")
 _RUN = {"phi": float, "rate": float, "strain": float, "seed": int, "sample_strain": float,
-        "start": str}  # fmt: skip
+        "start": str, "part": int}  # fmt: skip
 _NAME = re.compile(r"^[A-Za-z0-9_.+-]{1,200}$")  #: a run name, as Params.name writes it
 #: the most runs one plan may hold: the paper's campaign (examples/paper.toml) is ~1,000;
 #: `sweep --pretend` prices 10,000 in about 3 s here
@@ -89,9 +91,11 @@ class RunEntry:
     seed: int = 1
     sample_strain: float | None = None
     start: str | None = None
+    part: int = 1  #: > 1: a continuation (model.Params.part), which discards nothing
 
     def as_dict(self) -> dict:
-        return {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+        d = {k: v for k, v in dataclasses.asdict(self).items() if v is not None}
+        return d if self.part != 1 else {k: v for k, v in d.items() if k != "part"}
 
 
 @dataclass(frozen=True)
@@ -116,17 +120,19 @@ class Plan:
     def entry_point(self, e: RunEntry) -> Params:
         """The Params of an explicit run."""
         kw = {**defaults(Params), **self.params}
+        if e.part > 1:
+            kw["discard"] = 0.0  # a continuation starts in the steady state of the part before
         sample = e.sample_strain if e.sample_strain is not None else kw["sample_strain"]
         sample = min(sample, e.strain * (1 - kw["discard"]) / MIN_SAMPLES)
         return Params(**{**kw, "phi": e.phi, "rate": e.rate, "strain": e.strain, "seed": e.seed,
-                         "sample_strain": sample})  # fmt: skip
+                         "sample_strain": sample, "part": e.part})  # fmt: skip
 
     def entry_chains(self) -> list[list[RunSpec]]:
-        """The explicit runs as chains per (phi, seed), rates descending: each starts from its
-        ``start``, or the entry before it in its chain, or at random."""
+        """The explicit runs as chains per (phi, seed, part), rates descending: each starts from
+        its ``start``, or the entry before it in its chain, or at random."""
         groups: dict[tuple, list[RunEntry]] = {}
         for e in self.runs:
-            groups.setdefault((e.phi, e.seed), []).append(e)
+            groups.setdefault((e.phi, e.seed, e.part), []).append(e)
         out = []
         for entries in groups.values():
             chain, prev = [], None
@@ -370,9 +376,12 @@ def _entries(runs, text) -> tuple[RunEntry, ...]:
         v = {key: _value(val, _RUN[key], f"{where}.{key}", text) for key, val in r.items()}
         if "start" in v and not _NAME.match(v["start"]):
             raise PlanError(f"plan key '{where}.start': {v['start']!r} is not a run name")
+        if v.get("part", 1) > 1 and "start" not in v:
+            raise PlanError(f"plan key '{where}.start' is missing: part {v['part']} continues "
+                            "the end state of the part before it, named by start")  # fmt: skip
         out.append(RunEntry(**v))
-    if len({(e.phi, e.rate, e.seed) for e in out}) != len(out):
-        raise PlanError("plan key 'run': the same (phi, rate, seed) appears twice")
+    if len({(e.phi, e.rate, e.seed, e.part) for e in out}) != len(out):
+        raise PlanError("plan key 'run': the same (phi, rate, seed, part) appears twice")
     return tuple(out)
 
 

@@ -1,10 +1,26 @@
-"""The analysis table of a campaign store: one row per finished run, its summary's columns."""
+"""The analysis table of a campaign store: one row per state point run, its summary's columns.
+
+A run continued in parts (model.Params.part, campaign/extend.py) is one row, its parts combined
+by samples.combine_parts, with a ``parts`` column when any row has more than one.
+"""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from .. import samples, store
+
+_PART = re.compile(r"_part\d+$")
+
+
+def points(camp: store.Campaign) -> dict[str, list[tuple[Path, object]]]:
+    """The finished runs of a store per state point (the run name without its part): (run file,
+    Params) of each part, in the order of the parts."""
+    out: dict[str, list] = {}
+    for h5 in camp.run_files():
+        out.setdefault(_PART.sub("", h5.stem), []).append((h5, store.read_params(h5)))
+    return {k: sorted(v, key=lambda fp: fp[1].part) for k, v in out.items()}
 
 
 def table(out: str | Path):
@@ -15,10 +31,16 @@ def table(out: str | Path):
     if not camp.is_store():
         raise store.StoreError(f"{out} is not a campaign store (no campaign.json, no runs/)")
     rows, cols = [], list(samples.TABLE_COLUMNS)
-    for h5 in camp.run_files():
-        s = store.read_summary(h5)
-        if "phi_err" in s and cols == samples.TABLE_COLUMNS:
+    for parts in points(camp).values():
+        try:
+            s = samples.combine_parts([(store.read_summary(f), p) for f, p in parts])
+        except ValueError as e:
+            raise store.StoreError(f"{out}: {e}") from e
+        if "phi_err" in s and "phi_err" not in cols:
             cols += samples.PRESSURE_COLUMNS
         rows.append(s)
-    df = pd.DataFrame([{k: s.get(k) for k in cols} for s in rows], columns=cols)
+    if any(s.get("parts", 1) > 1 for s in rows):
+        cols.append("parts")
+    df = pd.DataFrame([{k: s.get(k, 1 if k == "parts" else None) for k in cols} for s in rows],
+                      columns=cols)  # fmt: skip
     return df.sort_values(["phi", "rate", "seed"], ignore_index=True)

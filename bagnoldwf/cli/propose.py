@@ -1,4 +1,5 @@
-"""Command propose: the next rate's state points from the data (the closed loop's planner)."""
+"""Commands propose (the next rate's state points from the data: the closed loop's planner) and
+extend (the continuations that bring a store's rows to a target error)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..campaign import loop, plan
+from ..campaign import extend, loop, plan
 from ..campaign.propose import SETTINGS_HELP, Settings, check_rate
 from ..campaign.table import table
 from ..options import defaults, field_kinds
@@ -40,6 +41,25 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--write", metavar="PLAN.toml", help="write the plan that runs the proposal")
     p.set_defaults(func=_main_propose)
+    e = sub.add_parser(
+        "extend",
+        help="continue the store's runs whose error is above a target (a next part of each run, "
+        "from its end state), within a CPU budget",
+    )
+    e.add_argument("store", help="campaign store whose rows are continued")
+    d = extend.Settings()
+    for name, kind, hlp in (
+        ("target_err", float, "relative error on p and sigma each row is brought to"),
+        ("rate_max", float, "the largest rate whose rows are looked at"),
+        ("rate_min", float, "the smallest rate whose rows are looked at"),
+        ("strain_max", float, "most strain of a state point's whole run, all parts"),
+        ("budget_cpu", float, "CPU seconds the parts may cost (none: no limit)"),
+    ):
+        dflt = getattr(d, name)
+        shown = f" [{dflt:g}]" if dflt is not None else ""
+        e.add_argument(option(name), dest=name, type=kind, default=dflt, help=hlp + shown)
+    e.add_argument("--write", metavar="PLAN.toml", help="write the plan that runs the parts")
+    e.set_defaults(func=_main_extend)
 
 
 def _main_propose(a) -> int:
@@ -55,6 +75,17 @@ def _main_propose(a) -> int:
         return 0
     print(_describe(prop))
     if a.write:
+        print(f"wrote {a.write}: bagnoldwf sweep {a.write}")
+    return 0
+
+
+def _main_extend(a) -> int:
+    st = extend.Settings(**{k: getattr(a, k) for k in
+                            ("target_err", "rate_max", "rate_min", "strain_max", "budget_cpu")})  # fmt: skip
+    ext, pl = extend.propose(a.store, st)
+    print(extend.describe(ext))
+    if a.write:
+        Path(a.write).write_text(plan.to_toml(pl, f"bagnoldwf extend {' '.join(sys.argv[2:])}"))
         print(f"wrote {a.write}: bagnoldwf sweep {a.write}")
     return 0
 

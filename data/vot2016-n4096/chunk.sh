@@ -1,8 +1,12 @@
 #!/bin/bash
 # One chunk (at most LIMIT seconds, default 1800) of the N = 4096 campaign of issue 31, from the
-# repository root's venv: the rest of the planner's pass at 3.16e-5 (seeds-3.16e-5.toml), then the
-# closed loop toward the floor 5.62e-6, then a pack of the live store into data/vot2016-n4096/store
-# with its table and facts (commit data/vot2016-n4096 right after). The live store is
+# repository root's venv: the rest of the planner's pass at 3.16e-5 (seeds-3.16e-5.toml), the
+# continuations of the rows at 1.78e-5 and below whose error is above 3.5 % (extend.toml, written
+# once by `bagnoldwf extend data/vot2016-n4096/store --target-err 0.035 --rate-max 1.78e-5
+# --budget-cpu 8400 --write data/vot2016-n4096/extend.toml` after the loop had reached its floor:
+# 8400 s is what the budget below leaves), then the closed loop toward the floor 5.62e-6 (which
+# has stopped there: the next rate is below the floor), then a pack of the live store into
+# data/vot2016-n4096/store with its table and facts (commit data/vot2016-n4096 right after). The live store is
 # /work/campaigns/vot2016-n4096, outside the repository; when it is missing (a new machine, a
 # restart) the packed store is copied there first, and its chains continue from their end states.
 # A restart loses at most the chunk running: keep chunks short (the live store was lost twice on
@@ -29,6 +33,8 @@ mkdir -p "$(dirname $LIVE)"
 [ -d $LIVE ] || cp -r $D/store $LIVE
 left=$(( end - $(date +%s) ))
 timeout -s TERM $left nice bagnoldwf sweep $D/seeds-3.16e-5.toml --out $LIVE \
+  --workers 2 --no-progress && left=$(( end - $(date +%s) )) || left=0
+[ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/extend.toml --out $LIVE \
   --workers 2 --no-progress && left=$(( end - $(date +%s) )) || left=0
 [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/grid.toml --closed-loop \
   --rate-floor 5.62e-6 --target-err 0.04 --dx 0.2 --budget-cpu 34800 --workers 2 --no-progress
