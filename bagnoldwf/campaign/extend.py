@@ -10,7 +10,9 @@ For a row with relative error e (the larger of p's and sigma's) and kept strain 
 parts), the errors fall as 1/sqrt(kept strain), so the row reaches the target t with
 K (e/t)^2; a row whose errors are not converged needs at least CONVERGED_MARGIN x
 stats.TAU_RESOLVED autocorrelation times (propose.converged_strain) in all. The next part runs
-the difference, within ``strain_max`` for the state point's whole run. Its CPU is priced from the
+the difference, and at least PART_MIN_FRACTION of the kept strain so far (a smaller gain is
+within the error estimate's own scatter, and a start has its cost), within ``strain_max`` for
+the state point's whole run. Its CPU is priced from the
 state point's own parts (their CPU seconds per strain, as store.run_cpu_seconds counts them).
 
 A row cannot be continued when its end state is not in the store (pack --end-states chain-ends
@@ -38,6 +40,7 @@ from .table import points
 #: the fields a state point's parts may differ in: the grid's, the sampling, the discarded
 #: fraction (0 in a continuation) and those that change how, not what, is computed
 _PER_RUN = (*GRID_FIELDS, "sample_strain", "discard", *EXECUTION_ONLY)
+PART_MIN_FRACTION = 0.2  #: the least strain of a part, as a fraction of the kept strain so far
 
 
 @dataclass(frozen=True)
@@ -131,7 +134,8 @@ def propose(out, st: Settings) -> tuple[Extension, Plan]:
         need = kept * (err / st.target_err) ** 2 if err > st.target_err else kept
         if not converged and math.isfinite(tau):
             need = max(need, CONVERGED_MARGIN * TAU_RESOLVED * tau)
-        more = min(need - kept, st.strain_max - sum(p.strain for p in params))
+        more = max(need - kept, PART_MIN_FRACTION * kept)
+        more = min(more, st.strain_max - sum(p.strain for p in params))
         if need <= kept:
             continue
         why = _same_model(first, plan_params)

@@ -2,9 +2,11 @@
 # One chunk (at most LIMIT seconds, default 1800) of the N = 4096 campaign of issue 31, from the
 # repository root's venv: the rest of the planner's pass at 3.16e-5 (seeds-3.16e-5.toml), the
 # continuations of the rows at 1.78e-5 and below whose error is above 3.5 % (extend.toml, written
-# once by `bagnoldwf extend data/vot2016-n4096/store --target-err 0.035 --rate-max 1.78e-5
-# --budget-cpu 8400 --write data/vot2016-n4096/extend.toml` after the loop had reached its floor:
-# 8400 s is what the budget below leaves), then the closed loop toward the floor 5.62e-6 (which
+# once by `bagnoldwf extend /work/campaigns/vot2016-n4096 --target-err 0.035 --rate-max 1.78e-5
+# --budget-cpu 8400 --write data/vot2016-n4096/extend.toml` on the live store after the loop had
+# reached its floor: 8400 s is what the budget below leaves; 11 of its 25 parts start from end
+# states that only the live store had, and on a store copied from the packed one these fail by
+# name until they are dropped from extend.toml), then the closed loop toward the floor 5.62e-6 (which
 # has stopped there: the next rate is below the floor), then a pack of the live store into
 # data/vot2016-n4096/store with its table and facts (commit data/vot2016-n4096 right after). The live store is
 # /work/campaigns/vot2016-n4096, outside the repository; when it is missing (a new machine, a
