@@ -250,7 +250,7 @@ def combine_parts(parts: list[tuple[dict, Params]]) -> dict:
     independent (they are correlated only over a few tau across each boundary):
     err^2 = sum (w_i err_i)^2 tau / tau_i / W^2. The whole's errors count as converged when its
     kept strain spans stats.TAU_RESOLVED tau of p and of sigma. ``strain`` and ``n_samples`` are
-    the sums, ``parts`` the number of parts; the rest is part 1's."""
+    the sums, ``strain_end`` the last part's, ``parts`` the number of parts; the rest is part 1's."""
     if [p.part for _, p in parts] != list(range(1, len(parts) + 1)):
         raise ValueError(f"parts {[p.part for _, p in parts]} of {parts[0][1].name}: "
                          "expected 1, 2, ... without a gap")  # fmt: skip
@@ -280,7 +280,7 @@ def combine_parts(parts: list[tuple[dict, Params]]) -> dict:
     out.update(tau)
     out["strain"] = float(sum(p.strain for _, p in parts))
     out["n_samples"] = int(sum(s["n_samples"] for s in summ))
-    out["strain_end"] = float(sum(s["strain_end"] - s["strain_start"] for s in summ))
+    out["strain_end"] = summ[-1]["strain_end"]  # accumulated strain: the last part's end
     out["errors_converged"] = bool(W >= stats.TAU_RESOLVED * max(tau.values()))
     out["parts"] = len(parts)
     return out

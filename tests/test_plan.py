@@ -34,8 +34,10 @@ def test_every_params_and_options_field_is_a_plan_key():
     assert (p.alpha, p.size_ratio, p.N, p.seed) == (2.5, 1.3, 64, 2)
     assert pl.options == RunOptions("harmonic", ("contacts", "kinetic"), 0.5, 2)
     for f in dataclasses.fields(Params):
-        if f.name not in ("phi", "rate", "strain", "seed"):
+        if f.name not in ("phi", "rate", "strain", "seed", "part"):
             assert f.name in P._CAMPAIGN
+        else:  # a grid point's, or an explicit run's alone ([[run]] part: a continuation)
+            assert f.name not in P._CAMPAIGN and f.name in P._RUN
     for f in dataclasses.fields(RunOptions):
         assert f.name in P._CAMPAIGN
 

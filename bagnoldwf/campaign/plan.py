@@ -129,7 +129,9 @@ class Plan:
 
     def entry_chains(self) -> list[list[RunSpec]]:
         """The explicit runs as chains per (phi, seed, part), rates descending: each starts from
-        its ``start``, or the entry before it in its chain, or at random."""
+        its ``start``, or the entry before it in its chain, or at random. An entry whose start is
+        another run than the entry before it begins a chain of its own (the continuations of
+        one phi at several rates wait for no one)."""
         groups: dict[tuple, list[RunEntry]] = {}
         for e in self.runs:
             groups.setdefault((e.phi, e.seed, e.part), []).append(e)
@@ -138,6 +140,9 @@ class Plan:
             chain, prev = [], None
             for e in sorted(entries, key=lambda e: -e.rate):
                 p = self.entry_point(e)
+                if chain and e.start is not None and e.start != prev:
+                    out.append(chain)
+                    chain = []
                 chain.append(RunSpec(p, e.start if e.start is not None else prev))
                 prev = p.name
             out.append(chain)
