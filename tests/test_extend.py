@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from bagnoldwf import samples, store
-from bagnoldwf.campaign import extend, plan, sweep
+from bagnoldwf.campaign import extend, facts, plan, sweep
 from bagnoldwf.campaign import table as campaign_table
 from bagnoldwf.campaign.propose import CONVERGED_MARGIN
 from bagnoldwf.cli import main
@@ -92,6 +92,12 @@ def test_a_part_continues_the_end_state_and_the_table_makes_one_row(short_store,
         for k in ("p", "sigma"):
             assert abs(s1[k] - s2[k]) < 4 * math.hypot(s1[f"{k}_err"], s2[f"{k}_err"])
     assert all(r.get("skipped") for r in _run(pl, out))  # the same plan again: nothing to run
+    # the campaign's facts count the parts apart from the grid, the loop and other plans
+    doc = facts.campaign_facts(out, with_paper=False)
+    assert (doc["runs"], doc["grid_runs"], doc["continued_runs"], doc["other_runs"]) == (4, 2, 2, 0)
+    spent = sum(store.run_cpu_seconds(camp.run_file(p.name))[0] for p in ext.parts)
+    assert doc["continued_cpu_s"] == pytest.approx(spent)
+    assert "2 continuations" in facts.flat(doc)["notes"]
 
 
 def test_combine_parts_weighs_by_kept_strain_and_rescales_to_one_tau():

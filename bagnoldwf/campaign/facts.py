@@ -20,8 +20,10 @@ the store knows come from here, as one flat JSON document (``bagnold-analysis re
 * ``price``: the source of the other prices (the uniform grid's): the store's measured throughput,
   so that the document is the same on every machine; ``command``: how to make the document again;
 * ``grid_runs``, ``grid_cpu_s``: the runs of the base plan (:func:`base_plan`: the oldest
-  plan of the record with a [grid]) and their CPU; ``other_runs``, ``other_cpu_s``: those of neither the base plan nor a loop
-  step (a plan written by ``propose --write``, e.g. second seeds at a stored rate).
+  plan of the record with a [grid]) and their CPU; ``continued_runs``, ``continued_cpu_s``: the
+  parts > 1 of runs continued to a target error (``bagnoldwf extend``, model.Params.part);
+  ``other_runs``, ``other_cpu_s``: those of none of these (a plan written by ``propose --write``,
+  e.g. second seeds at a stored rate).
 
 :func:`flat` turns the document into the flat key set that ``bagnold-analysis report --facts``
 renders (``bagnoldwf facts STORE --flat --json FILE``).
@@ -57,7 +59,7 @@ def _finished(out) -> list[dict]:
         except store.StoreError:
             continue
         rows.append({"name": h5.stem, "N": p.N, "phi": p.phi, "rate": p.rate, "seed": p.seed,
-                     "cpu_s": cpu, "cpu_s_recorded": recorded})  # fmt: skip
+                     "part": p.part, "cpu_s": cpu, "cpu_s_recorded": recorded})  # fmt: skip
     return rows
 
 
@@ -128,7 +130,7 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
     # (no stored cost model: the same on every machine); the paper's campaign by this machine's
     # pricer (today's cost model)
     price = pricer(base.options.pair, out, cost_model=None)
-    have = {(r["N"], round(r["phi"], 6), r["rate"], r["seed"]) for r in rows}
+    have = {(r["N"], round(r["phi"], 6), r["rate"], r["seed"]) for r in rows if r["part"] == 1}
     ladder = {r: base.strain_for(base.phis[0], r) for r in base.rates}
     steps, looped = [], set()
     for st in camp.steps():
@@ -138,6 +140,7 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
         looped |= names
     cpu = sum(r["cpu_s"] for r in rows)
     grid = {s.params.name for ch in base.chains() for s in ch}
+    parts = {r["name"] for r in rows if r["part"] > 1}
     facts = {
         "store": str(out), "command": f"bagnoldwf facts {out} --json FILE",
         "runs": len(rows), "cpu_s": cpu, "cpu_h": cpu / 3600.0,
@@ -146,8 +149,10 @@ def campaign_facts(out: str | Path, *, with_paper: bool = True) -> dict:
         "loop_steps": steps, "price": price.source,
         "grid_runs": sum(r["name"] in grid for r in rows),
         "grid_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] in grid),
-        "other_runs": sum(r["name"] not in grid | looped for r in rows),
-        "other_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] not in grid | looped),
+        "continued_runs": len(parts),
+        "continued_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] in parts),
+        "other_runs": sum(r["name"] not in grid | looped | parts for r in rows),
+        "other_cpu_s": sum(r["cpu_s"] for r in rows if r["name"] not in grid | looped | parts),
     }  # fmt: skip
     if with_paper:
         facts["paper_campaign"] = paper_campaign(pricer(base.options.pair, out))
@@ -191,9 +196,16 @@ def flat(doc: dict) -> dict:
             f"~{st['uniform_cpu_s'] * h:.2g} CPU-h"
             for st in steps
         )
+    notes = []
     if doc.get("other_runs"):
-        out["notes"] = (f"{doc['other_runs']} runs ({doc['other_cpu_s'] * h:.2g} CPU-h) of "
-                        "plans written by propose --write (second seeds at a stored rate)")  # fmt: skip
+        notes.append(f"{doc['other_runs']} runs ({doc['other_cpu_s'] * h:.2g} CPU-h) of plans "
+                     "written by propose --write (second seeds at a stored rate)")  # fmt: skip
+    if doc.get("continued_runs"):
+        notes.append(f"{doc['continued_runs']} continuations ({doc['continued_cpu_s'] * h:.2g} "
+                     "CPU-h) of rows short of their target error (bagnoldwf extend: each a next "
+                     "part of its state point's run, from its end state)")  # fmt: skip
+    if notes:
+        out["notes"] = "; ".join(notes)
     if "paper_campaign" in doc:
         pc = doc["paper_campaign"]
         out["paper_campaign_cpu_years"] = pc["cpu_years"]
