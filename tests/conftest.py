@@ -1,4 +1,6 @@
+import os
 import sys
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -7,6 +9,22 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 
 from bagnoldwf.configuration import Config, wrap  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _no_lammps_left_running():
+    """An embedded LAMMPS whose run a test interrupted goes on in its thread, in its work
+    folder as the process's working directory (runner._in_folder): a later test that changes
+    the directory (monkeypatch.chdir) would have it write its checkpoints there, e.g. into the
+    repository. Each test ends when such a thread has, and leaves the directory it found."""
+    from bagnoldwf.engine.runner import LAMMPS_THREAD
+
+    cwd = os.getcwd()
+    yield
+    for th in threading.enumerate():
+        if th.name == LAMMPS_THREAD:
+            th.join(timeout=600)
+    os.chdir(cwd)
 
 
 @pytest.fixture(autouse=True)

@@ -362,7 +362,7 @@ def _execute_embedded(wf: store.WorkFolder, cmdargs) -> None:
 
     # LAMMPS runs in a thread so that this (main) thread still takes SIGINT/SIGTERM: a signal
     # interrupts the wait; the checkpoints already written stay for a resume
-    th = threading.Thread(target=work, daemon=True)
+    th = threading.Thread(target=work, daemon=True, name=LAMMPS_THREAD)
     with _in_folder(wf.path, th):
         th.start()
         while th.is_alive():
@@ -373,6 +373,8 @@ def _execute_embedded(wf: store.WorkFolder, cmdargs) -> None:
         raise _classify(str(err[0]), tail) from err[0]
 
 
+#: the name of the thread an embedded LAMMPS runs in (the test suite waits for one left running)
+LAMMPS_THREAD = "bagnoldwf-lammps"
 #: an embedded LAMMPS opens the deck's files relative to the process's working directory, which
 #: is one per process: embedded runs in threads of one process take turns
 _CWD_LOCK = threading.Lock()
