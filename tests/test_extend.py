@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import test_adaptive as adaptive  # tests/ is on the path (conftest.py)
 
 from bagnoldwf import samples, store
 from bagnoldwf.campaign import extend, facts, plan, sweep
@@ -21,22 +22,9 @@ from bagnoldwf.model import ParameterError, Params
 from bagnoldwf.stats import TAU_RESOLVED
 from bagnoldwf.store import pack
 
-BASE = """
-[campaign]
-out = "{out}"
-N = 32
-seeds = [1]
-sample_strain = 0.005
-checkpoint_strain = 0.4
-
-[grid]
-phi = [0.85]
-rates = [2e-2, 1e-2]
-
-[strain]
-"2e-2" = 2.0
-"1e-2" = 2.0
-"""
+#: test_adaptive's tiny plan at one phi: a chain of two rates, strain 2 each
+BASE = adaptive.BASE.replace("phi = [0.83, 0.85]", "phi = [0.85]")
+assert BASE != adaptive.BASE
 #: a target no 2-strain run of 32 disks reaches: every row gets a part
 TARGET = 0.02
 
