@@ -7,7 +7,11 @@
 # reached its floor: 8400 s is what the budget below leaves; 11 of its 25 parts start from end
 # states that only the live store had, and on a store copied from the packed one these fail by
 # name until they are dropped from extend.toml), then the closed loop toward the floor 5.62e-6 (which
-# has stopped there: the next rate is below the floor), then a pack of the live store into
+# has stopped there: the next rate is below the floor), then the same for the grid's rates 3.16e-5
+# .. 1e-3 whose errors did not converge or are above 4 % (extend-grid.toml, `bagnoldwf extend
+# /work/campaigns/vot2016-n4096 --target-err 0.04 --rate-min 2e-5 --rate-max 1e-3 --budget-cpu
+# 1200 --write data/vot2016-n4096/extend-grid.toml` after extend.toml was done: the 16 CPU-h
+# less what the store, the N = 16384 chain and the lost runs took), then a pack of the live store into
 # data/vot2016-n4096/store with its table and facts (commit data/vot2016-n4096 right after). The live store is
 # /work/campaigns/vot2016-n4096, outside the repository; when it is missing (a new machine, a
 # restart) the packed store is copied there first, and its chains continue from their end states.
@@ -37,6 +41,8 @@ left=$(( end - $(date +%s) ))
 timeout -s TERM $left nice bagnoldwf sweep $D/seeds-3.16e-5.toml --out $LIVE \
   --workers 2 --no-progress && left=$(( end - $(date +%s) )) || left=0
 [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/extend.toml --out $LIVE \
+  --workers 2 --no-progress && left=$(( end - $(date +%s) )) || left=0
+[ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/extend-grid.toml --out $LIVE \
   --workers 2 --no-progress && left=$(( end - $(date +%s) )) || left=0
 [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/grid.toml --closed-loop \
   --rate-floor 5.62e-6 --target-err 0.04 --dx 0.2 --budget-cpu 34800 --workers 2 --no-progress
