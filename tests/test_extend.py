@@ -86,6 +86,18 @@ def test_a_part_continues_the_end_state_and_the_table_makes_one_row(short_store,
     spent = sum(store.run_cpu_seconds(camp.run_file(p.name))[0] for p in ext.parts)
     assert doc["continued_cpu_s"] == pytest.approx(spent)
     assert "2 continuations" in facts.flat(doc)["notes"]
+    # a tighter target continues the last part: part 3 from part 2's end state, three in a row
+    ext3, pl3 = extend.propose(out, extend.Settings(target_err=TARGET / 2, strain_max=10.0))
+    assert ext3.parts and {(p.part, p.start) for p in ext3.parts} == {
+        (3, p.name) for p in ext.parts
+    }
+    _run(pl3, out)
+    third = camp.run_file(ext3.parts[0].name)
+    assert (
+        store.read_attrs(third)["start_sha256"]
+        == store.read_final(camp.run_file(ext3.parts[0].start)).sha256()
+    )
+    assert list(campaign_table.table(out)["parts"]) == [3, 3]
 
 
 def test_combine_parts_weighs_by_kept_strain_and_rescales_to_one_tau():
