@@ -14,7 +14,7 @@ solves chi2(s) = dof (s = 0 where chi2(0) <= dof: no excess scatter); its 68 % i
 {s : chi2.ppf(0.16, dof) <= chi2(s) <= chi2.ppf(0.84, dof)} (chi2(s) falls as s grows), the
 Neyman construction of a variance component (where chi2(0) is already below its 16 % quantile,
 whose upper end would be 0, the upper end is the s that lowers chi2 by half that band's width:
-what the cell could hide), and the bootstrap draws s* from the same
+what the cell could hide; where chi2(0) is below that half width, the s that halves chi2), and the bootstrap draws s* from the same
 construction, s* solving chi2(s*) = chi2.ppf(u, dof) with u uniform (its confidence
 distribution): the replicas carry the uncertainty of the term, not only its value.
 
@@ -112,8 +112,11 @@ def _cell(N, rate, sub: pd.DataFrame, obs: str) -> Cell | None:
     q_hi, q_lo = (float(stats.chi2.ppf(0.5 + k * LEVEL / 2, dof)) for k in (1, -1))
     lo, hi = cell.solve(q_hi), cell.solve(q_lo)
     # less scatter than the errors say: the Neyman upper end collapses to 0; quote instead what
-    # the cell could hide, the s that moves chi2 by half the width of its own 68 % band
-    hi = max(hi, cell.solve(cell.chi2_0 - 0.5 * (q_hi - q_lo)))
+    # the cell could hide, the s that moves chi2 by half the width of its own 68 % band, or,
+    # where chi2(0) is below that half width (a target chi2 cannot reach: the cap), the s that
+    # halves chi2
+    half = cell.chi2_0 - 0.5 * (q_hi - q_lo)
+    hi = max(hi, cell.solve(half if half > 0 else 0.5 * cell.chi2_0))
     return replace(cell, s=cell.solve(float(dof)), lo=lo, hi=hi)
 
 

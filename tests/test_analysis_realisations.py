@@ -48,6 +48,24 @@ def test_no_excess_gives_zero_with_an_upper_bound():
     assert c.dof == 30 and c.n_points == 30
 
 
+def test_a_small_cell_without_excess_gets_a_finite_upper_bound():
+    """Two points with three seeds each (dof 4), chi2(0) about half its dof, as at the N = 4096
+    floor: half the width of the chi2 band is more than chi2(0), a target chi2 cannot reach; the
+    upper end is then where chi2 halves, a few times the runs' errors, not the grid's cap."""
+    from bagnold_analysis.realisations import S_MAX
+
+    for seed in range(20):
+        t = _cell_table(0.0, 2, np.random.default_rng(seed), rel_err=0.03, seeds=3)
+        c = measure(t, "p").cells[0]
+        if c.chi2_0 < 0.5 * (6.6 - 1.6):  # chi2.ppf(0.84, 4) - chi2.ppf(0.16, 4)
+            break
+    else:
+        pytest.fail("no draw with a small chi2(0)")
+    assert c.dof == 4 and c.s == 0.0 and c.lo == 0.0
+    assert 0 < c.hi < 0.1 < S_MAX  # the errors are 3 %: a scatter of 10 % would show
+    assert c.hi == pytest.approx(c.solve(0.5 * c.chi2_0))
+
+
 def test_the_rule_carries_a_cell_to_its_rate_range_at_the_same_N_only():
     t = pd.concat(
         [_cell_table(0.02, 8, np.random.default_rng(2)),
