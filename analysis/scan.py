@@ -113,13 +113,18 @@ def drift_verdict(fits, threshold: float = THRESHOLD_SIGMA) -> list[dict]:
             v = np.array([t[1] for t in ve])
             e = np.array([t[2] for t in ve])
             z = np.abs(v[:, None] - v[None, :]) / np.hypot(e[:, None], e[None, :])
-            zmax = float(np.max(z))
+            i, j = sorted(np.unravel_index(int(np.argmax(z)), z.shape))
+            zmax = float(z[i, j])
             delta = v[-1] - v[0]  # smallest rate_max minus largest
             trend = "increases" if delta > 0 else "decreases"
             entry.update(
                 verdict="drifts" if zmax > threshold else "stable",
                 max_z=zmax,
                 trend=f"{trend} as rate_max decreases ({v[0]:.5g} -> {v[-1]:.5g})",
+                worst_pair=(
+                    f"{v[i]:.4g} +- {e[i]:.2g} at rate_max {ve[i][0]:g} against "
+                    f"{v[j]:.4g} +- {e[j]:.2g} at {ve[j][0]:g}"
+                ),  # fmt: skip
                 values=[float(x) for x in v],
                 errors=[float(x) for x in e],
                 rate_max=[t[0] for t in ve],
@@ -182,7 +187,8 @@ def summarize(
             lines.append(
                 f"{model} fit of {obs}: NOT self-consistent: {', '.join(drifting)} drift beyond "
                 f"{threshold:g} sigma as the window shrinks (worst: {worst['parameter']} at "
-                f"x_max={worst['x_max']}, {worst['max_z']:.1f} sigma, {worst['trend']})"
+                f"x_max={worst['x_max']}, {worst['max_z']:.1f} sigma: {worst['worst_pair']}; "
+                f"it {worst['trend']})"
                 + ("" if core else "; phi_J, q, 1/z nu themselves are stable")
             )
         elif any(d["verdict"] == "stable" for d in rows):

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from bagnold_analysis.scan import default_rate_max_grid, drift_verdict, scan
+from bagnold_analysis.scan import default_rate_max_grid, drift_verdict, scan, summarize
 from bagnold_analysis.synthetic import synthetic_table
 
 
@@ -64,6 +64,16 @@ def test_drift_verdict_on_constructed_values():
     assert pick(stable)["verdict"] == "stable"
     assert pick(drift)["verdict"] == "drifts" and pick(drift)["max_z"] > 4.9
     assert pick(drift)["trend"].startswith("increases")
+    # the sentence names the pair of windows the largest z is between, not only the end points:
+    # three windows whose ends agree while the middle one is 5 sigma off
+    bump = drift_verdict([F(1e-4, 0.8410, 1e-4), F(3e-5, 0.8417, 1e-4), F(1e-5, 0.8411, 1e-4)])
+    assert pick(bump)["verdict"] == "drifts"
+    assert (
+        pick(bump)["worst_pair"]
+        == "0.841 +- 0.0001 at rate_max 0.0001 against 0.8417 +- 0.0001 at 3e-05"
+    )
+    line = next(x for x in summarize(bump, [], 3.0) if "NOT" in x)
+    assert "at rate_max 0.0001 against 0.8417" in line and "(0.841 -> 0.8411)" in line
 
 
 def test_default_rate_max_grid_leaves_three_rates():
