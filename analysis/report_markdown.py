@@ -270,9 +270,14 @@ def _fss_markdown(f: dict) -> list[str]:
         L.append("| " + " | ".join(cells) + " |")
     low = [r for r in rows if r["rate"] == f["lowest_rate"]]
     rel = [100 * abs(r[o]["rel"]) for r in low for o in ("p", "sigma")]
+    by = (
+        f"{min(rel):.0f}-{max(rel):.0f}"
+        if round(min(rel)) != round(max(rel))
+        else f"{min(rel):.0f}"
+    )
     L += ["", f"- {f['n_beyond_2sigma']} of {f['n_compared']} differences exceed 2 combined "
           f"errors (largest |z| = {f['max_abs_z']:.1f}); at the lowest common rate "
-          f"{f['lowest_rate']:.3g} the two sizes differ by {min(rel):.0f}-{max(rel):.0f} %."]  # fmt: skip
+          f"{f['lowest_rate']:.3g} the two sizes differ by {by} %."]  # fmt: skip
     return L
 
 
