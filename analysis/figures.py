@@ -40,6 +40,7 @@ from .figures_common import (  # noqa: E402
 from .figures_scan import fig_scan  # noqa: E402
 from .fit import FitResult  # noqa: E402
 from .hardcore import LawFit  # noqa: E402
+from .table import seed_means  # noqa: E402
 
 __all__ = ["FigureSkipped", "Marked", "fig_collapse", "fig_finite_size", "fig_law", "fig_mu",
            "fig_raw", "fig_rate_dependence", "fig_sampling", "fig_scan", "make_all"]  # fmt: skip
@@ -283,22 +284,13 @@ def fig_law(fit: LawFit, path) -> Path:
     return save(fig, path)
 
 
-def _per_point(df, o):
-    """Mean, error and realisation spread of ``o`` per (phi, rate) (several seeds -> one row)."""
-    g = df.groupby(["phi", "rate"])
-    out = g[o].agg(["mean", "min", "max", "count"]).reset_index()
-    # independent realisations: the error of their mean from their own errors
-    out["err"] = (g[f"{o}_err"].apply(lambda e: float(np.sqrt((e**2).sum())) / len(e))).to_numpy()
-    return out
-
-
 def _fss_panels(axes, table, companion, o, phis) -> int:
     """One observable: both sizes against rate (top), their ratio (bottom); returns the largest
     number of realisations at one state point."""
     colors = plt.get_cmap("tab10")
     most = 1
     for i, phi in enumerate(phis):
-        a, b = (_per_point(d[np.isclose(d["phi"], phi, rtol=0, atol=1e-9)], o)
+        a, b = (seed_means(d[np.isclose(d["phi"], phi, rtol=0, atol=1e-9)], o)
                 for d in (table, companion))  # fmt: skip
         for d, mk, ls in ((a, "o", "-"), (b, "s", "--")):
             axes[0].errorbar(d["rate"], d["mean"], d["err"], marker=mk, ls=ls, ms=4, color=colors(i),

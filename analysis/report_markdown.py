@@ -258,14 +258,18 @@ def _fss_markdown(f: dict) -> list[str]:
                 "with the table at another N (a run at the same N is no finite-size check)."]  # fmt: skip
     n0, n1 = rows[0]["N"], rows[0]["N_fss"]
     L = [f"### Finite-size check, Fig. 17 (N = {n0} against N = {n1}, `{f['table']}`)", "",
-         f"z = (O(N = {n1}) - O(N = {n0})) / combined error; rel = O(N = {n1}) / O(N = {n0}) - 1.",
+         f"Each O is the mean over the seeds of its state point, its error from theirs (as Fig. 17 "
+         f"draws it; the seeds in parentheses where more than one); z = (O(N = {n1}) - "
+         f"O(N = {n0})) / combined error; rel = O(N = {n1}) / O(N = {n0}) - 1.",
          "", f"| phi | rate | p (N={n0}) | p (N={n1}) | z_p | rel_p | sigma (N={n0}) | "
          f"sigma (N={n1}) | z_sigma | rel_sigma |", "|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for r in rows:
         cells = [f"{r['phi']:.5g}", f"{r['rate']:.3g}"]
         for o in ("p", "sigma"):
             d = r[o]
-            cells += [f"{d['main']:.4g} ± {d['main_err']:.2g}", f"{d['fss']:.4g} ± {d['fss_err']:.2g}",
+            seeds = lambda k: f" ({k} seeds)" if k > 1 else ""  # noqa: E731
+            cells += [f"{d['main']:.4g} ± {d['main_err']:.2g}{seeds(d.get('main_seeds', 1))}",
+                      f"{d['fss']:.4g} ± {d['fss_err']:.2g}{seeds(d.get('fss_seeds', 1))}",
                       f"{d['z']:+.1f}", f"{100 * d['rel']:+.0f} %"]  # fmt: skip
         L.append("| " + " | ".join(cells) + " |")
     low = [r for r in rows if r["rate"] == f["lowest_rate"]]

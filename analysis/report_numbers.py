@@ -23,6 +23,7 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from . import paper
 from .errors import AnalysisError
@@ -31,7 +32,7 @@ from .hardcore import I_MAX, hardcore_analysis, hardcore_points
 from .result import MIN_RATES, P_ACCEPT, realisation_status
 from .scan import THRESHOLD_SIGMA, scan, verdicts
 from .systematics import with_systematics
-from .table import load_table
+from .table import load_table, seed_means
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
@@ -443,28 +444,37 @@ def scan_numbers(scan_res, table_arg) -> dict:
             "command": f"bagnold-analysis scan {table_arg} --drop-invalid"}  # fmt: skip
 
 
+def _at(d: pd.DataFrame, phi: float, rate: float) -> pd.DataFrame:
+    """The rows of ``d`` at (phi, rate)."""
+    return d[np.isclose(d["phi"], phi, rtol=0, atol=1e-9)
+             & np.isclose(d["rate"], rate, rtol=1e-9, atol=0)]  # fmt: skip
+
+
 def fss_numbers(table, fss_path, fss_arg=None) -> dict:
     """The finite-size check (Fig. 17): every state point of the companion table ``fss_path``
-    (another N) that the main table also has, with z = (O_companion - O_main) / combined error
-    for p and sigma, and the relative difference."""
+    (another N) that the main table also has, each side the mean over its seeds (table.seed_means,
+    as the figure draws it), with z = (O_companion - O_main) / combined error for p and sigma,
+    the relative difference and the seeds of each side."""
     comp = load_table(fss_path)
+    N_fss = int(comp["N"].iloc[0])
+    main = table[table["N"] != N_fss] if "N" in table.columns else table  # same N: no check
+    N = int(main["N"].mode().iloc[0]) if "N" in main.columns and len(main) else None
+    main = main[main["N"] == N] if N is not None else main  # one N a side: seeds, not sizes
+    sides = {o: (seed_means(main, o), seed_means(comp, o)) for o in ("p", "sigma")}
     rows = []
-    for r in comp.sort_values(["phi", "rate"], ascending=[True, False]).itertuples():
-        m = table[np.isclose(table["phi"], r.phi, rtol=0, atol=1e-9)
-                  & np.isclose(table["rate"], r.rate, rtol=1e-9, atol=0)]  # fmt: skip
-        if m.empty:
-            continue
-        m = m[m["N"] != r.N] if "N" in m.columns else m  # the same N is no finite-size check
-        if m.empty:
-            continue
-        a = m.iloc[0]
-        row = {"phi": float(r.phi), "rate": float(r.rate), "N": int(a["N"]), "N_fss": int(r.N)}
-        for o in ("p", "sigma"):
-            v, e = float(getattr(r, o)), float(getattr(r, f"{o}_err"))
-            v0, e0 = float(a[o]), float(a[f"{o}_err"])
+    for r in sides["p"][1].sort_values(["phi", "rate"], ascending=[True, False]).itertuples():
+        row = {"phi": float(r.phi), "rate": float(r.rate), "N": N, "N_fss": N_fss}
+        for o, (a, b) in sides.items():
+            m, c = (_at(d, r.phi, r.rate) for d in (a, b))
+            if m.empty:
+                break
+            v, e, v0, e0 = (float(x) for x in (c["mean"].iloc[0], c["err"].iloc[0],
+                                                m["mean"].iloc[0], m["err"].iloc[0]))  # fmt: skip
             row[o] = {"main": v0, "main_err": e0, "fss": v, "fss_err": e,
-                      "z": (v - v0) / float(np.hypot(e, e0)), "rel": v / v0 - 1}  # fmt: skip
-        rows.append(row)
+                      "z": (v - v0) / float(np.hypot(e, e0)), "rel": v / v0 - 1,
+                      "main_seeds": int(m["count"].iloc[0]), "fss_seeds": int(c["count"].iloc[0])}  # fmt: skip
+        else:
+            rows.append(row)
     arg = fss_arg or str(fss_path)
     low = min((r["rate"] for r in rows), default=None)
     zs = [abs(r[o]["z"]) for r in rows for o in ("p", "sigma")]

@@ -124,6 +124,17 @@ def realisation_counts(table: pd.DataFrame) -> pd.Series:
     return table.groupby(key).size()
 
 
+def seed_means(df: pd.DataFrame, obs: str) -> pd.DataFrame:
+    """One row per (phi, rate) of ``df`` (one N): the mean of ``obs`` over its seeds, the error
+    of that mean from the runs' own errors (sqrt(sum err^2) / n: independent realisations), the
+    realisations' range (``min``, ``max``) and their number (``count``). What Fig. 17 draws and
+    the report's finite-size table quotes."""
+    g = df.groupby(["phi", "rate"])
+    out = g[obs].agg(["mean", "min", "max", "count"]).reset_index()
+    out["err"] = (g[f"{obs}_err"].apply(lambda e: float(np.sqrt((e**2).sum())) / len(e))).to_numpy()
+    return out
+
+
 @dataclass(frozen=True)
 class ObservableData:
     """The rows of one observable that a fit may use, as float arrays of equal length.

@@ -210,3 +210,30 @@ def test_side_by_side_systematic_intervals_meet_when_they_overlap():
     assert rc.side_by_side(a, b)["p"]["diff"]["phi_J"]["bands_meet"] is True
     c = record(0.8450, (0.8445, 0.8455), (0.8440, 0.8460))
     assert rc.side_by_side(a, c)["p"]["diff"]["phi_J"]["bands_meet"] is False
+
+
+def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path):
+    """Fig. 17's table and its figure rest on one value per state point and size: the mean over
+    the seeds (table.seed_means), not the first seed; the seeds are named; a row of the
+    companion's own N in the main table is no finite-size check."""
+    from bagnold_analysis.table import seed_means
+
+    main = pd.DataFrame(
+        [{"N": 4096, "phi": 0.843, "rate": 1e-5, "seed": k, "p": v, "p_err": 1e-5,
+          "sigma": v / 10, "sigma_err": 1e-6} for k, v in ((1, 3.0e-4), (2, 3.3e-4), (3, 3.6e-4))]
+        + [{"N": 16384, "phi": 0.843, "rate": 1e-5, "seed": 9, "p": 1.0, "p_err": 1.0,
+            "sigma": 1.0, "sigma_err": 1.0}]
+    )  # fmt: skip
+    comp = pd.DataFrame([{"N": 16384, "phi": 0.843, "rate": 1e-5, "seed": 1, "p": 3.4e-4,
+                          "p_err": 2e-5, "sigma": 3.4e-5, "sigma_err": 2e-6}])  # fmt: skip
+    comp.to_csv(tmp_path / "fss.csv", index=False)
+    f = report_numbers.fss_numbers(main, tmp_path / "fss.csv")
+    (row,) = f["rows"]
+    d = row["p"]
+    assert (row["N"], row["N_fss"], d["main_seeds"], d["fss_seeds"]) == (4096, 16384, 3, 1)
+    assert d["main"] == pytest.approx(3.3e-4) and d["main_err"] == pytest.approx(1e-5 / np.sqrt(3))
+    assert d["z"] == pytest.approx((3.4e-4 - 3.3e-4) / np.hypot(2e-5, 1e-5 / np.sqrt(3)))
+    s = seed_means(main[main["N"] == 4096], "p")
+    assert float(s["mean"].iloc[0]) == d["main"] and int(s["count"].iloc[0]) == 3
+    text = "\n".join(report_markdown._fss_markdown(f))
+    assert "0.00033 ± 5.8e-06 (3 seeds)" in text and "mean over the seeds" in text
