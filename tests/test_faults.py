@@ -2,6 +2,7 @@
 
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -46,8 +47,13 @@ def earlier(tmp_path_factory):
 
 
 @pytest.mark.parametrize("sig,code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_signal_during_a_run_then_resume(earlier, sig, code):
-    out, h5, before = earlier
+def test_signal_during_a_run_then_resume(earlier, sig, code, tmp_path):
+    # each case in its own copy of the store: a work folder left by the other case would hold a
+    # checkpoint before this case's run has begun, and the wait below would signal at once
+    src, h5_src, before = earlier
+    out = tmp_path / "out"
+    shutil.copytree(src, out)
+    h5 = out / "runs" / h5_src.name
     args = [
         str(BIN),
         "run",
