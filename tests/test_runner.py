@@ -167,3 +167,40 @@ def test_two_mpi_ranks_run_the_same_deck(tmp_path):
     # a different summation order: the same trajectory to round-off growth over this short run
     np.testing.assert_allclose(two.columns["pxy_el"][:20], one.columns["pxy_el"][:20], rtol=1e-6)
     assert np.isfinite(two.summary["sigma"])
+
+
+class _StartInterrupted:
+    """A thread whose start() is interrupted by a signal after the OS thread was created but
+    before Thread.start returned (so is_alive() would still say False): the LAMMPS run goes on."""
+
+    def start(self):
+        raise KeyboardInterrupt
+
+    def is_alive(self):
+        return False
+
+
+def test_a_run_interrupted_while_its_thread_starts_keeps_its_folder(tmp_path, monkeypatch):
+    """runner._in_folder: the working directory goes back to the caller's only when no thread
+    was launched or the LAMMPS thread said it is done, never on the word of is_alive() alone;
+    otherwise a run whose start() was interrupted writes its checkpoints into the caller's
+    folder (seen as ckpt.1.restart in the repository root after a signalled test run)."""
+    import threading
+
+    from bagnoldwf.engine.runner import _in_folder
+
+    wd, home = tmp_path / "work", tmp_path / "home"
+    wd.mkdir(), home.mkdir()
+    monkeypatch.chdir(home)
+    with pytest.raises(KeyboardInterrupt), _in_folder(wd, threading.Event()) as launch:
+        launch(_StartInterrupted())
+    assert Path.cwd() == wd.resolve()  # the run may be going on: its folder stays
+    monkeypatch.chdir(home)
+    done = threading.Event()
+    with pytest.raises(KeyboardInterrupt), _in_folder(wd, done) as launch:
+        done.set()  # LAMMPS returned: the folder is the caller's again
+        launch(_StartInterrupted())
+    assert Path.cwd() == home.resolve()
+    with pytest.raises(KeyboardInterrupt), _in_folder(wd, threading.Event()):
+        raise KeyboardInterrupt  # before any launch
+    assert Path.cwd() == home.resolve()

@@ -354,17 +354,21 @@ def _execute_embedded(wf: store.WorkFolder, cmdargs) -> None:
     lmp = _embedded_lammps(wf.log, cmdargs)
     err: list[BaseException] = []
 
+    done = threading.Event()
+
     def work():
         try:
             lmp.file(wf.deck.name)
         except Exception as e:  # LAMMPS errors arrive as plain Exceptions
             err.append(e)
+        finally:
+            done.set()
 
     # LAMMPS runs in a thread so that this (main) thread still takes SIGINT/SIGTERM: a signal
     # interrupts the wait; the checkpoints already written stay for a resume
     th = threading.Thread(target=work, daemon=True, name=LAMMPS_THREAD)
-    with _in_folder(wf.path, th):
-        th.start()
+    with _in_folder(wf.path, done) as launch:
+        launch(th)
         while th.is_alive():
             th.join(0.2)
     lmp.close()
@@ -381,17 +385,26 @@ _CWD_LOCK = threading.Lock()
 
 
 @contextmanager
-def _in_folder(wd: Path, th: threading.Thread):
-    """The process's working directory is ``wd`` while the embedded LAMMPS (thread ``th``) runs.
-    It is restored once ``th`` has ended; a run left behind by an interruption (SIGINT) keeps
-    the directory, so that LAMMPS never writes its files into the caller's folder."""
+def _in_folder(wd: Path, done: threading.Event):
+    """The process's working directory is ``wd`` while the embedded LAMMPS runs: the body starts
+    its thread with the ``launch`` it is given, and the thread sets ``done`` when LAMMPS has
+    returned. The directory is restored when no thread was launched or ``done`` is set; a run
+    left behind by an interruption (SIGINT, SIGTERM) keeps it, so that LAMMPS never writes its
+    files into the caller's folder. A launch counts from before ``Thread.start``: a signal
+    inside ``start`` can leave a thread running that ``is_alive`` does not yet report."""
+    launched: list[threading.Thread] = []
+
+    def launch(th: threading.Thread) -> None:
+        launched.append(th)
+        th.start()
+
     with _CWD_LOCK:
         old = os.getcwd()
         os.chdir(wd)
         try:
-            yield
+            yield launch
         finally:
-            if not th.is_alive():
+            if not launched or done.is_set():
                 os.chdir(old)
 
 
