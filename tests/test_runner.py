@@ -182,9 +182,10 @@ class _StartInterrupted:
 
 def test_a_run_interrupted_while_its_thread_starts_keeps_its_folder(tmp_path, monkeypatch):
     """runner._in_folder: the working directory goes back to the caller's only when no thread
-    was launched or the LAMMPS thread said it is done, never on the word of is_alive() alone;
-    otherwise a run whose start() was interrupted writes its checkpoints into the caller's
-    folder (seen as ckpt.1.restart in the repository root after a signalled test run)."""
+    was launched or the LAMMPS thread said it is done, never on the word of is_alive(), which a
+    signal during join() or start() makes False while LAMMPS runs on; a signalled run then
+    wrote its next checkpoint into the caller's folder (ckpt.1.restart in the repository root
+    after the random-order suite)."""
     import threading
 
     from bagnoldwf.engine.runner import _in_folder

@@ -390,8 +390,11 @@ def _in_folder(wd: Path, done: threading.Event):
     its thread with the ``launch`` it is given, and the thread sets ``done`` when LAMMPS has
     returned. The directory is restored when no thread was launched or ``done`` is set; a run
     left behind by an interruption (SIGINT, SIGTERM) keeps it, so that LAMMPS never writes its
-    files into the caller's folder. A launch counts from before ``Thread.start``: a signal
-    inside ``start`` can leave a thread running that ``is_alive`` does not yet report."""
+    files into the caller's folder. ``is_alive`` cannot decide it: a signal that interrupts
+    ``Thread.join`` makes CPython mark the thread stopped while it runs on (threading's
+    ``_wait_for_tstate_lock``, the bpo-45274 branch), and one inside ``Thread.start`` comes before
+    the thread reports itself started; so a launch counts from before ``start``, and the end is
+    the thread's own ``done``."""
     launched: list[threading.Thread] = []
 
     def launch(th: threading.Thread) -> None:
