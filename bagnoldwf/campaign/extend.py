@@ -30,10 +30,9 @@ from dataclasses import dataclass
 from .. import samples, store
 from ..model import ParameterError, Params
 from ..options import GRID_FIELDS
-from ..stats import TAU_RESOLVED
 from .loop import base_plan
 from .plan import Plan, RunEntry
-from .propose import CONVERGED_MARGIN
+from .propose import converged_strain
 from .protocol import EXECUTION_ONLY
 from .table import points
 
@@ -121,23 +120,22 @@ def propose(out, st: Settings) -> tuple[Extension, Plan]:
     pl = base_plan(out)
     plan_params = Params(**{**pl.params, "seed": pl.seeds[0]})
     parts, skipped = [], []
-    for _, fp in sorted(points(camp).items()):
-        files, params = [f for f, _ in fp], [p for _, p in fp]
+    for _, fps in sorted(points(camp).items()):
+        files, params = [f for f, _, _ in fps], [p for _, p, _ in fps]
         last, first = params[-1], params[0]
         if not (st.rate_min <= first.rate <= st.rate_max):
             continue
-        row = samples.combine_parts([(store.read_summary(f), p) for f, p in fp])
+        row = samples.combine_parts([(summ, p) for _, p, summ in fps])
         err = max(row["p_err"] / abs(row["p"]), row["sigma_err"] / abs(row["sigma"]))
-        tau = max(row["tau_p"], row["tau_sigma"])
         kept = sum(p.strain * (1.0 - p.discard) for p in params)
         converged = bool(row["errors_converged"])
         need = kept * (err / st.target_err) ** 2 if err > st.target_err else kept
-        if not converged and math.isfinite(tau):
-            need = max(need, CONVERGED_MARGIN * TAU_RESOLVED * tau)
-        more = max(need - kept, PART_MIN_FRACTION * kept)
-        more = min(more, st.strain_max - sum(p.strain for p in params))
+        if not converged:  # kept strain for the whole: no part of it is discarded again
+            need = max(need, converged_strain(max(row["tau_p"], row["tau_sigma"]), 0.0))
         if need <= kept:
             continue
+        more = max(need - kept, PART_MIN_FRACTION * kept)
+        more = min(more, st.strain_max - sum(p.strain for p in params))
         why = _same_model(first, plan_params)
         if why is None and store.read_attrs(files[-1]).get("final_dropped"):
             why = "its end state is not in the store (pack --end-states chain-ends)"

@@ -14,13 +14,13 @@ from .. import samples, store
 _PART = re.compile(r"_part\d+$")
 
 
-def points(camp: store.Campaign) -> dict[str, list[tuple[Path, object]]]:
+def points(camp: store.Campaign) -> dict[str, list[tuple[Path, object, dict]]]:
     """The finished runs of a store per state point (the run name without its part): (run file,
-    Params) of each part, in the order of the parts."""
+    Params, summary) of each part, in the order of the parts."""
     out: dict[str, list] = {}
     for h5 in camp.run_files():
-        out.setdefault(_PART.sub("", h5.stem), []).append((h5, store.read_params(h5)))
-    return {k: sorted(v, key=lambda fp: fp[1].part) for k, v in out.items()}
+        out.setdefault(_PART.sub("", h5.stem), []).append((h5, *store.read_params_summary(h5)))
+    return {k: sorted(v, key=lambda fps: fps[1].part) for k, v in out.items()}
 
 
 def table(out: str | Path):
@@ -33,7 +33,7 @@ def table(out: str | Path):
     rows, cols = [], list(samples.TABLE_COLUMNS)
     for parts in points(camp).values():
         try:
-            s = samples.combine_parts([(store.read_summary(f), p) for f, p in parts])
+            s = samples.combine_parts([(summ, p) for _, p, summ in parts])
         except ValueError as e:
             raise store.StoreError(f"{out}: {e}") from e
         if "phi_err" in s and "phi_err" not in cols:

@@ -271,6 +271,13 @@ def read_summary(path: str | Path) -> dict:
         return json.loads(f.attrs["summary_json"])
 
 
+def read_params_summary(path: str | Path) -> tuple[Params, dict]:
+    """(read_params, read_summary) of a run file from one open: the table reads both of every
+    run."""
+    with _open(path) as f:
+        return _params(f.attrs, path), json.loads(f.attrs["summary_json"])
+
+
 def read_attrs(path: str | Path) -> dict:
     with _open(path) as f:
         return {k: (v.item() if hasattr(v, "item") else v) for k, v in f.attrs.items()}
