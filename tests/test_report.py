@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from bagnold_analysis import AnalysisError, report, report_markdown, report_numbers
+from bagnold_analysis import AnalysisError, agreement, report, report_markdown, report_numbers
 from bagnold_analysis.table import load_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,7 +27,42 @@ TABLE = CAMPAIGN / "table.csv"
 TABLE_ARG = "data/vot2016-n1024/table.csv"  # as the report quotes it, from the repository root
 FSS_TABLE = CAMPAIGN / "fss_table.csv"
 FSS_ARG = "data/vot2016-n1024/fss_table.csv"
-REL = 1e-6  # central values: same code, same table; only summation order may differ
+REL = agreement.REL  # central values: same code, same table; another CPU's last bits
+
+#: the regression tests run on the shipped table as it is, and perturbed by a relative 1e-12 as
+#: another CPU's last bits would perturb it (issue 40): a comparison that holds on one CPU family
+#: only fails here, on any machine
+VARIANTS = ("as shipped", "perturbed 1e-12")
+#: the measured columns of a table (not the state point, its counts or flags)
+MEASURED = ("p", "p_err", "sigma", "sigma_err", "mu", "mu_err", "tau_p", "tau_sigma", "B_p",
+            "B_p_err", "z", "z_err")  # fmt: skip
+
+
+def shipped_table(path: Path, variant: str) -> pd.DataFrame:
+    """The table at ``path``, as shipped or with its measured columns multiplied by
+    1 + 1e-12 * (a fixed normal draw)."""
+    table = load_table(path)
+    if variant == "as shipped":
+        return table
+    rng = np.random.default_rng(20261224)
+    table = table.copy()
+    for c in MEASURED:
+        if c in table:
+            table[c] = table[c] * (1.0 + 1e-12 * rng.standard_normal(len(table)))
+    return table
+
+
+@pytest.fixture(params=VARIANTS)
+def variant(request) -> str:
+    return request.param
+
+
+def _agree(fresh, stored, numbers, what, **kw):
+    """Assert that a fresh record agrees with the stored one (:func:`agreement.differences`),
+    saying where the stored numbers were made when it does not."""
+    diff = agreement.differences(fresh, stored, **kw)
+    assert not diff, (f"{what}: " + "; ".join(diff[:5]) + " -- "
+                      + agreement.provenance_note(numbers.get("computed_with")))  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -53,18 +88,14 @@ def test_shipped_finite_size_table_is_its_stores_table():
     pd.testing.assert_frame_equal(fresh, pd.read_csv(FSS_TABLE), check_exact=False, rtol=1e-12)
 
 
-def test_finite_size_numbers_are_what_the_analysis_prints(numbers):
+def test_finite_size_numbers_are_what_the_analysis_prints(numbers, variant):
     assert numbers["fss"]["table"] == FSS_ARG
     assert numbers["fss"]["table_sha256"] == report_numbers.table_sha256(FSS_TABLE)
-    fresh = report_numbers.fss_numbers(load_table(TABLE), FSS_TABLE, FSS_ARG)
+    fresh = report_numbers.fss_numbers(shipped_table(TABLE, variant), FSS_TABLE, FSS_ARG)
     assert fresh["n_compared"] == numbers["fss"]["n_compared"]
     assert fresh["n_beyond_2sigma"] == numbers["fss"]["n_beyond_2sigma"]
     assert len(fresh["rows"]) == len(numbers["fss"]["rows"]) > 0
-    for new, old in zip(fresh["rows"], numbers["fss"]["rows"], strict=True):
-        assert (new["phi"], new["rate"]) == (old["phi"], old["rate"])
-        for o in ("p", "sigma"):
-            for k, v in old[o].items():
-                assert _close(new[o][k], v, REL), (new["phi"], new["rate"], o, k)
+    _agree(fresh["rows"], numbers["fss"]["rows"], numbers, "fss rows")
 
 
 def test_numbers_were_made_from_the_shipped_table(numbers):
@@ -90,18 +121,12 @@ def test_the_1024_report_no_longer_writes_the_readme(numbers):
     assert "--readme" not in report_markdown.render_markdown(numbers).splitlines()[0]
 
 
-def _close(a, b, rel=REL):
-    if a is None or b is None:
-        return a is None and b is None
-    return bool(np.isclose(a, b, rtol=rel, atol=0))
-
-
-def test_central_values_are_what_the_analysis_prints(numbers):
-    table = load_table(TABLE)
+def test_central_values_are_what_the_analysis_prints(numbers, variant):
+    table = shipped_table(TABLE, variant)
     fresh, _, _ = report_numbers.scaling_numbers(table, TABLE_ARG, bootstrap=0, seed=0,
                                                  workers=1, corrections=False,
                                                  systematics=False)  # fmt: skip
-    assert fresh["phi_window"] == pytest.approx(numbers["phi_window"], rel=REL)
+    _agree(fresh["phi_window"], numbers["phi_window"], numbers, "phi_window")
     assert fresh["rate_max_grid"] == numbers["rate_max_grid"]
     assert len(fresh["leading"]) == len(numbers["leading"])
     for new, old in zip(fresh["leading"], numbers["leading"], strict=True):
@@ -109,21 +134,21 @@ def test_central_values_are_what_the_analysis_prints(numbers):
         assert (new["observable"], new["rate_max"]) == key
         assert new["converged"] == old["converged"], key
         assert new["n_points"] == old["n_points"], key
-        assert _close(new["chi2_dof"], old["chi2_dof"], 1e-4), key
+        _agree(new["chi2_dof"], old["chi2_dof"], numbers, f"{key} chi2_dof")
         for n in report_numbers.LEAD_PARAMS:
-            assert _close(new[n]["value"], old[n]["value"], 1e-4), (key, n)
+            _agree(new[n]["value"], old[n]["value"], numbers, f"{key} {n}")
         # which rows the window left out, and why: what the fit's row rules did
-        assert new["left_out"] == old["left_out"], key
-        assert new["realisation_term"] == old["realisation_term"], key
+        _agree(new["left_out"], old["left_out"], numbers, f"{key} left_out")
+        _agree(new["realisation_term"], old["realisation_term"], numbers, f"{key} realisation")
 
 
-def test_systematic_intervals_are_what_the_analysis_prints(numbers):
+def test_systematic_intervals_are_what_the_analysis_prints(numbers, variant):
     """The systematic interval of every acceptable leading window (covariance fits of the
     analysis choices: deterministic) is what with_systematics gives from the table."""
     from bagnold_analysis.fit import fit_scaling
     from bagnold_analysis.systematics import with_systematics
 
-    table = load_table(TABLE)
+    table = shipped_table(TABLE, variant)
     lo, hi = numbers["phi_window"]
     done = 0
     for old in numbers["leading"]:
@@ -135,8 +160,8 @@ def test_systematic_intervals_are_what_the_analysis_prints(numbers):
         assert sy["n_acceptable"] == old["systematic"]["n_acceptable"]
         for n in report_numbers.LEAD_PARAMS:
             want = old[n]["systematic"]
-            assert _close(sy["params"][n]["lo"], want["lo"], 1e-4), (old["rate_max"], n)
-            assert _close(sy["params"][n]["hi"], want["hi"], 1e-4), (old["rate_max"], n)
+            got = {k: sy["params"][n][k] for k in ("lo", "hi")}
+            _agree(got, {k: want[k] for k in ("lo", "hi")}, numbers, f"{old['rate_max']} {n}")
         done += 1
     assert done >= 2
 
@@ -152,16 +177,13 @@ def test_one_drift_verdict_per_scan_naming_its_errors(numbers):
     assert "NOT self-consistent" not in block.split("### Window scan")[1]
 
 
-def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
-    table = load_table(TABLE)
+def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers, variant):
+    table = shipped_table(TABLE, variant)
     b = report_numbers.bagnold_numbers(table, numbers["bagnold"]["phi_J_used"])
     old = numbers["bagnold"]
-    assert b["per_phi"] == [
-        {k: (pytest.approx(v, rel=REL) if isinstance(v, float) else v) for k, v in r.items()}
-        for r in old["per_phi"]
-    ]
+    _agree(b["per_phi"], old["per_phi"], numbers, "bagnold per_phi")
     for k in ("I_min", "I_max", "I_min_below_phi_J", "I_max_below_phi_J"):
-        assert _close(b[k], old[k]), k
+        _agree(b[k], old[k], numbers, k)
     hc, _ = report_numbers.hardcore_numbers(table, TABLE_ARG)
     assert hc["determined"] == numbers["hardcore"]["determined"]
     if hc["determined"]:
@@ -174,7 +196,7 @@ def test_bagnold_and_hardcore_are_what_the_analysis_prints(numbers):
                 continue
             for k, v in was.items():
                 if isinstance(v, float) and not k.endswith("_err"):
-                    assert _close(new[k], v, 1e-4), (law, k)
+                    _agree(new[k], v, numbers, f"{law} {k}")
 
 
 def _unconverged(numbers):
@@ -227,74 +249,17 @@ def test_rate_max_grid_leaves_three_rates():
                                                   sigma_err=0.1)) == [1e-3, 1e-4]  # fmt: skip
 
 
-def differences(fresh, shipped, path="") -> list[str]:
-    """Where two numbers.json differ beyond the bootstrap's own reproducibility: central values to
-    REL; interval ends and errors to half the shipped error (a degenerate fit's replicas can land
-    elsewhere on a flat valley after a last-bit difference in floating point, moving a percentile
-    by a fraction of the interval); z against Table I to 0.5; a fit's message (prose quoting those
-    errors) not at all; everything else exactly."""
-    out = []
-    if isinstance(shipped, dict):
-        if not isinstance(fresh, dict) or set(fresh) != set(shipped):
-            return [f"{path}: keys differ"]
-        for k, v in shipped.items():
-            band = {"value", "lo", "hi", "err"} <= set(shipped)
-            if band and k in ("without", "modes", "systematic"):
-                out += _band_differences(fresh[k], v, shipped["err"], f"{path}/{k}")
-            elif band and k != "value":
-                e = shipped["err"]
-                tol = 0.5 * e if e else 0.0
-                a = fresh[k]
-                if (a is None) != (v is None) or (
-                    v is not None and abs(a - v) > tol + REL * abs(v)
-                ):
-                    out.append(f"{path}/{k}: {a} != {v} (tolerance {tol:.2g})")
-            elif k == "message":  # prose that quotes the errors compared above
-                continue
-            elif path.endswith("z_vs_table_I") and v is not None:
-                if fresh[k] is None or abs(fresh[k] - v) > 0.5:
-                    out.append(f"{path}/{k}: {fresh[k]} != {v}")
-            else:
-                out += differences(fresh[k], v, f"{path}/{k}")
-        return out
-    if isinstance(shipped, list):
-        if not isinstance(fresh, list) or len(fresh) != len(shipped):
-            return [f"{path}: lengths differ"]
-        for i, (a, b) in enumerate(zip(fresh, shipped, strict=True)):
-            out += differences(a, b, f"{path}[{i}]")
-        return out
-    if isinstance(shipped, float) and isinstance(fresh, float):
-        return (
-            []
-            if np.isclose(fresh, shipped, rtol=1e-4, atol=0)
-            else [f"{path}: {fresh} != {shipped}"]
-        )
-    return [] if fresh == shipped else [f"{path}: {fresh!r} != {shipped!r}"]
-
-
-def _band_differences(fresh, shipped, err, path) -> list[str]:
-    """The interval without the realisation term, the modes and the systematic interval of a
-    parameter: numbers to half the shipped error (bootstrap replicas and the fits of the
-    analysis choices sit on the same flat valleys), mode weights to 0.1, counts exactly."""
-    if (fresh is None) != (shipped is None):
-        return [f"{path}: {fresh!r} != {shipped!r}"]
-    if shipped is None:
-        return []
-    if isinstance(shipped, list):
-        if len(fresh) != len(shipped):
-            return [f"{path}: {len(fresh)} modes != {len(shipped)}"]
-        return [d for i, (a, b) in enumerate(zip(fresh, shipped, strict=True))
-                for d in _band_differences(a, b, err, f"{path}[{i}]")]  # fmt: skip
-    out = []
-    for k, v in shipped.items():
-        a = fresh.get(k)
-        tol = 0.1 if k == "weight" else (0.5 * err if err else 0.0)
-        if k == "n" or v is None or a is None:
-            if a != v:
-                out.append(f"{path}/{k}: {a} != {v}")
-        elif abs(a - v) > tol + REL * abs(v):
-            out.append(f"{path}/{k}: {a} != {v} (tolerance {tol:.2g})")
-    return out
+def differences(fresh, shipped) -> list[str]:
+    """Where two numbers.json differ beyond the bootstrap's own reproducibility: floats to 1e-4
+    relative (a whole regeneration: bootstrap replicas and the fits of the analysis choices);
+    interval ends, errors, modes and systematic intervals to half the shipped error (a degenerate
+    fit's replicas can land elsewhere on a flat valley after a last-bit difference in floating
+    point, moving a percentile by a fraction of the interval); mode weights to 0.1; z against
+    Table I to 0.5; a fit's message (prose quoting those errors) not at all; everything else
+    exactly (:func:`agreement.differences`)."""
+    return agreement.differences(fresh, shipped, rel=1e-4, band=0.5,
+                                 absolute={"weight": 0.1, "z_vs_table_I": 0.5},
+                                 skip=("message", "computed_with"))  # fmt: skip
 
 
 def test_differences_sees_a_moved_value(numbers):
@@ -369,48 +334,30 @@ def test_4096_report_block_is_the_rendered_numbers(numbers_4096):
     assert sorted(p.name for p in N4096.glob("fig*.png")) == sorted(numbers_4096["figures"])
 
 
-def test_4096_central_values_are_what_the_analysis_prints(numbers_4096):
-    table = load_table(N4096 / "table.csv")
+def test_4096_central_values_are_what_the_analysis_prints(numbers_4096, variant):
+    table = shipped_table(N4096 / "table.csv", variant)
     fresh, _, _ = report_numbers.scaling_numbers(table, N4096_ARG, bootstrap=0, seed=0, workers=1,
                                                  corrections=False, systematics=False)  # fmt: skip
     assert fresh["rate_max_grid"] == numbers_4096["rate_max_grid"]
     for new, old in zip(fresh["leading"], numbers_4096["leading"], strict=True):
         key = (old["observable"], old["rate_max"])
         assert new["converged"] == old["converged"] and new["n_points"] == old["n_points"], key
-        assert _same(new["left_out"], old["left_out"]), key
+        _agree(new["left_out"], old["left_out"], numbers_4096, f"{key} left_out")
         for n in report_numbers.LEAD_PARAMS:
-            assert _close(new[n]["value"], old[n]["value"], 1e-4), (key, n)
+            _agree(new[n]["value"], old[n]["value"], numbers_4096, f"{key} {n}")
 
 
-def _same(a, b) -> bool:
-    """Nested records equal, their floats to 1e-9 (a fit's last bits move with its path)."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
-    if isinstance(a, float) and isinstance(b, float):
-        return a == pytest.approx(b, rel=1e-9, nan_ok=True)
-    return a == b
-
-
-def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_4096):
+def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_4096, variant):
     from bagnold_analysis import report_campaign as rc
 
     c = numbers_4096["campaign"]
-    main = load_table(N4096 / "table.csv")
-    df = rc.union([main, load_table(TABLE), load_table(N4096_FSS)])
-    assert json.loads(json.dumps(rc.realisation_numbers(df))) == c["realisations"]
+    main = shipped_table(N4096 / "table.csv", variant)
+    df = rc.union([main, shipped_table(TABLE, variant), shipped_table(N4096_FSS, variant)])
+    real = json.loads(json.dumps(rc.realisation_numbers(df)))
+    _agree(real, c["realisations"], numbers_4096, "realisations")
     inv_z, how = rc.size_inv_z(rc.narrowest(numbers_4096["leading"], "p"))
-    fs = rc.size_numbers(df, inv_z, how, rc.ref_size(main))
-    old = c["finite_size"]
-    assert fs["inv_z"] == pytest.approx(old["inv_z"], rel=REL) and fs["A"] == pytest.approx(
-        old["A"]
-    )
-    for o in ("p", "sigma"):
-        new, was = fs["observables"][o], old["observables"][o]
-        assert new["amplitude"]["source"] == was["amplitude"]["source"]
-        assert len(new["pairs"]) == len(was["pairs"]) == new["n_pairs_with_ref"]
-        onset, was_onset = new["agreement"]["onset"], was["agreement"]["onset"]
-        assert (onset is None and was_onset is None) or onset == pytest.approx(was_onset, rel=REL)
-    assert fs["safe_rate"] == pytest.approx(old["safe_rate"], rel=REL)
+    fs = json.loads(json.dumps(rc.size_numbers(df, inv_z, how, rc.ref_size(main))))
+    _agree(fs, c["finite_size"], numbers_4096, "finite_size")
 
 
 def test_4096_facts_are_what_the_shipped_store_says():
@@ -425,10 +372,7 @@ def test_4096_facts_are_what_the_shipped_store_says():
                 "loop_cpu_hours", "loop_steps", "uniform_equivalent_runs",
                 "uniform_equivalent_cpu_hours", "loop_vs_uniform", "notes"):  # fmt: skip
         want, got = shipped.get(key), fresh.get(key)
-        if isinstance(want, float):
-            assert got == pytest.approx(want), key
-        else:
-            assert got == want, key
+        _agree(got, want, shipped, key)
 
 
 @pytest.mark.slow
