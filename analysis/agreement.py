@@ -101,10 +101,10 @@ def agree(fresh, stored, **kw) -> bool:
 
 def _diff(a, b, rel, band, absolute, skip, path, tol):
     if isinstance(b, dict):
-        if not isinstance(a, dict) or set(a) != set(b):
-            return [
-                f"{path}: keys differ ({sorted(set(a) ^ set(b)) if isinstance(a, dict) else type(a).__name__})"
-            ]
+        if not isinstance(a, dict):
+            return [f"{path}: a {type(a).__name__}, not a record"]
+        if set(a) - set(skip) != set(b) - set(skip):
+            return [f"{path}: keys differ ({sorted(set(a) ^ set(b))})"]
         err = b.get("err") if band is not None and "value" in b and "err" in b else None
         out = []
         for k, v in b.items():

@@ -1,7 +1,7 @@
 """Parametric bootstrap errors of a scaling fit (issue 13).
 
 Each replica redraws every row of the table from its value and error, O* = O + dO N(0, 1)
-(the errors are honest Gaussian standard errors, MODEL.md); where a realisation term is active
+(the errors are honest Gaussian standard errors, docs/model.md); where a realisation term is active
 (:mod:`.realisations`) the realisations come first: each cell's relative scatter s* is drawn from
 its confidence distribution, then one realisation offset per row, s* |O| N(0, 1), then the
 noise of the run's own error (the fit itself weights by both in quadrature, :mod:`.rows`). The

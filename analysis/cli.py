@@ -1,4 +1,5 @@
-"""``bagnold-analysis``: fit, scan, finite-size, hardcore and figures over a state-point table.
+"""``bagnold-analysis``: fit, scan, finite-size, hardcore, figures and report over a state-point
+table.
 
 Exit status: 0 success; 1 the (single) fit did not converge (its JSON still says why);
 2 bad input (the message goes to stderr). With ``--json`` stdout holds exactly one JSON document.
@@ -33,6 +34,14 @@ from .systematics import with_systematics
 from .table import load_table
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
+#: what --help says first: for a user, in plain text
+DESCRIPTION = (
+    "The critical-scaling analysis of a state-point table (a CSV of `bagnoldwf table`): one fit "
+    "in one window (fit), fits over a grid of windows with the drift verdict (scan), the "
+    "finite-size check (finite-size), the hard-core laws (hardcore), the paper's figures "
+    "(figures), and a campaign's whole report: figures, numbers.json and REPORT.md (report). "
+    "`bagnold-analysis COMMAND --help` describes each command."
+)
 DEFAULT_FIT_X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
 
 
@@ -425,7 +434,7 @@ def _add_report(sub) -> None:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="bagnold-analysis", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="bagnold-analysis", description=DESCRIPTION)
     sub = p.add_subparsers(dest="cmd", required=True)
     for add in (_add_fit, _add_scan, _add_finite_size, _add_hardcore, _add_figures, _add_report):
         add(sub)

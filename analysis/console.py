@@ -67,9 +67,10 @@ def _rows_line(d: dict) -> str | None:
 
 def fit_text(d: dict) -> str:
     keys = ["phi_J", "q", "inv_znu", "omega_z", "c1", "c2", "beta", "y", "omega_nu", "a", "b"]
+    rate_max = "all rates" if d["rate_max"] is None else f"{d['rate_max']:g}"
     lines = [
-        f"{d['observable']} / {d['model']}  rate_max={d['rate_max']}  x_max={d['x_max']}  "
-        f"phi in [{d['phi_min']}, {d['phi_max']}]  errors: {d['errors']}"
+        f"{d['observable']} / {d['model']}  rate_max = {rate_max}  x_max = {d['x_max']:g}  "
+        f"phi in [{_g(d['phi_min'], 5)}, {_g(d['phi_max'], 5)}]  errors: {d['errors']}"
     ]
     if d.get("bootstrap_skipped"):
         lines[0] += f" ({d['bootstrap_skipped']})"
@@ -83,14 +84,14 @@ def fit_text(d: dict) -> str:
     if _rows_line(d):
         lines.append(_rows_line(d))
     lines.append(
-        f"  chi2_dof = {d['chi2_dof']}  p-value = {d['chi2_pvalue']}  n_points = {d['n_points']}"
+        f"  chi2_dof = {_g(d['chi2_dof'], 4)}  p-value = {_g(d['chi2_pvalue'], 3)}  "
+        f"n_points = {d['n_points']}"
     )
     lines.append(
-        f"  converged = {d['converged']}  acceptable = {d['acceptable']} (p-value >= "
-        f"{d['p_accept']})  correction_resolved = {d['correction_resolved']} (omega/z > "
-        f"{d['resolved_sigma']:g} errors)  correction_needed = {d['correction_needed']} (chi2_dof "
-        f"{_gain(d['correction_gain'])} sqrt(2/dof) below the leading fit's; > {d['needed_gain']:g})"
+        f"  converged: {_yes(d['converged'])}; acceptable: {_yes(d['acceptable'])} (p-value >= "
+        f"{d['p_accept']:g})"
     )
+    lines += _correction_lines(d)
     if d["bootstrap"]:
         bs = d["bootstrap"]
         lines.append(f"  bootstrap: {bs['n']} replicas, seed {bs['seed']}, "
@@ -100,8 +101,31 @@ def fit_text(d: dict) -> str:
     return "\n".join(lines)
 
 
-def _gain(g) -> str:
-    return "n/a" if g is None else f"{g:.2f}"
+def _g(v, digits: int) -> str:
+    return "n/a" if v is None else f"{v:.{digits}g}"
+
+
+def _f2(v) -> str:
+    return "n/a" if v is None else f"{v:.2f}"
+
+
+def _yes(v) -> str:
+    return "n/a" if v is None else ("yes" if v else "no")
+
+
+def _correction_lines(d: dict) -> list[str]:
+    """Whether the correction to scaling is resolved and needed, in words; a leading fit has
+    neither question to answer."""
+    if d["correction_resolved"] is None and d["correction_needed"] is None:
+        return ["  correction to scaling: not part of this model (fit --model corrections asks "
+                "whether it is resolved and needed)"]  # fmt: skip
+    gain = d["correction_gain"]
+    gain_text = ("the leading fit to compare with did not converge" if gain is None else
+                 f"chi2_dof {gain:.2f} sqrt(2/dof) below the leading fit's, threshold "
+                 f"{d['needed_gain']:g}")  # fmt: skip
+    return [f"  correction resolved: {_yes(d['correction_resolved'])} (omega/z beyond "
+            f"{d['resolved_sigma']:g} errors of 0)",
+            f"  correction needed: {_yes(d['correction_needed'])} ({gain_text})"]  # fmt: skip
 
 
 def finite_size_text(res: dict) -> str:
@@ -115,15 +139,11 @@ def finite_size_text(res: dict) -> str:
                          f"(z {r['z']:+.2f}), L/xi {r['l_over_xi']:.2f}")  # fmt: skip
         if thr["n_pairs"]:
             lines.append(f"  the pairs agree (chi2 p >= {thr['p_agree']:g}) down to L/xi = "
-                         f"{_g(thr['agree_down_to'])}; first disagreement at L/xi = "
-                         f"{_g(thr['onset'])}")  # fmt: skip
+                         f"{_f2(thr['agree_down_to'])}; first disagreement at L/xi = "
+                         f"{_f2(thr['onset'])}")  # fmt: skip
     lines.append(f"A = {res['A']:.3g}; at phi = {res['phi']:.5g} the rule is met at rates >=:")
     lines += [f"  N = {n:>7s}: {r:.3g}" for n, r in res["safe_rate"].items()]
     lines.append("the table's (N, rate): " + ", ".join(
         f"{s['N']:g}@{s['rate']:.3g} {'safe' if s['safe'] else 'UNSAFE'} ({s['l_over_xi']:.2f})"
         for s in res["safe"] if s["N"] in res["table_N"]))  # fmt: skip
     return "\n".join(lines)
-
-
-def _g(v) -> str:
-    return "n/a" if v is None else f"{v:.2f}"

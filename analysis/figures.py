@@ -81,10 +81,31 @@ def fig_raw(table, path, marked: Marked | None = None, bagnold: bool = False) ->
         ylab = rf"$B_{{{lab}}} = {lab}/\dot\gamma^2$" if bagnold else rf"${lab}$"
         ax.set(yscale="log", xlabel=r"$\phi$", ylabel=ylab)
     axes[1].legend(title=r"$\dot\gamma$", fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
-    fig.suptitle("Bagnold coefficients (Fig. 3): rate independent in the Bagnold regime"
-                 if bagnold else "raw elastic stresses (Fig. 2)")  # fmt: skip
+    fig.suptitle(_bagnold_title(table) if bagnold else "raw elastic stresses (Fig. 2)")
     fig.tight_layout()
     return save(fig, path)
+
+
+def _bagnold_title(table) -> str:
+    """Fig. 3's title: where the rates' B_p coincide (Bagnold rheology), from the data: the phi at
+    which every pair of rates agrees within 2 combined errors."""
+    together, measured = [], 0
+    for ph, g in table.groupby("phi"):
+        if len(g) < 2:
+            continue
+        measured += 1
+        b, e = (g["p"] / g["rate"] ** 2).to_numpy(), (g["p_err"] / g["rate"] ** 2).to_numpy()
+        z = np.abs(b[:, None] - b[None, :]) / np.hypot(e[:, None], e[None, :])
+        if np.nanmax(z) <= 2.0:
+            together.append(ph)
+    head = "Bagnold coefficients B = O/rate^2 (Fig. 3)"
+    if not measured:
+        return f"{head}: one rate per phi, nothing to compare"
+    if not together:
+        return f"{head}: no phi where the rates' B_p coincide (within 2 errors): no Bagnold regime here"
+    where = ", ".join(f"{p:.4g}" for p in together[:6]) + (", ..." if len(together) > 6 else "")
+    return (f"{head}: the rates' B_p coincide (within 2 errors) at {len(together)} of {measured} "
+            f"phi ({where}): Bagnold rheology there")  # fmt: skip
 
 
 def _used(f: FitResult, rows) -> np.ndarray:
@@ -197,12 +218,15 @@ def fig_rate_dependence(table, path, marked: Marked | None = None) -> Path:
     phis = np.unique(table["phi"])
     centre = marked.phi_J if marked is not None else np.median(phis)
     q = marked.q if marked is not None else paper.TABLE_I["q"][0]
+    n = min(12, len(phis))  # the 12 phi nearest phi_J, as in Fig. 8, where the table has them
+    near = f"its phi_J = {centre:.5f}" if marked is not None else "the median phi"
+    which = f"the {n} phi nearest {near}" if n < len(phis) else f"all {n} phi of the table"
     qsrc = (
-        f"q of the {marked.source}; the 12 phi nearest its phi_J = {centre:.5f}"
+        f"q of the {marked.source}; {which}"
         if marked is not None
-        else "q of Table I: no fit of this table converged; the 12 phi nearest the median phi"
+        else f"q of Table I: no fit of this table converged; {which}"
     )
-    phis = phis[np.argsort(np.abs(phis - centre))[:12]]  # the 12 phi nearest phi_J, as in Fig. 8
+    phis = phis[np.argsort(np.abs(phis - centre))[:n]]
     cmap = plt.get_cmap("coolwarm")
     for ax, obs in zip(axes, ("p", "sigma"), strict=True):
         for i, ph in enumerate(np.sort(phis)):
@@ -221,14 +245,17 @@ def fig_rate_dependence(table, path, marked: Marked | None = None) -> Path:
 
 def fig_mu(table, path, marked: Marked | None = None) -> Path:
     """Fig. 13: mu = sigma/p against phi per rate."""
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
     colors = rate_colors(table["rate"])
     for r, g in table.groupby("rate"):
         ax.errorbar(g["phi"], g["mu"], g["mu_err"], fmt="o-", ms=3, lw=0.8, color=colors[r],
                     label=rate_label(r))  # fmt: skip
     phi_J_line(ax, marked)
     ax.set(xlabel=r"$\phi$", ylabel=r"$\mu = \sigma/p$", title="macroscopic friction (Fig. 13)")
-    ax.legend(fontsize=6, ncol=2, title=r"$\dot\gamma$", title_fontsize=6)
+    # beside the axes, not on them: the curves of the largest rates run along the top
+    ax.legend(fontsize=6, title=r"$\dot\gamma$", title_fontsize=6, loc="upper left",
+              bbox_to_anchor=(1.02, 1))  # fmt: skip
+    fig.tight_layout()
     return save(fig, path)
 
 
@@ -401,11 +428,28 @@ def make_all(table, out: str | os.PathLike, *, leading: dict, corrections: dict,
     if skipped is not None:
         skipped.update(why)
     elif why:
-        groups: dict = {}
-        for n, w in why.items():
-            groups.setdefault(w, []).append(n.split("_")[0])
-        print(f"{len(why)} of {len(jobs) + len(also or {})} figures not drawn, having nothing to show ("
-              + "; ".join(f"{', '.join(ns)}: {w}" for w, ns in groups.items())
-              + f"); the shipped campaign's figures, whose fits converge: {SHIPPED_FIGURES}*.png",
-              file=sys.stderr)  # fmt: skip
+        print(not_drawn_text(why, len(jobs) + len(also or {})), file=sys.stderr)
     return paths
+
+
+_BY_RULE = "by the rule: "
+
+
+def not_drawn_text(why: dict[str, str], n_figures: int) -> str:
+    """What ``figures`` says of the figures it did not draw: one line per reason (the figures
+    that share it together), a rule that several reasons quote stated once below them, and where
+    the shipped figures are."""
+    groups: dict[str, list[str]] = {}
+    rules: list[str] = []
+    for name, w in why.items():
+        if _BY_RULE in w:  # "... by the rule: <the rule>" -> "... by the rule below"
+            head, rule = w.split(_BY_RULE, 1)
+            w = head + "by the rule below"
+            if rule not in rules:
+                rules.append(rule)
+        groups.setdefault(w, []).append(name.split("_")[0])
+    lines = [f"{len(why)} of {n_figures} figures not drawn, having nothing to show:"]
+    lines += [f"  {', '.join(names)}: {w}" for w, names in groups.items()]
+    lines += [f"  the rule: {r}" for r in rules]
+    lines.append(f"  the shipped campaign's figures, whose fits converge: {SHIPPED_FIGURES}*.png")
+    return "\n".join(lines)

@@ -2,9 +2,9 @@
 beyond their runs' own errors, measured where a state point has two or more seeds.
 
 Model: the value of run k at state point j is O_jk = mu_j + r_jk + e_jk, with e_jk the run's own
-error (honest within one run, MODEL.md) and r_jk ~ N(0, (s mu_j)^2) the realisation offset: the
+error (honest within one run, docs/model.md) and r_jk ~ N(0, (s mu_j)^2) the realisation offset: the
 long-lived structure of a finite system that a run's autocorrelation-time error cannot see (at
-N = 1024 near phi_J one realisation is not self-averaging: MODEL.md, issue 27). ``s``, the
+N = 1024 near phi_J one realisation is not self-averaging: docs/model.md, issue 27). ``s``, the
 relative realisation scatter, depends on N and on the rate; it is measured per cell (N, rate),
 pooled over the cell's state points.
 

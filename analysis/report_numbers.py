@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import paper
+from . import agreement, paper
 from .errors import AnalysisError
 from .fit import fit_scaling
 from .hardcore import I_MAX, hardcore_analysis, hardcore_points
@@ -404,6 +404,8 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
         "bagnold": {**bagnold_numbers(table, phi_J_ref),
                     "phi_J_from": "leading fit of p at the smallest acceptable rate_max"},
         "hardcore": hc,
+        # the versions and the CPU family that set these numbers' last bits (issue 40)
+        "computed_with": agreement.computed_with(),
     }  # fmt: skip
     if with_scan:
         lo, hi = sc["phi_window"]

@@ -1,4 +1,4 @@
-"""Reading and validating the state-point table of ``shared/MODEL.md``.
+"""Reading and validating the state-point table, as ``bagnoldwf table`` writes it.
 
 One row per run, (N, phi, rate, seed), with columns ``phi, rate, p, p_err, sigma, sigma_err`` and
 optionally ``N, strain, mu, mu_err, seed, errors_converged``: a state point run with several seeds

@@ -7,7 +7,14 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis import fit_scaling
-from bagnold_analysis.figures import FigureSkipped, fig_law, make_all
+from bagnold_analysis.figures import (
+    FigureSkipped,
+    _bagnold_title,
+    fig_law,
+    fig_rate_dependence,
+    make_all,
+    not_drawn_text,
+)
 from bagnold_analysis.figures_common import SHIPPED_FIGURES, rate_label
 from bagnold_analysis.hardcore import LawFit
 from bagnold_analysis.scan import ScanResult
@@ -41,7 +48,38 @@ def test_a_table_without_converged_fits_gets_the_figures_that_need_none(tmp_path
                      "fig08_O_over_rate_q.png", "fig13_mu_vs_phi.png"]  # fmt: skip
     assert sorted(p.name for p in tmp_path.iterdir()) == names  # nothing else, no empty figure
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "fig05" in err[0] and "fig04" in err[0] and SHIPPED_FIGURES in err[0]
+    assert err[0] == "3 of 8 figures not drawn, having nothing to show:"
+    assert any(x.strip().startswith("fig05:") for x in err[1:])
+    assert any(x.strip().startswith("fig04") for x in err[1:]) and SHIPPED_FIGURES in err[-1]
+    assert max(len(x) for x in err) < 200  # one reason a line, not one 650-character line
+
+
+def test_a_rule_several_reasons_quote_is_stated_once():
+    rule = "hard-core plateau: at each phi, rates from the lowest up ..., I <= 0.01"
+    why = {f"fig1{k}_x.png": f"law {k} not determined: no point is in the hard-core limit by the "
+           f"rule: {rule}" for k in (5, 6)}  # fmt: skip
+    text = not_drawn_text(why, 9)
+    assert text.count(rule) == 1 and text.count("by the rule below") == 2
+    assert text.splitlines()[0] == "2 of 9 figures not drawn, having nothing to show:"
+
+
+def test_fig3_says_where_the_rates_coincide():
+    t = _quick_table()
+    assert "no phi where the rates' B_p coincide" in _bagnold_title(t)
+    # Bagnold rheology at phi 0.80: B_p = p / rate^2 the same at every rate
+    bag = t["phi"] == 0.80
+    t.loc[bag, "p"] = 50 * t.loc[bag, "rate"] ** 2
+    t.loc[bag, "p_err"] = 0.03 * t.loc[bag, "p"]
+    assert "coincide (within 2 errors) at 1 of 4 phi (0.8)" in _bagnold_title(t)
+
+
+def test_fig8_names_as_many_phi_as_it_draws(tmp_path, monkeypatch):
+    from bagnold_analysis import figures
+
+    said = []
+    monkeypatch.setattr(figures, "caption", lambda fig, text: said.append(text))
+    fig_rate_dependence(_quick_table(), tmp_path / "f8.png")
+    assert "all 4 phi of the table" in said[0] and "12" not in said[0]
 
 
 def test_skipped_figures_are_reported_to_the_caller_instead(tmp_path, capsys):

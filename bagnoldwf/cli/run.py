@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -35,7 +36,9 @@ HELP = {
     "seed": "random seed of the start configuration",
     "sample_strain": "strain between stress samples",
     "discard": "fraction of the run discarded before averaging",
-    "skin": "neighbour-list skin (d_s)",
+    "skin": "neighbour-list skin (d_s); not given: the rule of rate, box and dt (model.skin_for)",
+    "part": "which part of a run continued in parts: 1 the run itself, k > 1 continues part "
+    "k-1's end state (see `bagnoldwf extend`)",
     "alpha": "elastic exponent, Eq. (1): 2 harmonic, 2.5 Hertzian (plugin pair style)",
     "size_ratio": "big/small diameter ratio",
     "dissipation": "CDn (Eq. 3, the paper's), CDt (normal + tangential contact damping) or RD "
@@ -62,18 +65,31 @@ def add_fields(ap: argparse.ArgumentParser, cls, names, use_defaults: bool = Tru
     kinds, dflt = field_kinds(cls), defaults(cls)
     for name in names:
         kind = kinds[name]
-        d = dflt[name] if use_defaults else None
-        shown = (",".join(d) or "none") if isinstance(d, tuple) else d
+        shown = _shown(dflt[name])
         kw = {"choices": PAIRS} if name == "pair" else {}
+        if shown is None:  # no fixed default: the help says what decides
+            tail = "" if use_defaults else " [default: the plan's]"
+        else:
+            tail = (
+                f" [default {shown}]" if use_defaults else f" [default: the plan's, else {shown}]"
+            )
         ap.add_argument(
             option(name),
             dest=name,
             type=_names if kind is tuple else kind,
-            default=d,
-            help=f"{HELP.get(name) or EFFECTS.get(name) or f'{cls.__name__}.{name}'}"
-            + (f" [default {shown}]" if use_defaults else ""),
+            default=dflt[name] if use_defaults else None,
+            help=f"{HELP.get(name) or EFFECTS.get(name) or f'{cls.__name__}.{name}'}{tail}",
             **kw,
         )
+
+
+def _shown(d) -> str | None:
+    """A field's default as the help shows it; None where the field has none of its own."""
+    if d is None or d is dataclasses.MISSING:
+        return None
+    if isinstance(d, tuple):
+        return ",".join(d) or "none"
+    return f"{d:g}" if isinstance(d, float) else str(d)
 
 
 def add_params(ap: argparse.ArgumentParser) -> None:

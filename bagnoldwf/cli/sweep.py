@@ -30,50 +30,60 @@ def register(sub) -> None:
 
 
 def _add_sweep(sub) -> None:
-    s = sub.add_parser("sweep", help="run the paper's protocol over a (phi, rate) grid from a plan")
+    s = sub.add_parser(
+        "sweep",
+        help="run the paper's protocol over a (phi, rate) grid from a plan",
+        description="Run the paper's protocol over a (phi, rate) grid: at each phi the largest "
+        "rate from a random start, each smaller rate from the previous end state, the first part "
+        "of each run discarded. The grid comes from a plan file (TOML, see examples/) or from "
+        "--phi/--rates/--strain/--out. Finished runs are kept: the same command resumes an "
+        "interrupted sweep.",
+    )
     s.add_argument("plan", nargs="?", help="plan file (TOML); or give --phi/--rates/--strain/--out")
-    s.add_argument("--out", help="campaign store folder (overrides the plan's)")
-    s.add_argument("--phi", help="comma list of packing fractions (instead of a plan)")
-    s.add_argument("--rates", help="comma list of rates")
-    s.add_argument("--strain", help="one strain for all rates, or 'paper'")
-    s.add_argument("--seeds", help="comma list of seeds (replica chains) [default 1]")
+    s.add_argument("--out", help="campaign store folder [default: the plan's out]")
+    g = s.add_argument_group("the grid, without a plan file")
+    g.add_argument("--phi", help="comma list of packing fractions")
+    g.add_argument("--rates", help="comma list of rates (1/tau_e)")
+    g.add_argument("--strain", help="one strain for all rates, or 'paper' (the paper's per rate)")
+    g.add_argument("--seeds", help="comma list of seeds (replica chains) [default 1]")
     # every plan key of [campaign] (Params fields but the grid's, RunOptions fields), no defaults:
     # what is not given is the plan's or the dataclass's
-    add_fields(s, Params, PLAN_PARAMS, use_defaults=False)
-    add_fields(s, RunOptions, [k for k in OPTION_KINDS if k != "ranks"], use_defaults=False)
-    s.add_argument("--ranks", type=_ranks, help="MPI ranks per run, or 'auto' (with --cores)")
-    s.add_argument("--cores", type=int, help="cores the runs share (schedule.py; --ranks auto)")
-    s.add_argument("--max-ranks", type=int, help="with --ranks auto: most ranks per run [64]")
-    s.add_argument("--pretend", action="store_true", help="print what would run and its cost")
-    s.add_argument("--workers", type=int, default=1, help="local processes, one LAMMPS each")
-    s.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:port)")
-    s.add_argument(
+    m = s.add_argument_group(
+        "model and run parameters",
+        "without a plan file (with one, these are the plan's: edit the plan)",
+    )
+    add_fields(m, Params, PLAN_PARAMS, use_defaults=False)
+    add_fields(m, RunOptions, [k for k in OPTION_KINDS if k != "ranks"], use_defaults=False)
+    w = s.add_argument_group("where the runs go")
+    w.add_argument("--ranks", type=_ranks, help="MPI ranks per run, or 'auto' (with --cores) [1]")
+    w.add_argument("--cores", type=int, help="cores the runs share (schedule.py; --ranks auto)")
+    w.add_argument("--max-ranks", type=int, help="with --ranks auto: most ranks per run [64]")
+    w.add_argument("--workers", type=int, default=1, help="local processes, one LAMMPS each [1]")
+    w.add_argument("--scheduler", help="address of a running Dask scheduler (tcp://host:port)")
+    w.add_argument(
         "--dask-local",
         type=int,
         metavar="K",
         help="start a loopback Dask LocalCluster of K workers",
     )
-    s.add_argument("--retry-failed", action="store_true", help="run failed state points again")
-    s.add_argument(
+    w.add_argument("--pretend", action="store_true", help="print what would run and its cost")
+    w.add_argument("--retry-failed", action="store_true", help="run failed state points again")
+    w.add_argument(
         "--no-progress", action="store_true", help="no progress lines on stderr (for scripts)"
     )
-    s.add_argument(
+    c = s.add_argument_group("closed loop: after the plan, smaller rates placed from the data")
+    c.add_argument(
         "--closed-loop",
         "--adaptive",
         dest="closed_loop",
         action="store_true",
-        help="after the plan, propose and run one smaller rate after another (--adaptive: the "
-        "same)",
+        help="propose and run one smaller rate after another (--adaptive: the same)",
     )
-    s.add_argument(
-        "--rate-floor", type=float, help="with --closed-loop: the smallest rate to reach"
-    )
-    s.add_argument(
-        "--target-phi-J-err", type=float, help="with --closed-loop: stop at this error of phi_J"
-    )
-    add_proposal_options(s)
-    s.add_argument("--phi-J", dest="phi_J", type=float, help="with --closed-loop: take phi_J")
-    s.add_argument("--inv-znu", dest="inv_znu", type=float, help="and 1/(z nu), not fitted")
+    c.add_argument("--rate-floor", type=float, help="the smallest rate to reach")
+    c.add_argument("--target-phi-J-err", type=float, help="stop at this error of phi_J")
+    add_proposal_options(c)
+    c.add_argument("--phi-J", dest="phi_J", type=float, help="take phi_J instead of fitting it")
+    c.add_argument("--inv-znu", dest="inv_znu", type=float, help="and 1/(z nu), not fitted")
     s.set_defaults(func=_main_sweep)
 
 
