@@ -158,3 +158,20 @@ def test_scan_verdict_names_its_errors(csv, capsys):
           "--x-max", "0.4", "--quiet"])  # fmt: skip
     out = capsys.readouterr().out
     assert "with covariance errors, realisation term unmeasured" in out
+
+
+def test_fit_text_is_read_by_a_person(csv, capsys):
+    """Issue 40: the window in 5 digits, not 15; the verdicts in words, one a line."""
+    import re
+
+    assert main(["fit", csv, "--observable", "p", "--model", "corrections", "--rate-max", "1e-4",
+                 "--x-max", "0.4", "--quiet"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    head = out.splitlines()[0]
+    assert not re.search(r"\d\.\d{7,}", head), head
+    assert "rate_max = 0.0001" in head
+    assert re.search(r"^  correction resolved: (yes|no) \(", out, re.M)
+    assert re.search(r"^  correction needed: (yes|no|n/a) \(", out, re.M)
+    assert "None" not in out
+    assert main(["fit", csv, "--observable", "p", "--rate-max", "1e-4", "--quiet"]) == 0
+    assert "correction to scaling: not part of this model" in capsys.readouterr().out

@@ -101,3 +101,42 @@ def test_deck_from_writes_start_data(tmp_path):
     assert f"variable        start_data index {data}" in r.stdout
     assert "read_data       ${start_data}" in r.stdout and "create_atoms" not in r.stdout
     assert data.read_text().startswith("LAMMPS data file")
+
+
+def _help(parser, *words) -> str:
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    return sub.choices[words[0]].format_help() if words else parser.format_help()
+
+
+def test_sweep_help_is_grouped_described_and_shows_its_defaults():
+    """Issue 40: about 45 options, so in groups under a description; each model option says its
+    default (the plan's, else the model's) or what decides it."""
+    from bagnoldwf.cli import build_parser
+
+    text = _help(build_parser(), "sweep")
+    assert "Run the paper's protocol over a (phi, rate) grid" in text
+    for group in ("the grid, without a plan file:", "model and run parameters:",
+                  "where the runs go:", "closed loop:"):  # fmt: skip
+        assert group in text
+    flat = " ".join(text.split())
+    assert "--N N number of disks (even, >= 16) [default: the plan's, else 1024]" in flat
+    assert "--dt DT time step (tau_e) [default: the plan's, else 0.1]" in flat
+
+
+def test_run_help_says_what_part_and_skin_are():
+    from bagnoldwf.cli import build_parser
+
+    flat = " ".join(_help(build_parser(), "run").split())
+    assert "Params." not in flat and "default None" not in flat
+    assert "--part PART which part of a run continued in parts" in flat
+    assert "not given: the rule of rate, box and dt" in flat
+
+
+def test_analysis_help_is_plain_text_and_names_every_command():
+    from bagnold_analysis.cli import _parser
+
+    text = _parser().format_help()
+    head = text.split("positional arguments")[0]
+    assert "``" not in text
+    for cmd in ("fit", "scan", "finite-size", "hardcore", "figures", "report"):
+        assert f"({cmd})" in " ".join(head.split())
