@@ -255,11 +255,47 @@ def differences(fresh, shipped) -> list[str]:
     interval ends, errors, modes and systematic intervals to half the shipped error (a degenerate
     fit's replicas can land elsewhere on a flat valley after a last-bit difference in floating
     point, moving a percentile by a fraction of the interval); mode weights to 0.1; z against
-    Table I to 0.5; a fit's message (prose quoting those errors) not at all; everything else
-    exactly (:func:`agreement.differences`)."""
-    return agreement.differences(fresh, shipped, rel=1e-4, band=0.5,
-                                 absolute={"weight": 0.1, "z_vs_table_I": 0.5},
-                                 skip=("message", "computed_with"))  # fmt: skip
+    Table I to 0.5; a fit's message and a rejected variant's why (prose quoting those errors, or
+    the condition number of a singular Jacobian, which is noise) not at all; everything else
+    exactly (:func:`agreement.differences`).
+
+    Numbers made on a CPU of another family (``computed_with``) differ more where the surface is
+    flat, and only there: measured between an AVX2 and an AVX-512 machine on the N = 4096 report,
+    the bootstrap intervals of corrections fits whose omega/z is not resolved moved by up to an
+    error, the z's built from bootstrap errors by up to 0.3, and one of the scan's 48 covariance
+    fits converged on one CPU only. Across families those intervals are not compared (their
+    central values are), a z agrees to 0.5 and a scan count to one window."""
+    same_family = _same_family(shipped.get("computed_with"))
+    if not same_family:
+        fresh, shipped = _cross_family(fresh), _cross_family(shipped)
+    absolute = {"weight": 0.1, "z_vs_table_I": 0.5}
+    if not same_family:
+        absolute |= {"z": 0.5, "max_z": 0.5, "n_converged": 1, "n_acceptable": 1}
+    return agreement.differences(fresh, shipped, rel=1e-4, band=0.5, absolute=absolute,
+                                 skip=("message", "why", "computed_with"))  # fmt: skip
+
+
+def _same_family(stored: dict | None) -> bool:
+    here = agreement.computed_with()["cpu"]
+    return bool(stored) and stored["cpu"]["numpy_simd"] == here["numpy_simd"]
+
+
+def _cross_family(numbers: dict) -> dict:
+    """numbers.json without the interval ends of the corrections fits whose omega/z is not
+    resolved (their central values stay), and its scan's counts as floats (compared to one)."""
+    import copy
+
+    n = copy.deepcopy(numbers)
+    for r in n.get("corrections", []):
+        if r.get("correction_resolved") is False:
+            for name in report_numbers.CORR_PARAMS:
+                if isinstance(r.get(name), dict):
+                    r[name] = {"value": r[name].get("value")}
+            r.pop("z_vs_table_I", None)
+    for k in ("n_converged", "n_acceptable"):
+        if k in n.get("scan", {}):
+            n["scan"][k] = float(n["scan"][k])
+    return n
 
 
 def test_differences_sees_a_moved_value(numbers):
