@@ -2,6 +2,12 @@
 
 import json
 import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -64,3 +70,64 @@ def test_clear_orphans_removes_only_this_runs_killed_temp_files(tmp_path):
         f.write_bytes(b"half")
     assert camp.clear_orphans("N64_phi0.820000_rate5.0000e-03_Q1_a2_seed1") == 1
     assert not mine.exists() and other.exists()
+
+
+#: a process that takes a run's lock, says so and sleeps until it is killed
+HOLDER = """
+import sys, time
+from bagnoldwf import store
+assert store.Campaign(sys.argv[1]).take_lock(sys.argv[2])
+print("held", flush=True)
+time.sleep(600)
+"""
+
+
+def _state(pid: int) -> str:
+    """The process state letter of /proc/PID/stat (Z: a zombie, dead but not reaped)."""
+    return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+
+
+def test_a_killed_holders_lock_is_free_at_once_though_its_parent_never_reaps_it(tmp_path):
+    """The holder is SIGKILLed and left a zombie (this test is its parent and does not wait for
+    it, as a container's init that never reaps): its pid still answers kill(pid, 0), but its
+    flock died with it, so the run is interrupted and can be taken at once, every time."""
+    camp = store.Campaign(tmp_path / "c")
+    camp.prepare()
+    zombies = []
+    try:
+        for _ in range(20):
+            holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(camp.root), "r"],
+                                      stdout=subprocess.PIPE, text=True)  # fmt: skip
+            zombies.append(holder)
+            assert holder.stdout.readline().strip() == "held"
+            assert camp.status("r")["state"] == "running" and not camp.take_lock("r")
+            os.kill(holder.pid, signal.SIGKILL)
+            while _state(holder.pid) != "Z":
+                time.sleep(0.001)
+            os.kill(holder.pid, 0)  # the zombie's pid is still there
+            assert camp.status("r")["state"] == "interrupted"
+            assert camp.take_lock("r")
+            camp.release_lock("r")
+    finally:
+        for z in zombies:
+            z.kill()
+            z.wait()
+
+
+@pytest.mark.parametrize("pid", ["parent", "init"])
+def test_a_dead_lock_naming_a_live_unrelated_pid_is_free(tmp_path, pid):
+    """A lock record of this host whose pid is alive but unrelated (a reused pid; pid 1), its
+    start a month ago, its heartbeat an hour ago, with no flock held: not running."""
+    camp = store.Campaign(tmp_path)
+    lock = camp.work("r") / "lock.json"
+    lock.parent.mkdir(parents=True)
+    rec = {"pid": os.getppid() if pid == "parent" else 1, "host": socket.gethostname(),
+           "started": time.time() - 30 * 86400}  # fmt: skip
+    lock.write_text(json.dumps(rec))
+    hour_ago = time.time() - 3600
+    os.utime(lock, (hour_ago, hour_ago))
+    assert camp.status("r")["state"] == "interrupted"
+    assert camp.take_lock("r") and json.loads(lock.read_text())["pid"] == os.getpid()
+    assert camp.status("r")["state"] == "running"
+    camp.release_lock("r")
+    assert not lock.exists()

@@ -248,9 +248,11 @@ def test_the_run_lock_is_exclusive(tmp_path):
     camp = store.Campaign(tmp_path)
     assert camp.take_lock("x")
     assert not camp.take_lock("x")  # held by a live process (this one)
+    camp.release_lock("x")
     lock = camp.work("x") / "lock.json"
     lock.write_text(json.dumps({"pid": 2**22 + 12345, "host": __import__("socket").gethostname()}))
-    assert camp.take_lock("x")  # a dead holder's lock is replaced
+    assert camp.take_lock("x")  # a dead holder's lock (its flock gone with it) is replaced
+    camp.release_lock("x")
 
 
 def test_table_of_a_non_store_is_an_error(tmp_path):

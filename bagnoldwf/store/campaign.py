@@ -9,6 +9,11 @@ A campaign store (:class:`Campaign`) is one folder::
     superseded/<name>.<t>.h5   results replaced because the plan changed their state point
     work/<name>/           a run in progress or cut off: deck, samples, log, checkpoints, lock.json
 
+A run's lock is the flock of its ``lock.json``, held by the process that runs it: the kernel
+releases it when that process dies (a zombie holds none), so a reused pid in the record never
+keeps a dead run's lock. The record (pid, host, start) says who; its mtime, touched by the
+heartbeat, is what a sweep on another host (a shared file system) goes by.
+
 ``bagnoldwf run --out DIR`` is a one-point campaign in the same layout. Every file is written
 through files.atomic_write.
 """
@@ -16,6 +21,7 @@ through files.atomic_write.
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import shutil
@@ -28,15 +34,52 @@ from pathlib import Path
 from .. import deck, samples
 from .files import StoreError, atomic_write, file_kind, read_attrs
 
+#: the lock files this process holds (path -> the open descriptor that holds its flock)
+_HELD: dict[str, int] = {}
 
-def _alive(pid: int) -> bool:
+
+class _NotOurs(Exception):
+    """A lock file whose flock we got but whose record another host's live sweep holds."""
+
+
+def _flocked(path: Path) -> bool:
+    """Whether a process holds the flock of ``path`` (this one included): a shared flock that
+    cannot be had. Absent or unreadable: not held."""
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
         return False
-    except PermissionError:
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
         return True
-    return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+    return False
+
+
+def _flock_open(path: Path, tries: int, every: float) -> int | None:
+    """An open descriptor of ``path`` (created if absent, with the umask) that holds its
+    exclusive flock, or None when another process holds it through ``tries`` attempts. The file
+    must still be the one at ``path`` once locked (a holder that released it removed it first)."""
+    for _ in range(tries):
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            time.sleep(every)
+            continue
+        try:
+            same = os.fstat(fd).st_ino == os.stat(path).st_ino
+        except OSError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)  # removed or replaced between our open and our flock: look again
+    return None
 
 
 def _read_json(path: Path, default: dict) -> dict:
@@ -138,7 +181,7 @@ class Campaign:
                 "wall_seconds": a.get("wall_seconds"),
             }
         lock = self.work(name) / "lock.json"
-        if lock.exists():
+        if lock.exists():  # running: its flock is held (or another host's beats, _held)
             info = _read_json(lock, {})
             el = time.time() - info.get("started", time.time())
             held = self._held(info, lock)
@@ -149,47 +192,62 @@ class Campaign:
         return {"state": "interrupted" if self.work(name).exists() else "pending"}
 
     #: a lock's holder touches it this often (s, :meth:`heartbeat`); a lock of another host is
-    #: held while it was touched within LOCK_STALE_S (its pid cannot be asked from here)
+    #: held while it was touched within LOCK_STALE_S (its flock may not reach here)
     LOCK_HEARTBEAT_S, LOCK_STALE_S = 15.0, 120.0  # > NFS attribute caching (acregmax 60 s)
+    #: take_lock retries a refused flock this many times, LOCK_RETRY_S apart: a status() probe
+    #: (a shared flock held for microseconds) must never make a claim fail
+    LOCK_TRIES, LOCK_RETRY_S = 20, 0.01
 
     @classmethod
-    def _held(cls, info: dict, path: Path | None = None) -> bool:
-        """Whether a lock is held: on this host, its process is alive; on another (a shared file
-        system), it was touched within LOCK_STALE_S (clocks in step to well under that)."""
-        if info and info.get("host") == socket.gethostname():
-            return _alive(int(info.get("pid", -1)))
-        # another host's, or empty (being written, or its writer died at once): by its age
+    def _held(cls, info: dict, path: Path) -> bool:
+        """Whether a lock is held: its flock is held by a live process (the kernel releases it
+        when its holder dies, zombie or not, so a reused pid or pid 1 in the record means
+        nothing); or it is another host's and was touched within LOCK_STALE_S (a flock on a
+        shared file system may not reach this host; clocks in step to well under that)."""
+        return _flocked(path) or cls._beats_elsewhere(info, path)
+
+    @classmethod
+    def _beats_elsewhere(cls, info: dict, path: Path) -> bool:
+        """Whether a lock is another host's and was touched within LOCK_STALE_S (this host's:
+        its flock decides; empty: its writer died before writing it)."""
+        if info.get("host") in (None, socket.gethostname()):
+            return False
         try:
             return time.time() - path.stat().st_mtime < cls.LOCK_STALE_S
-        except (OSError, AttributeError):
+        except OSError:
             return False
 
     def take_lock(self, name: str) -> bool:
-        """Create the run's lock atomically (O_EXCL), with its work folder; a stale lock (a dead
-        process here, or no heartbeat from another host) is replaced under a takeover folder
-        made with mkdir, so that two processes that both find it stale never both replace it.
-        False: a live process holds it (or is taking it over)."""
+        """Take the run's lock: an exclusive flock on its lock file (made with its work folder),
+        kept open by this process until :meth:`release_lock` or its death; then the record (pid,
+        host, start) written into it. A lock of another host that still beats is left alone;
+        a stale one is replaced under a takeover folder made with mkdir, so that two hosts that
+        both find it stale never both replace it. False: a live process holds it (or is taking
+        it over)."""
         path = self.work(name) / "lock.json"
         path.parent.mkdir(parents=True, exist_ok=True)
-        info = json.dumps(
-            {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
-        )
+        fd = _flock_open(path, self.LOCK_TRIES, self.LOCK_RETRY_S)
+        if fd is None:
+            return False
         try:
-            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            if self._held(_read_json(path, {}), path):
-                return False
-            fd = self._take_over(path)
-            if fd is None:
-                return False
-        with os.fdopen(fd, "w") as f:
-            f.write(info)
-            f.flush()
-            os.fsync(f.fileno())
+            info = _read_json(path, {})
+            if self._beats_elsewhere(info, path):  # its flock is ours: ask the heartbeat only
+                raise _NotOurs
+            if info and not self._take_over(path):
+                raise _NotOurs
+            record = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.time()}
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, json.dumps(record).encode(), 0)
+            os.fsync(fd)
+        except (_NotOurs, OSError):
+            os.close(fd)
+            return False
+        _HELD[str(path)] = fd
         return True
 
-    def _take_over(self, path: Path) -> int | None:
-        """Replace a stale lock: under the takeover folder, look again, remove it, create ours."""
+    def _take_over(self, path: Path) -> bool:
+        """Whether a stale lock's record may be replaced now: under the takeover folder (made
+        with mkdir: one process at a time), nobody else replaced it since we looked."""
         mutex = path.with_name("lock.takeover")
         try:
             os.mkdir(mutex)
@@ -199,15 +257,9 @@ class Campaign:
                     os.rmdir(mutex)
             except OSError:
                 pass
-            return None
+            return False
         try:
-            if self._held(_read_json(path, {}), path):
-                return None  # taken over by another process between our two looks
-            path.unlink(missing_ok=True)
-            try:
-                return os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                return None
+            return not self._beats_elsewhere(_read_json(path, {}), path)
         finally:
             os.rmdir(mutex)
 
@@ -235,7 +287,13 @@ class Campaign:
         return cm()
 
     def release_lock(self, name: str) -> None:
-        (self.work(name) / "lock.json").unlink(missing_ok=True)
+        """Remove the run's lock file, then let its flock go (in this order: a process that
+        opened the file meanwhile finds it is no longer the lock's path, _flock_open)."""
+        path = self.work(name) / "lock.json"
+        path.unlink(missing_ok=True)
+        fd = _HELD.pop(str(path), None)
+        if fd is not None:
+            os.close(fd)
 
     def record_failure(self, name: str, reason: str, check: str, step, log_tail: str) -> None:
         """The failure record of a run (never data): reason, check, step, the log's tail."""
