@@ -1,6 +1,7 @@
 """The paper's protocol over a campaign store: one state point, a rate chain, the campaign's status.
 
-A run is done when its .h5 is readable; running when its lock names a live process; interrupted
+A run is done when its .h5 reads whole (its checksums match); damaged when they do not (run
+again with ``retry_failed``, its file set aside in damaged/); running when its lock names a live process; interrupted
 when its work folder exists without one (the next sweep resumes it from its newest checkpoint);
 failed; or pending (store.Campaign.status). Within a chain each smaller rate starts from the end
 state of the next larger one. :func:`claim` is the one "done or locked" rule, for the sweep's
@@ -49,6 +50,10 @@ def claim(
     file name does not hold every parameter); ``force`` supersedes a finished run in any case.
     """
     st = camp.status(p.name)
+    if st["state"] == "damaged":  # the caller decided to run it again (--retry-failed, --force)
+        if changed == "refuse" and not force:
+            raise store.DamagedError(f"{st['reason']}: use --force to run it again")
+        camp.set_aside_damaged(p.name)
     if st["state"] == "done":
         if as_planned(store.read_params(camp.run_file(p.name)), p) and not force:
             return "done"
@@ -76,9 +81,9 @@ def run_one(
     camp = store.Campaign(out)
     p = Params.from_dict(spec_params)
     st = camp.status(p.name)
-    if st["state"] == "failed" and not retry_failed:
+    if st["state"] in ("failed", "damaged") and not retry_failed:
         return {"name": p.name, **st, "skipped": True}
-    got = claim(camp, p, ready=after is None or camp.run_file(after).exists())
+    got = claim(camp, p, ready=after is None or camp.status(after)["state"] == "done")
     if got == "done":
         return {"name": p.name, **st, "skipped": True}
     if got == "locked":
@@ -88,6 +93,11 @@ def run_one(
         return {"name": p.name, "state": "blocked", "reason": f"previous rate {after} not done"}
     try:
         start = None if after is None else store.read_final(camp.run_file(after))
+        if start is not None:
+            runner.check_start(p, start)
+    except (store.StoreError, ValueError) as e:  # a damaged or foreign end state: never a start
+        camp.release_lock(p.name)
+        return {"name": p.name, "state": "blocked", "reason": f"start refused: {e}"}
     except BaseException:
         camp.release_lock(p.name)  # a start that cannot be read: the lock is not kept
         raise

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .. import resources, store
-from . import executors
+from . import executors, protocol
 from . import plan as plan_
 from .monitor import Monitor
 from .plan import Plan
@@ -99,3 +99,32 @@ def _assigned(plan, out, opts, ranks, cores, max_ranks, args, scheduler, dask_lo
                 lc.close()
 
     return run
+
+
+#: what a state that is not done means after a sweep, and what to do about it
+_LEFT = {
+    "running": "held by another live sweep ({holder}): it finishes it; rerun this command after "
+    "it to see the plan complete",
+    "interrupted": "interrupted and held by no live sweep: rerun the same command to resume it "
+    "from its checkpoints",
+    "pending": "not started (its chain stopped before it): rerun the same command",
+    "failed": "failed ({reason}): `bagnoldwf sweep --retry-failed` runs it again",
+    "damaged": "damaged ({reason})",
+}
+
+
+def left_undone(out: str | Path) -> tuple[list[str], bool]:
+    """After a sweep: one line per state point of the store's plans that is not done (held by
+    another live sweep, interrupted, pending, failed, damaged), naming it and saying what to do;
+    and whether the plan is incomplete for a reason other than a live sweep still running it
+    (the sweep then exits non-zero)."""
+    lines, stuck = [], False
+    for r in protocol.status(out):
+        if r["state"] == "done":
+            continue
+        stuck |= r["state"] != "running"
+        why = _LEFT.get(r["state"], r["state"]).format(
+            holder=r.get("holder", "?"), reason=r.get("reason") or "see failed/"
+        )
+        lines.append(f"{r['state']:11s} {r['name']}: {why}")
+    return lines, stuck

@@ -18,6 +18,7 @@ def points(camp: store.Campaign) -> dict[str, list[tuple[Path, object, dict]]]:
     """The finished runs of a store per state point (the run name without its part): (run file,
     Params, summary) of each part, in the order of the parts."""
     out: dict[str, list] = {}
+    store.verify_all(camp.run_files(), f"the table of {camp.root}")  # names every damaged one
     for h5 in camp.run_files():
         out.setdefault(_PART.sub("", h5.stem), []).append((h5, *store.read_params_summary(h5)))
     return {k: sorted(v, key=lambda fps: fps[1].part) for k, v in out.items()}

@@ -201,12 +201,21 @@ def _main_sweep(a) -> int:
         raise ValueError("--rate-floor and --target-phi-J-err need --closed-loop")
     recs = sweep.sweep(pl, **kw)
     failed = [r for r in recs if r["state"] == "failed"]
-    for r in failed:
-        print(f"failed  {r['name']}: {r.get('reason')}", file=sys.stderr)
-    rows = protocol.status(pl.out)
-    c = Counter(r["state"] for r in rows)
+    return _report(pl.out, failed)
+
+
+def _report(out, failed: list[dict] | None) -> int:
+    """Name every run the sweep left undone (sweep.left_undone), then the counts; 1 when the
+    plan is incomplete but for runs a live sweep still holds (``failed`` None, the closed loop,
+    whose last step may stop before its runs: 1 when a run failed)."""
+    lines, stuck = sweep.left_undone(out)
+    for line in lines:
+        print(line, file=sys.stderr)
+    c = Counter(r["state"] for r in protocol.status(out))
     print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
-    return 1 if failed else 0
+    if failed is None:
+        return 1 if c.get("failed") else 0
+    return 1 if failed or stuck else 0
 
 
 def _closed_loop(a, pl, kw) -> int:
@@ -215,10 +224,7 @@ def _closed_loop(a, pl, kw) -> int:
     settings = settings_from_args(a)
     limits = loop.LoopLimits(a.rate_floor, a.budget_cpu, a.target_phi_J_err)
     loop.closed_loop(pl, limits, settings, (a.phi_J, a.inv_znu), **kw)
-    rows = protocol.status(pl.out)
-    c = Counter(r["state"] for r in rows)
-    print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
-    return 1 if c.get("failed") else 0
+    return _report(pl.out, None)
 
 
 def _main_status(a) -> int:

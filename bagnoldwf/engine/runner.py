@@ -38,6 +38,9 @@ from ..options import DEFAULT_OUTPUTS, RunOptions
 from . import plugin
 from .mpi import ensure_libmpi, env_for_mpiexec, mpich_bin
 
+#: how far (a fraction of the box's side) a start state's disk may lie outside its box before it
+#: is refused (check_start): the round-off of a wrap is ~1e-16 of it
+START_BOX_TOL = 1e-6
 _HALT = re.compile(r"Fix halt condition for fix-id (\w+) met on step (\d+)")
 _LOST = re.compile(r"Lost atoms: original (\d+) current (\d+)")
 
@@ -313,9 +316,22 @@ def deck_start(
 
 
 def check_start(p: Params, start: Config) -> None:
-    """Refuse (ValueError) a start state whose N or box does not fit the parameters."""
+    """Refuse (ValueError) a start state whose N or box does not fit the parameters, or with a
+    disk outside its box (a stored end state is wrapped into it: anything else is garbage that
+    LAMMPS would spin on)."""
     if start.N != p.N:
         raise ValueError(f"start state has N={start.N}, parameters say N={p.N}")
+    x, y = start.pos[:, 0], start.pos[:, 1]
+    tol = START_BOX_TOL * max(start.Lx, start.Ly)
+    lo, hi = min(0.0, start.xy) - tol, start.Lx + max(0.0, start.xy) + tol
+    out = ~((y >= -tol) & (y <= start.Ly + tol) & (x >= lo) & (x <= hi))
+    if out.any():
+        i = int(np.argmax(out))
+        raise ValueError(
+            f"start state has {int(out.sum())} disks outside its box (Lx={start.Lx:.6g}, "
+            f"Ly={start.Ly:.6g}, xy={start.xy:.6g}), e.g. id {int(start.ids[i])} at "
+            f"({x[i]:.6g}, {y[i]:.6g})"
+        )
     phi = packing_fraction(p.N, (start.Lx * start.Ly) ** 0.5, p.size_ratio)
     # at constant pressure the box is the start's own (phi is measured, Params.phi names the start)
     if p.ensemble == "volume" and abs(phi / p.phi - 1) > 1e-9:

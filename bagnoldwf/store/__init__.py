@@ -10,6 +10,7 @@ Layouts: a run file's in files.py, a store's in campaign.py.
 from .campaign import Campaign, WorkFolder
 from .files import (
     FORMAT,
+    DamagedError,
     StoreError,
     atomic_write,
     file_kind,
@@ -22,6 +23,8 @@ from .files import (
     read_series,
     read_summary,
     run_cpu_seconds,
+    verify,
+    verify_all,
     write_result,
     write_run,
 )
@@ -29,6 +32,7 @@ from .files import (
 __all__ = [
     "FORMAT",
     "Campaign",
+    "DamagedError",
     "StoreError",
     "WorkFolder",
     "atomic_write",
@@ -43,5 +47,7 @@ __all__ = [
     "read_summary",
     "run_cpu_seconds",
     "write_result",
+    "verify",
+    "verify_all",
     "write_run",
 ]

@@ -7,6 +7,7 @@ A campaign store (:class:`Campaign`) is one folder::
     failed/<name>.json     runs that stopped with a reason (check, step, log tail): never data
     loop/step-NNN.json     the closed loop's steps (fit, proposal, plan), sweep --adaptive
     superseded/<name>.<t>.h5   results replaced because the plan changed their state point
+    damaged/<name>.<t>.h5  run files whose checksums failed, set aside when run again
     work/<name>/           a run in progress or cut off: deck, samples, log, checkpoints, lock.json
 
 A run's lock is the flock of its ``lock.json``, held by the process that runs it: the kernel
@@ -32,7 +33,7 @@ import time
 from pathlib import Path
 
 from .. import deck, samples
-from .files import StoreError, atomic_write, file_kind, read_attrs
+from .files import DamagedError, StoreError, atomic_write, file_kind, read_attrs, verify
 
 #: the lock files this process holds (path -> the open descriptor that holds its flock)
 _HELD: dict[str, int] = {}
@@ -166,26 +167,32 @@ class Campaign:
 
     # one run ------------------------------------------------------------------------------------
     def status(self, name: str) -> dict:
-        """{'state': done|running|interrupted|failed|pending, times, 'reason'} of one run: done
-        when its run file is readable; running when its lock names a live process; interrupted
+        """{'state': done|damaged|running|interrupted|failed|pending, times, 'reason'} of one
+        run: done when its run file reads whole (files.verify; 'verified' False: it had no
+        checksums to check); damaged when a checksum does not match; running when its lock names a live process; interrupted
         when its work folder exists without one; failed when a failure record says so."""
         h5 = self.run_file(name)
         if h5.exists():
             try:
-                a = read_attrs(h5)
+                a, verified = read_attrs(h5), verify(h5)
+            except DamagedError as e:
+                return {"state": "damaged", "reason": f"{e} (sweep --retry-failed runs it again)"}
             except StoreError as e:
                 return {"state": "failed", "reason": f"unreadable run file: {e}"}
             return {
                 "state": "done",
                 "cpu_seconds": a.get("cpu_seconds"),
                 "wall_seconds": a.get("wall_seconds"),
+                "verified": verified,
             }
         lock = self.work(name) / "lock.json"
         if lock.exists():  # running: its flock is held (or another host's beats, _held)
             info = _read_json(lock, {})
             el = time.time() - info.get("started", time.time())
-            held = self._held(info, lock)
-            return {"state": "running" if held else "interrupted", "wall_seconds": el}
+            if self._held(info, lock):
+                who = f"pid {info.get('pid', '?')} on {info.get('host', '?')}"
+                return {"state": "running", "wall_seconds": el, "holder": who}
+            return {"state": "interrupted", "wall_seconds": el}
         if self.failure_file(name).exists():
             f = _read_json(self.failure_file(name), {"reason": "unreadable failure record"})
             return {"state": "failed", "reason": f.get("reason"), "check": f.get("check")}
@@ -317,6 +324,14 @@ class Campaign:
             tmp.unlink(missing_ok=True)
             n += 1
         return n
+
+    def set_aside_damaged(self, name: str) -> Path:
+        """Move a damaged run file into damaged/ (kept for a post-mortem, never read as data)."""
+        d = self.root / "damaged"
+        d.mkdir(exist_ok=True)
+        dest = d / f"{name}.{int(time.time())}.h5"
+        os.replace(self.run_file(name), dest)
+        return dest
 
     def supersede(self, name: str) -> Path:
         """Move a finished run aside (its state point changed in the plan); returns where to."""

@@ -12,6 +12,13 @@ read)::
     /series/<col>     float64 time series, one sample per row (samples.REQUIRED, plus the outputs' columns)
     /final/...        end state: ids, types, diameters, masses (N,), pos, vel (N, 2); attrs Lx Ly xy strain
 
+Every non-empty dataset of /series and /final is one chunk with HDF5's Fletcher32 checksum
+(a file of before the checksums: contiguous, read the same), checked by HDF5 on every read: a
+dataset whose bytes changed reads as :class:`DamagedError`, never as data. :func:`verify` reads
+every dataset of a file; a file without the checksums is verified by its recorded
+``final_sha256`` (the end state) and ``deck_sha256`` where present, and is "unverified" where
+it holds neither to check against (a packed run without its end state).
+
 A packed store may leave out the end state of a run whose chain continued at a smaller rate
 (``pack --end-states chain-ends``): such a file has no /final and says why in its
 ``final_dropped`` attribute, and :func:`read_final` refuses it with that reason.
@@ -19,6 +26,7 @@ A packed store may leave out the end state of a run whose chain continued at a s
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -46,6 +54,11 @@ FINAL_FIELDS = {
 
 class StoreError(ValueError):
     """A run file that is missing, truncated, foreign or malformed; the message says what."""
+
+
+class DamagedError(StoreError):
+    """A run file whose data do not match their checksums (Fletcher32, or the recorded
+    final_sha256 / deck_sha256): the run is damaged, never data."""
 
 
 def atomic_write(path: str | Path, data: str | bytes | None = None, *, writer=None) -> Path:
@@ -114,9 +127,10 @@ def write_run(
 
 
 def _write_array(g, name: str, data: np.ndarray, z: dict) -> None:
-    """One dataset, compressed as ``z`` says in a single chunk (an empty one: plain)."""
-    if z and data.size:
-        g.create_dataset(name, data=data, chunks=data.shape, **z)
+    """One dataset in a single chunk with its Fletcher32 checksum, compressed as ``z`` says (an
+    empty one: plain, it holds nothing to damage)."""
+    if data.size:
+        g.create_dataset(name, data=data, chunks=data.shape, fletcher32=True, **z)
     else:
         g.create_dataset(name, data=data)
 
@@ -208,7 +222,43 @@ def _dataset(g, name: str, kind: str, ndim2: int, n: int | None, where: str) -> 
     try:
         return d[()]
     except OSError as e:
-        raise StoreError(f"{where}: dataset {name!r} unreadable (truncated file?): {e}") from e
+        raise DamagedError(f"{where}: dataset {name!r} damaged: {_why(d, e)}") from e
+
+
+def _why(d, e: OSError) -> str:
+    """What an unreadable dataset's OSError means: a checksum that does not match, or bytes
+    that are not there (a truncated file)."""
+    if getattr(d, "fletcher32", False):
+        return f"its Fletcher32 checksum does not match its bytes ({e})"
+    return f"unreadable (truncated file?): {e}"
+
+
+def verify(path: str | Path) -> bool:
+    """Read every dataset of a run file and check it: True when checksums vouched for it (its
+    datasets' Fletcher32, or for a file of before them its recorded final_sha256), False when
+    nothing could (unverified: no checksums, no end state). DamagedError names what does not
+    match; StoreError what else is wrong."""
+    with _open(path) as f:
+        checksummed = False
+        for grp in ("series", "final"):
+            for name, d in f[grp].items() if grp in f else ():
+                if isinstance(d, h5py.Dataset):
+                    _dataset(f[grp], name, d.dtype.kind, 1, None, f"{path}:/{grp}")
+                    checksummed |= bool(d.fletcher32)
+        want = f.attrs.get("deck_sha256")
+        if "deck" in f and want is not None:
+            text = f["deck"][()]
+            if (
+                hashlib.sha256(text if isinstance(text, bytes) else text.encode()).hexdigest()
+                != want
+            ):
+                raise DamagedError(
+                    f"{path}:/deck damaged: its sha256 is not the recorded deck_sha256"
+                )
+        has_final = "final" in f and "final_sha256" in f.attrs
+    if has_final:
+        read_final(path)  # checks the recorded final_sha256
+    return checksummed or has_final
 
 
 def _rate_attr(v) -> float | None:
@@ -242,10 +292,30 @@ def read_final(path: str | Path) -> Config:
         except KeyError as e:
             raise StoreError(f"{path}: /final attribute {e} missing") from e
         rate = _rate_attr(f.attrs.get("param_rate"))
+        want = f.attrs.get("final_sha256")
     try:
-        return Config(**arrs, **box, rate=rate)
+        config = Config(**arrs, **box, rate=rate)
     except ConfigError as e:
         raise StoreError(f"{path}: end state invalid: {e}") from e
+    if want is not None and config.sha256() != want:
+        raise DamagedError(f"{path}:/final damaged: its sha256 is not the recorded final_sha256")
+    return config
+
+
+def verify_all(paths, what: str) -> None:
+    """:func:`verify` every run file of ``paths``; a StoreError naming every one that is damaged
+    or unreadable (not only the first), ``what`` saying whose they are."""
+    bad = []
+    for path in paths:
+        try:
+            verify(path)
+        except StoreError as e:
+            bad.append(str(e))
+    if bad:
+        raise DamagedError(
+            f"{what}: {len(bad)} run file{'s' * (len(bad) > 1)} damaged or unreadable (a sweep "
+            "with --retry-failed runs a damaged one again):\n  " + "\n  ".join(bad)
+        )
 
 
 def read_series(path: str | Path) -> dict[str, np.ndarray]:

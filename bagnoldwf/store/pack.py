@@ -104,6 +104,7 @@ def pack(src, dst, thin: float | None = None, stream=None, end_states: str = "al
             f"pack destination {dst} exists and is not an empty folder: pack writes a new "
             "store; remove it or name another folder"
         )
+    files.verify_all(a.run_files(), f"pack {src}")  # every damaged run named, nothing written
     dst.parent.mkdir(parents=True, exist_ok=True)
     for old in dst.parent.glob(f".{dst.name}.packing-*"):  # left by a killed pack
         pid = old.name.rsplit("-", 1)[-1]
