@@ -24,7 +24,7 @@ from .exponents import exponents_from_beta_y
 from .finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
 from .fit import F2_PRIOR, fit_scaling
 from .hardcore import I_MAX, hardcore_analysis
-from .report import README_BEGIN, README_END, write_report
+from .report import README_BEGIN, README_END, write_report, write_text_atomic
 from .report_markdown import render_markdown
 from .report_numbers import DEFAULT_BOOTSTRAP
 from .rows import REALISATION_MODES, RowRules
@@ -119,8 +119,8 @@ def _main_scan(a) -> int:
     if a.out:
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
-        res.to_frame().to_csv(out / "scan.csv", index=False)
-        (out / "verdict.json").write_text(json.dumps(res.verdict, indent=1, allow_nan=False))
+        write_text_atomic(out / "scan.csv", res.to_frame().to_csv(index=False))
+        write_text_atomic(out / "verdict.json", json.dumps(res.verdict, indent=1, allow_nan=False))
         from .figures import (  # matplotlib-heavy: only where plots are asked for
             FigureSkipped,
             fig_scan,

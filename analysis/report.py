@@ -41,10 +41,12 @@ README_END = "<!-- results:end -->"
 def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` whole or not at all: into a temp file in the same
     folder, fsynced, then renamed over ``path`` (``os.replace``), so that neither a reader nor a
-    crash ever sees part of it. An existing file keeps its permissions (a new one gets open()'s,
+    crash ever sees part of it. A path that is not a regular file is refused. An existing file keeps its permissions (a new one gets open()'s,
     0o666 less the umask) and a symlink stays one (its target is replaced); a failure removes
     the temp file."""
     target = Path(os.path.realpath(path))
+    if target.exists() and not target.is_file():  # a device, a fifo, a directory: never replaced
+        raise OSError(f"{path} exists and is not a regular file: refused")
     tmp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:

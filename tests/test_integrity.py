@@ -5,8 +5,10 @@ hashes or marked unverified, and a start state outside its box never reaches LAM
 files from real (tiny) LAMMPS runs."""
 
 import dataclasses
+import os
 import shutil
 import signal
+import stat
 import subprocess
 import sys
 from pathlib import Path
@@ -209,3 +211,26 @@ def test_a_sweep_killed_under_a_parent_that_never_reaps_is_rerun_at_once(finishe
         assert r.returncode == 0 and r.stdout.strip() == "done 2", (r.stdout, r.stderr)
     finally:
         sw.wait()
+
+
+def test_the_table_csv_is_replaced_not_rewritten_and_devices_are_refused(finished, tmp_path):
+    _, out = finished
+    csv = tmp_path / "table.csv"
+    csv.write_text("the previous table\n")
+    before = csv.stat().st_ino
+    r = cli("table", out, "--csv", csv)
+    assert r.returncode == 0, r.stderr
+    assert csv.stat().st_ino != before and csv.read_text().startswith("phi,rate,")  # a new file
+    assert not list(tmp_path.glob(".table.csv.*"))
+    node = tmp_path / "full"
+    try:
+        os.mknod(node, stat.S_IFCHR | 0o666, os.makedev(1, 7))
+    except PermissionError:
+        node = Path("/dev/full")
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for args, opt in ((("table", out, "--csv"), "--csv"), (("facts", out, "--json"), "--json")):
+        for target in (node, fifo):
+            r = cli(*args, target)
+            assert r.returncode == 2 and f"{opt} {target} is a" in r.stderr, r.stderr
+            assert not stat.S_ISREG(os.stat(target).st_mode)  # never replaced by a file

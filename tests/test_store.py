@@ -4,6 +4,7 @@ import json
 import os
 import signal
 import socket
+import stat
 import subprocess
 import sys
 import time
@@ -131,3 +132,56 @@ def test_a_dead_lock_naming_a_live_unrelated_pid_is_free(tmp_path, pid):
     assert camp.status("r")["state"] == "running"
     camp.release_lock("r")
     assert not lock.exists()
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_files_are_created_with_the_umask_and_keep_their_mode(tmp_path, umask):
+    old = os.umask(umask)
+    try:
+        camp = store.Campaign(tmp_path / "c")
+        camp.prepare()
+        camp.write_record({"format": "x"})
+        assert camp.take_lock("r")
+        lock = camp.work("r") / "lock.json"
+        assert (lock.stat().st_mode & 0o777) == 0o666 & ~umask
+        camp.release_lock("r")
+        f = store.atomic_write(tmp_path / "facts.json", "{}")
+        assert (f.stat().st_mode & 0o777) == 0o666 & ~umask
+        assert ((tmp_path / "c" / "campaign.json").stat().st_mode & 0o777) == 0o666 & ~umask
+        os.chmod(f, 0o640)
+        store.atomic_write(f, "[]")  # a replaced file keeps its mode
+        assert (f.stat().st_mode & 0o777) == 0o640 and f.read_text() == "[]"
+    finally:
+        os.umask(old)
+
+
+@pytest.mark.parametrize("what", ["device", "fifo", "directory"])
+def test_atomic_write_refuses_what_is_not_a_regular_file_by_name(tmp_path, what):
+    if what == "device":  # a node of its own (as root: /dev/full itself was destroyed)
+        target = tmp_path / "full"
+        try:
+            os.mknod(target, stat.S_IFCHR | 0o666, os.makedev(1, 7))
+        except PermissionError:
+            pytest.skip("no permission to make a device node here")
+    elif what == "fifo":
+        target = tmp_path / "pipe"
+        os.mkfifo(target)
+    else:
+        target = tmp_path / "folder"
+        target.mkdir()
+    before = os.stat(target)
+    with pytest.raises(OSError, match=f"--json {target} is a"):
+        store.atomic_write(target, "{}", what="--json")
+    after = os.stat(target)
+    assert (after.st_mode, after.st_ino, after.st_rdev) == (before.st_mode, before.st_ino,
+                                                            before.st_rdev)  # fmt: skip
+    assert not list(target.parent.glob(f".{target.name}.*.tmp"))
+
+
+def test_a_symlink_to_a_file_stays_a_link(tmp_path):
+    real = tmp_path / "real.csv"
+    real.write_text("old")
+    link = tmp_path / "link.csv"
+    link.symlink_to(real)
+    store.atomic_write(link, "new")
+    assert link.is_symlink() and real.read_text() == "new"

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 from ..campaign import extend, loop, plan
 from ..campaign.propose import SETTINGS_HELP, Settings, check_rate
 from ..campaign.table import table
 from ..options import defaults, field_kinds
+from ..store import atomic_write
 from .run import option
 
 
@@ -69,7 +69,7 @@ def _main_propose(a) -> int:
     prop, pl = loop.propose_from_store(a.store, a.rate, settings, fit)
     if a.write:
         head = f"bagnoldwf propose {' '.join(sys.argv[2:])}\nfit: {fit.source}"
-        Path(a.write).write_text(plan.to_toml(pl, head))
+        atomic_write(a.write, plan.to_toml(pl, head), what="--write")
     if a.json:
         print(json.dumps(prop.as_dict()))
         return 0
@@ -85,7 +85,8 @@ def _main_extend(a) -> int:
     ext, pl = extend.propose(a.store, st)
     print(extend.describe(ext))
     if a.write:
-        Path(a.write).write_text(plan.to_toml(pl, f"bagnoldwf extend {' '.join(sys.argv[2:])}"))
+        head = f"bagnoldwf extend {' '.join(sys.argv[2:])}"
+        atomic_write(a.write, plan.to_toml(pl, head), what="--write")
         print(f"wrote {a.write}: bagnoldwf sweep {a.write}")
     return 0
 

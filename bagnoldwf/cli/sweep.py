@@ -247,7 +247,7 @@ def _main_status(a) -> int:
 def _main_table(a) -> int:
     df = table(a.store)
     if a.csv:
-        df.to_csv(a.csv, index=False)
+        atomic_write(a.csv, df.to_csv(index=False), what="--csv")  # aside, then renamed
         print(f"{len(df)} rows -> {a.csv}")
     else:
         print(df.to_string(index=False))
@@ -258,7 +258,7 @@ def _main_facts(a) -> int:
     doc = facts.campaign_facts(a.store, with_paper=not a.no_paper)
     doc = json.dumps(facts.flat(doc) if a.flat else doc, indent=1)
     if a.json:
-        atomic_write(a.json, doc + "\n")
+        atomic_write(a.json, doc + "\n", what="--json")
         print(f"facts of {a.store} -> {a.json}")
     else:
         print(doc)

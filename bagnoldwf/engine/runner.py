@@ -240,7 +240,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
                 "scene": setup,
             }
         )
-        wf.deck_orig.write_text(d.text)
+        store.atomic_write(wf.deck_orig, d.text)
     else:
         seg, step, state = resumed
         wf.cut_samples(step)
@@ -250,7 +250,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
         )
         d = deck.render(p, opts, rs, files)
         state = wf.write_state({**state, "resumes": [*state["resumes"], step]})
-    wf.deck.write_text(d.text)
+    store.atomic_write(wf.deck, d.text)
     return _Leg(state, state["strain0"])
 
 
@@ -310,7 +310,7 @@ def deck_start(
     deck reads it as ``name`` (default: data_path), e.g. relative to the folder LAMMPS runs in."""
     if start is None:
         return deck.RandomStart()
-    Path(data_path).write_text(write_data(start))
+    store.atomic_write(data_path, write_data(start))
     deck_name = str(data_path) if name is None else name
     return deck.DataStart(deck_name, start.Lx, start.Ly, start.xy, start.strain)
 

@@ -61,25 +61,64 @@ class DamagedError(StoreError):
     final_sha256 / deck_sha256): the run is damaged, never data."""
 
 
-def atomic_write(path: str | Path, data: str | bytes | None = None, *, writer=None) -> Path:
+def atomic_write(
+    path: str | Path, data: str | bytes | None = None, *, writer=None, what: str | None = None
+) -> Path:
     """Write ``data`` (text or bytes), or call ``writer(tmp_path)``, into a temp file next to
-    ``path``; fsync it and rename it over ``path``. A failure removes the temp file."""
+    ``path``; fsync it and rename it over ``path``. A path that exists and is not a regular file
+    (a device, a fifo, a directory) is refused, never replaced; a symlink stays one (its target
+    is replaced). An existing file keeps its permissions; a new one gets 0o666 less the umask,
+    like any Unix tool. A failure removes the temp file; its OSError names ``what`` (the option
+    the path came from, e.g. "--csv") and the path."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    label = f"{what} {path}" if what else str(path)
+    target = Path(os.path.realpath(path))
+    try:
+        st = os.stat(target)
+    except FileNotFoundError:
+        st = None
+    except OSError as e:
+        raise OSError(e.errno, f"{label}: cannot be examined: {e.strerror}") from e
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        raise OSError(f"{label} is {file_kind(st.st_mode)}, not a file: refused (only a new or a "
+                      "regular file is written)")  # fmt: skip
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    except OSError as e:
+        raise OSError(e.errno, f"{label}: cannot write: {e.strerror}") from e
     tmp = Path(tmp)
     try:
+        os.fchmod(fd, stat.S_IMODE(st.st_mode) if st is not None else 0o666 & ~_umask())
+        os.close(fd)
         if writer is not None:
             writer(tmp)
         else:
             tmp.write_bytes(data.encode() if isinstance(data, str) else data)
         with open(tmp, "rb+") as fh:
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        os.replace(tmp, target)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        if e.errno is None:
+            raise
+        raise OSError(e.errno, f"{label}: cannot write: {e.strerror}") from e
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    """The process's umask (Linux: read, not set; elsewhere set and restored at once)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    old = os.umask(0o22)
+    os.umask(old)
+    return old
 
 
 def write_run(
