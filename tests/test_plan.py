@@ -85,3 +85,20 @@ def test_run_options_are_validated_when_built():
     with pytest.raises(ValueError, match="checkpoint_strain"):
         RunOptions(checkpoint_strain=0.0)
     assert RunOptions(outputs=("movie", "contacts", "movie")).outputs == ("contacts", "movie")
+
+
+@pytest.mark.parametrize(
+    "grid",
+    [
+        {"phi": [0.8400001, 0.8400002], "rates": [1e-3]},
+        {"phi": [0.84], "rates": [1e-3, 1.000001e-3]},
+    ],
+    ids=["phi", "rate"],
+)
+def test_two_state_points_that_would_share_a_run_name_are_refused(tmp_path, grid):
+    d = {"campaign": {"out": str(tmp_path), "N": 64}, "grid": grid, "strain": {"rule": "paper"}}
+    with pytest.raises(P.PlanError, match=r"one run name N64_phi0\.840000_rate1\.0000e-03"):
+        P.from_dict(d)
+    grid = {**grid, "phi": [0.84, 0.841]} if len(grid["phi"]) == 2 else grid
+    if len(grid["rates"]) == 1:  # phi a millionth apart or more: names of their own
+        assert len(P.from_dict({**d, "grid": grid}).chains()) == 2

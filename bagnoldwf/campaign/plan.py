@@ -436,7 +436,26 @@ def from_dict(d: dict, text: str | None = None, base: Path | None = None) -> Pla
         raise PlanError(
             f"plan gives an invalid state point ({key}): {e}{_line(text, key.split('.')[-1])}"
         ) from e
+    _distinct_names(plan)
     return plan
+
+
+def _distinct_names(plan: Plan) -> None:
+    """Refuse two state points that would share a run name (model.Params.name: phi to six
+    decimals, the rate to five digits) but differ: each would supersede the other's result."""
+    seen: dict[str, Params] = {}
+    for ch in plan.chains():
+        for spec in ch:
+            p = spec.params
+            q = seen.setdefault(p.name, p)
+            if q.as_dict() != p.as_dict():
+                diff = [k for k, v in p.as_dict().items() if q.as_dict()[k] != v]
+                what = ", ".join(f"{k} {q.as_dict()[k]!r} and {p.as_dict()[k]!r}" for k in diff)
+                raise PlanError(
+                    f"plan gives two state points the one run name {p.name} ({what}): a run "
+                    "name tells phi apart to 1e-6 and the rate to five digits; space them "
+                    "further apart"
+                )
 
 
 def from_record(record: dict) -> Plan:
