@@ -5,6 +5,7 @@ hashes or marked unverified, and a start state outside its box never reaches LAM
 files from real (tiny) LAMMPS runs."""
 
 import dataclasses
+import json
 import os
 import shutil
 import signal
@@ -234,3 +235,50 @@ def test_the_table_csv_is_replaced_not_rewritten_and_devices_are_refused(finishe
             r = cli(*args, target)
             assert r.returncode == 2 and f"{opt} {target} is a" in r.stderr, r.stderr
             assert not stat.S_ISREG(os.stat(target).st_mode)  # never replaced by a file
+
+
+TWO_CHAINS = """
+[campaign]
+out = "{out}"
+N = 64
+seeds = [1]
+sample_strain = 0.005
+checkpoint_strain = 0.1
+
+[grid]
+phi = [0.82, 0.86]
+rates = [1e-2]
+
+[strain]
+"1e-2" = 1.5
+"""
+
+
+def test_a_killed_pool_worker_is_its_runs_failure_and_the_other_chain_goes_on(tmp_path):
+    out = tmp_path / "store"
+    planf = tmp_path / "plan.toml"
+    planf.write_text(TWO_CHAINS.format(out=out))
+    sw = subprocess.Popen([str(BIN), "sweep", str(planf), "--workers", "2", "--no-progress"],
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    victim = None
+    while victim is None and sw.poll() is None:  # a worker inside a run, past a checkpoint
+        for w in (out / "work").glob("*") if (out / "work").exists() else ():
+            try:
+                if "checkpoint" in (w / "ckpt.log").read_text():
+                    victim = w.name, json.loads((w / "lock.json").read_text())["pid"]
+                    break
+            except (OSError, ValueError, KeyError):
+                continue
+    assert victim is not None, sw.communicate()
+    name, pid = victim
+    os.kill(pid, signal.SIGKILL)
+    stdout, stderr = sw.communicate(timeout=600)
+    assert sw.returncode == 1 and "Traceback" not in stderr, stderr
+    assert name in stderr and "died" in stderr and "--retry-failed" in stderr, stderr
+    camp = store.Campaign(out)
+    assert camp.status(name)["state"] == "failed"
+    (other,) = [r["name"] for r in protocol.status(out) if r["name"] != name]
+    assert camp.status(other)["state"] == "done"  # the other chain went on
+    r = cli("sweep", planf, "--no-progress", "--retry-failed")
+    assert r.returncode == 0 and r.stdout.strip() == "done 2", (r.stdout, r.stderr)
+    assert json.loads(store.read_attrs(camp.run_file(name))["resumed_at_steps"])

@@ -30,8 +30,10 @@ import subprocess
 import sys
 import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 
-from ..model import ParameterError
+from .. import store
+from ..model import ParameterError, Params
 from ..options import RANKS_MAX
 from . import schedule
 from .protocol import run_chain, run_one
@@ -199,13 +201,54 @@ def spawned_pool(workers: int):
 
 
 def on_pool(chains, args, workers: int, mon) -> list[dict]:
-    """The chains on a local pool of spawned processes, one LAMMPS each."""
+    """The chains on a local pool of spawned processes, one LAMMPS each. A worker that dies (a
+    SIGKILL, the OOM killer) breaks the pool: its run is recorded as failed (:func:`_dead_runs`),
+    and the other chains the break cut off go on in a new pool, from their checkpoints."""
     records: list[dict] = []
-    with spawned_pool(workers) as ex:
-        futs = [ex.submit(run_chain, ch, *args) for ch in chains]
-        for f in poll(as_completed(futs), mon):
-            records += f.result()
+    todo = list(chains)
+    while todo:
+        broken, procs = [], []
+        with spawned_pool(workers) as ex:
+            futs = {ex.submit(run_chain, ch, *args): ch for ch in todo}
+            for f in poll(as_completed(futs), mon):
+                try:
+                    records += f.result()
+                except BrokenProcessPool:
+                    procs = procs or list(getattr(ex, "_processes", {}).values())
+                    broken.append(futs[f])
+        # the pool is shut down: its processes joined, their exit codes known
+        dead = {p.pid: p.exitcode for p in procs if p.exitcode not in (0, -signal.SIGTERM)}
+        failed = _dead_runs(broken, args[0], dead)
+        records += failed
+        names = {r["name"] for r in failed}
+        todo = [ch for ch in broken if not names & {Params.from_dict(d).name for d, _ in ch}]
+        if broken and not failed:  # a break no run's lock accounts for: never loop on it
+            raise BrokenProcessPool(f"a pool worker died (exit codes {dead}) holding no run")
     return records
+
+
+def _dead_runs(chains, out: str, dead: dict[int, int | None]) -> list[dict]:
+    """The runs of ``chains`` whose lock names a worker in ``dead`` (pid -> exit code), each
+    recorded as failed in the store (its checkpoints kept: --retry-failed resumes it)."""
+    camp = store.Campaign(out)
+    recs = []
+    for ch in chains:
+        for params, _ in ch:
+            name = Params.from_dict(params).name
+            lock = camp.work(name) / "lock.json"
+            try:
+                pid = json.loads(lock.read_text()).get("pid")
+            except (OSError, ValueError):
+                continue
+            if pid not in dead:
+                continue
+            code = dead[pid]
+            how = f"signal {signal.Signals(-code).name}" if code and code < 0 else f"exit {code}"
+            reason = f"its worker process (pid {pid}) died ({how}) in the middle of the run"
+            camp.record_failure(name, reason, "worker-died", None, "")
+            camp.release_lock(name)  # the kernel let its flock go; the record goes with it
+            recs.append({"name": name, "state": "failed", "reason": reason})
+    return recs
 
 
 def local_cluster(n_workers: int):
