@@ -22,6 +22,10 @@ OPTIONAL = ("N", "strain", "mu", "mu_err", "seed")
 #: the rows of one run: a second row with the same key is a duplicate, not a realisation
 KEY = ("N", "phi", "rate", "seed")
 OBSERVABLES = ("p", "sigma", "mu")
+#: the largest |O| and error, and the smallest error, a fit takes (k_e/d_s^2 for p and sigma):
+#: the fits square O/dO and products of them, which past these overflow a float (a p of 1e308
+#: ended the fit in "SVD did not converge"); a stress of a soft-disk run is below k_e/d_s^2 ~ 1
+VALUE_MAX, ERROR_MIN = 1e100, 1e-100
 
 
 def load_table(source: str | os.PathLike | pd.DataFrame) -> pd.DataFrame:
@@ -177,7 +181,8 @@ def observable_data(
 
     A row is invalid if O or dO is NaN/inf, if dO <= 0 (a zero error would give it infinite
     weight), or, for p and sigma, if O <= 0 (the scaling forms are positive). By default any invalid
-    row raises :class:`AnalysisError` naming the rows; with ``drop_invalid=True`` they are dropped
+    row raises :class:`AnalysisError` naming the rows, as does a row beyond VALUE_MAX or below
+    ERROR_MIN (the fits would overflow); with ``drop_invalid=True`` they are dropped
     and counted in ``n_dropped``.
     """
     if observable not in OBSERVABLES:
@@ -190,6 +195,16 @@ def observable_data(
     ok = np.isfinite(value) & np.isfinite(error) & (error > 0)
     if observable != "mu":
         ok &= value > 0
+    huge = ok & ((np.abs(value) > VALUE_MAX) | (error > VALUE_MAX) | (error < ERROR_MIN))
+    if huge.any() and not drop_invalid:
+        rows = list(np.flatnonzero(huge)[:5])
+        raise AnalysisError(
+            f"{int(huge.sum())} row(s) have |{observable}| or {err_col} beyond what a fit takes "
+            f"(|{observable}| and {err_col} <= {VALUE_MAX:g}, {err_col} >= {ERROR_MIN:g}; rows "
+            f"{rows}, first 5 shown, after sorting by phi, rate): fix the table or pass "
+            "drop_invalid=True (CLI: --drop-invalid) to leave them out"
+        )
+    ok &= ~huge
     n_bad = int((~ok).sum())
     if n_bad and not drop_invalid:
         rows = list(np.flatnonzero(~ok)[:5])

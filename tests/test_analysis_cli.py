@@ -158,3 +158,20 @@ def test_scan_verdict_names_its_errors(csv, capsys):
           "--x-max", "0.4", "--quiet"])  # fmt: skip
     out = capsys.readouterr().out
     assert "with covariance errors, realisation term unmeasured" in out
+
+
+@pytest.mark.parametrize("col,value", [("p", 1e308), ("sigma", 1e200), ("p_err", 1e300)])
+def test_a_value_that_would_overflow_the_fit_is_refused_by_name(tmp_path, capsys, col, value):
+    t = synthetic_table(seed=31).drop(columns=["mu", "mu_err"])
+    t.loc[3, col] = value
+    path = tmp_path / "t.csv"
+    t.to_csv(path, index=False)
+    observable = col.removesuffix("_err")
+    rc = main(["fit", str(path), "--observable", observable, "--rate-max", "1e-4", "--json"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "beyond what a fit takes" in err and observable in err, err
+    assert "Traceback" not in err and "SVD" not in err
+    # --drop-invalid leaves the row out and fits the rest
+    rc = main(["fit", str(path), "--observable", observable, "--rate-max", "1e-4", "--json",
+               "--drop-invalid"])  # fmt: skip
+    assert rc in (0, 1) and json.loads(capsys.readouterr().out)["n_points"] > 0
