@@ -282,3 +282,22 @@ def test_a_killed_pool_worker_is_its_runs_failure_and_the_other_chain_goes_on(tm
     r = cli("sweep", planf, "--no-progress", "--retry-failed")
     assert r.returncode == 0 and r.stdout.strip() == "done 2", (r.stdout, r.stderr)
     assert json.loads(store.read_attrs(camp.run_file(name))["resumed_at_steps"])
+
+
+def test_pack_onto_what_is_not_a_folder_says_what_it_is(finished, tmp_path):
+    _, out = finished
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    r = cli("pack", out, fifo)
+    assert r.returncode == 2 and f"{fifo} is a fifo" in r.stderr, r.stderr
+    assert "empty folder" not in r.stderr and stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_status_shows_the_part_of_a_continuation_and_what_is_unverified():
+    shipped = Path(__file__).parents[1] / "data" / "vot2016-n4096" / "store"
+    r = cli("status", shipped)
+    assert r.returncode == 0, r.stderr
+    parts = [ln for ln in r.stdout.splitlines() if " part=2" in ln]
+    assert parts and all(ln.startswith("done") for ln in parts)
+    # a packed run without its end state has nothing to check its data against: said so
+    assert "unverified" in r.stdout and r.stdout.splitlines()[-1] == "done 236"

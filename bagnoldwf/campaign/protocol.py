@@ -217,13 +217,15 @@ def chain_args(plan: plan_.Plan) -> list[list[tuple[dict, str | None]]]:
 
 
 def status(out: str | Path) -> list[dict]:
-    """Per state point of the campaign in ``out``: name, phi, rate, seed, state, times, reason."""
+    """Per state point of the campaign in ``out``: name, phi, rate, seed, part, state, times,
+    reason."""
     camp = store.Campaign(out)
     rows: dict[str, dict] = {}  # by name: a later plan's state point replaces an earlier one's
     for pl in plan_.plans_of(camp.read_record()):
         for ch in dataclasses.replace(pl, out=str(out)).chains():
             for s in ch:
                 p = s.params
-                row = {"name": p.name, "phi": p.phi, "rate": p.rate, "seed": p.seed}
+                row = {"name": p.name, "phi": p.phi, "rate": p.rate, "seed": p.seed,
+                       "part": p.part}  # fmt: skip
                 rows[p.name] = {**row, **camp.status(p.name)}
     return list(rows.values())

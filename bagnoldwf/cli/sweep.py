@@ -236,8 +236,11 @@ def _main_status(a) -> int:
         t = r.get("cpu_seconds") or r.get("wall_seconds")
         tt = f"{t:9.1f} s" if isinstance(t, (int, float)) and t == t else " " * 11
         why = f"  {r.get('reason')}" if r.get("reason") else ""
+        why = f"  (unverified: no checksums){why}" if r.get("verified") is False else why
+        part = f" part={r['part']}" if r.get("part", 1) > 1 else ""
         print(
-            f"{r['state']:11s} {tt}  phi={r['phi']:.5f} rate={r['rate']:.3e} seed={r['seed']}{why}"
+            f"{r['state']:11s} {tt}  phi={r['phi']:.5f} rate={r['rate']:.3e} seed={r['seed']}"
+            f"{part}{why}"
         )
     c = Counter(r["state"] for r in rows)
     print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))

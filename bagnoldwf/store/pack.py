@@ -32,6 +32,7 @@ import math
 import os
 import re
 import shutil
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -99,7 +100,16 @@ def pack(src, dst, thin: float | None = None, stream=None, end_states: str = "al
     dst = Path(dst)
     if dst.resolve() == Path(src).resolve():
         raise ValueError(f"pack {src} into itself: give another folder")
-    if dst.exists() and (not dst.is_dir() or any(dst.iterdir())):
+    try:
+        mode = os.stat(dst).st_mode
+    except FileNotFoundError:
+        mode = None
+    if mode is not None and not stat.S_ISDIR(mode):
+        raise FileExistsError(
+            f"pack destination {dst} is {files.file_kind(mode)}, not a folder: pack writes a new "
+            "store; name a folder that does not exist"
+        )
+    if mode is not None and any(dst.iterdir()):
         raise FileExistsError(
             f"pack destination {dst} exists and is not an empty folder: pack writes a new "
             "store; remove it or name another folder"
