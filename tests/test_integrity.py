@@ -301,3 +301,22 @@ def test_status_shows_the_part_of_a_continuation_and_what_is_unverified():
     assert parts and all(ln.startswith("done") for ln in parts)
     # a packed run without its end state has nothing to check its data against: said so
     assert "unverified" in r.stdout and r.stdout.splitlines()[-1] == "done 236"
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_run_files_and_records_are_created_with_the_umask(finished, tmp_path, umask):
+    _, out = finished
+    src = sorted((out / "runs").glob("*.h5"))[0]
+    r = protocol.stored_result(src)
+    old = os.umask(umask)
+    try:
+        h5 = store.write_result(tmp_path / "run.h5", r)
+        camp = store.Campaign(tmp_path / "c")
+        camp.prepare()
+        camp.write_record({"format": "x"})
+        camp.record_failure("r", "why", "check", 1, "")
+    finally:
+        os.umask(old)
+    for f in (h5, camp.root / "campaign.json", camp.failure_file("r")):
+        assert (f.stat().st_mode & 0o777) == 0o666 & ~umask, f
+    assert store.verify(h5)
