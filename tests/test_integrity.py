@@ -254,11 +254,13 @@ rates = [1e-2]
 """
 
 
-def test_a_killed_pool_worker_is_its_runs_failure_and_the_other_chain_goes_on(tmp_path):
+@pytest.mark.parametrize("pool", [("--workers", "2"), ("--cores", "2")], ids=["chains", "runs"])
+def test_a_killed_pool_worker_is_its_runs_failure_and_the_other_chain_goes_on(tmp_path, pool):
+    """The pool of chains (--workers) and of single runs at assigned ranks (--cores)."""
     out = tmp_path / "store"
     planf = tmp_path / "plan.toml"
     planf.write_text(TWO_CHAINS.format(out=out))
-    sw = subprocess.Popen([str(BIN), "sweep", str(planf), "--workers", "2", "--no-progress"],
+    sw = subprocess.Popen([str(BIN), "sweep", str(planf), *pool, "--no-progress"],
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     victim = None
     while victim is None and sw.poll() is None:  # a worker inside a run, past a checkpoint

@@ -95,10 +95,11 @@ def run_assigned(
         slots = max(1, min(sched.cores, sum(1 for ch in jobs if ch)))
 
         def wait_any(hs):
-            return cf.wait(hs, return_when=cf.FIRST_COMPLETED).done
+            return {h for h in hs if h.fut in cf.wait([h.fut for h in hs],
+                                                      return_when=cf.FIRST_COMPLETED).done}  # fmt: skip
 
-        with spawned_pool(slots) as ex:
-            gen = schedule.drive(d, lambda j, r: ex.submit(run_one, *args(j, r)), wait_any)
+        with renewing_pool(slots, out) as pool:
+            gen = schedule.drive(d, lambda j, r: pool.submit(args(j, r)), wait_any)
             return list(poll(gen, mon))
     from distributed import wait
 
@@ -198,6 +199,71 @@ def spawned_pool(workers: int):
             pr.terminate()
         raise
     ex.shutdown(wait=True)
+
+
+class _Renewing:
+    """A pool of spawned processes for single runs (run_one) that a dead worker does not end: a
+    broken pool is replaced by a new one, the run whose lock names the dead worker is its
+    failure (_dead_runs), and a run the break cut off is run again in the new pool."""
+
+    def __init__(self, slots: int, out: str):
+        self.slots, self.out = slots, out
+        self.ex = self._new()
+        self.dead: dict[int, dict[int, int | None]] = {}  # id(executor) -> its dead workers
+
+    def _new(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"))
+
+    def renew(self, ex: ProcessPoolExecutor) -> dict[int, int | None]:
+        """The dead workers (pid -> exit code) of the broken ``ex``, replaced if it is current."""
+        if ex is self.ex:
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=True)  # joined: their exit codes known
+            self.dead[id(ex)] = {p.pid: p.exitcode for p in procs
+                                 if p.exitcode not in (0, -signal.SIGTERM)}  # fmt: skip
+            self.ex = self._new()
+        return self.dead.get(id(ex), {})
+
+    def submit(self, args: tuple) -> _Run:
+        try:
+            return _Run(self, self.ex, self.ex.submit(run_one, *args), args)
+        except BrokenProcessPool:
+            self.renew(self.ex)
+            return _Run(self, self.ex, self.ex.submit(run_one, *args), args)
+
+
+class _Run:
+    """A handle of schedule.drive: one run on a _Renewing pool; its result a status record."""
+
+    def __init__(self, pool: _Renewing, ex, fut, args: tuple):
+        self.pool, self.ex, self.fut, self.args = pool, ex, fut, args
+
+    def result(self) -> dict:
+        while True:
+            try:
+                return self.fut.result()
+            except BrokenProcessPool:
+                dead = self.pool.renew(self.ex)
+                failed = _dead_runs([[(self.args[0], self.args[1])]], self.pool.out, dead)
+                if failed:
+                    return failed[0]
+                self.ex = self.pool.ex  # cut off by another's death: run it again, to the end
+                self.fut = self.ex.submit(run_one, *self.args)
+
+
+@contextlib.contextmanager
+def renewing_pool(slots: int, out: str):
+    """A _Renewing pool, stopped like spawned_pool's on an exception out of the block."""
+    pool = _Renewing(slots, out)
+    try:
+        yield pool
+    except BaseException:
+        procs = list(getattr(pool.ex, "_processes", {}).values())
+        pool.ex.shutdown(wait=False, cancel_futures=True)
+        for pr in procs:
+            pr.terminate()
+        raise
+    pool.ex.shutdown(wait=True)
 
 
 def on_pool(chains, args, workers: int, mon) -> list[dict]:
