@@ -73,6 +73,10 @@ def _flock_open(path: Path, tries: int, every: float) -> int | None:
             os.close(fd)
             time.sleep(every)
             continue
+        except OSError as e:  # ENOLCK: an NFS mount without a lock manager
+            os.close(fd)
+            raise OSError(e.errno, f"cannot lock {path}: {e.strerror} (a store's file system "
+                                   "must support flock)") from e  # fmt: skip
         try:
             same = os.fstat(fd).st_ino == os.stat(path).st_ino
         except OSError:
