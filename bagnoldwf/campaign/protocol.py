@@ -1,12 +1,12 @@
 """The paper's protocol over a campaign store: one state point, a rate chain, the campaign's status.
 
 A run is done when its .h5 reads whole (its checksums match); damaged when they do not (run
-again with ``retry_failed``, its file set aside in damaged/); running when its lock names a live process; interrupted
-when its work folder exists without one (the next sweep resumes it from its newest checkpoint);
-failed; or pending (store.Campaign.status). Within a chain each smaller rate starts from the end
-state of the next larger one. :func:`claim` is the one "done or locked" rule, for the sweep's
-workers (:func:`run_one`), ``bagnoldwf run --out`` and ``bagnoldwf.run(out=)``
-(:func:`run_point`).
+again with ``retry_failed``, its file set aside in damaged/); running when its lock is held
+(its flock, by a live process); interrupted when its work folder exists without one (the next
+sweep resumes it from its newest checkpoint); failed; or pending (store.Campaign.status).
+Within a chain each smaller rate starts from the end state of the next larger one.
+:func:`claim` is the one "done or locked" rule, for the sweep's workers (:func:`run_one`),
+``bagnoldwf run --out`` and ``bagnoldwf.run(out=)`` (:func:`run_point`).
 """
 
 from __future__ import annotations

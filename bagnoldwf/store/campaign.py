@@ -173,8 +173,9 @@ class Campaign:
     def status(self, name: str) -> dict:
         """{'state': done|damaged|running|interrupted|failed|pending, times, 'reason'} of one
         run: done when its run file reads whole (files.verify; 'verified' False: it had no
-        checksums to check); damaged when a checksum does not match; running when its lock names a live process; interrupted
-        when its work folder exists without one; failed when a failure record says so."""
+        checksums to check); damaged when a checksum does not match; running when its lock is
+        held (_held; 'holder' names its pid and host); interrupted when its work folder exists
+        without a held lock; failed when a failure record says so."""
         h5 = self.run_file(name)
         if h5.exists():
             try:
