@@ -231,7 +231,23 @@ def test_killing_the_scheduler_ends_the_sweep_and_a_rerun_resumes(procs, tmp_pat
     out = tmp_path / "store"
     planf = write_plan(tmp_path, out)
     sw = procs.start("sweep", *sweep_cmd(planf, "--scheduler", addr))
-    name, _ = wait_for(lambda: running_with_checkpoint(out), "a run with a checkpoint", every=0.002)
+
+    def frozen_mid_run():
+        """A run past a checkpoint with the workers stopped (SIGSTOP) before it could finish: the
+        rest of the run is a few thousand steps of N = 64, which on a loaded machine may end
+        between a look at the store and the kill (seen: 2 in 20)."""
+        found = running_with_checkpoint(out)
+        if found is None:
+            return None
+        for w in workers:
+            os.killpg(w.pid, signal.SIGSTOP)
+        if running_with_checkpoint(out) == found and not (out / "runs" / f"{found[0]}.h5").exists():
+            return found
+        for w in workers:
+            os.killpg(w.pid, signal.SIGCONT)
+        return None
+
+    name, _ = wait_for(frozen_mid_run, "a run with a checkpoint", every=0.002)
     # the cluster goes away whole (its allocation ended): a worker left alone would finish the
     # task it holds, so the workers go first, then the scheduler
     for w in workers:
