@@ -1,11 +1,12 @@
 """The paper's protocol over a campaign store: one state point, a rate chain, the campaign's status.
 
-A run is done when its .h5 is readable; running when its lock names a live process; interrupted
-when its work folder exists without one (the next sweep resumes it from its newest checkpoint);
-failed; or pending (store.Campaign.status). Within a chain each smaller rate starts from the end
-state of the next larger one. :func:`claim` is the one "done or locked" rule, for the sweep's
-workers (:func:`run_one`), ``bagnoldwf run --out`` and ``bagnoldwf.run(out=)``
-(:func:`run_point`).
+A run is done when its .h5 reads whole (its checksums match); damaged when they do not (run
+again with ``retry_failed``, its file set aside in damaged/); running when its lock is held
+(its flock, by a live process); interrupted when its work folder exists without one (the next
+sweep resumes it from its newest checkpoint); failed; or pending (store.Campaign.status).
+Within a chain each smaller rate starts from the end state of the next larger one.
+:func:`claim` is the one "done or locked" rule, for the sweep's workers (:func:`run_one`),
+``bagnoldwf run --out`` and ``bagnoldwf.run(out=)`` (:func:`run_point`).
 """
 
 from __future__ import annotations
@@ -49,6 +50,10 @@ def claim(
     file name does not hold every parameter); ``force`` supersedes a finished run in any case.
     """
     st = camp.status(p.name)
+    if st["state"] == "damaged":  # the caller decided to run it again (--retry-failed, --force)
+        if changed == "refuse" and not force:
+            raise store.DamagedError(f"{st['reason']}: use --force to run it again")
+        camp.set_aside_damaged(p.name)
     if st["state"] == "done":
         if as_planned(store.read_params(camp.run_file(p.name)), p) and not force:
             return "done"
@@ -76,9 +81,9 @@ def run_one(
     camp = store.Campaign(out)
     p = Params.from_dict(spec_params)
     st = camp.status(p.name)
-    if st["state"] == "failed" and not retry_failed:
+    if st["state"] in ("failed", "damaged") and not retry_failed:
         return {"name": p.name, **st, "skipped": True}
-    got = claim(camp, p, ready=after is None or camp.run_file(after).exists())
+    got = claim(camp, p, ready=after is None or camp.status(after)["state"] == "done")
     if got == "done":
         return {"name": p.name, **st, "skipped": True}
     if got == "locked":
@@ -88,6 +93,11 @@ def run_one(
         return {"name": p.name, "state": "blocked", "reason": f"previous rate {after} not done"}
     try:
         start = None if after is None else store.read_final(camp.run_file(after))
+        if start is not None:
+            runner.check_start(p, start)
+    except (store.StoreError, ValueError) as e:  # a damaged or foreign end state: never a start
+        camp.release_lock(p.name)
+        return {"name": p.name, "state": "blocked", "reason": f"start refused: {e}"}
     except BaseException:
         camp.release_lock(p.name)  # a start that cannot be read: the lock is not kept
         raise
@@ -207,13 +217,15 @@ def chain_args(plan: plan_.Plan) -> list[list[tuple[dict, str | None]]]:
 
 
 def status(out: str | Path) -> list[dict]:
-    """Per state point of the campaign in ``out``: name, phi, rate, seed, state, times, reason."""
+    """Per state point of the campaign in ``out``: name, phi, rate, seed, part, state, times,
+    reason."""
     camp = store.Campaign(out)
     rows: dict[str, dict] = {}  # by name: a later plan's state point replaces an earlier one's
     for pl in plan_.plans_of(camp.read_record()):
         for ch in dataclasses.replace(pl, out=str(out)).chains():
             for s in ch:
                 p = s.params
-                row = {"name": p.name, "phi": p.phi, "rate": p.rate, "seed": p.seed}
+                row = {"name": p.name, "phi": p.phi, "rate": p.rate, "seed": p.seed,
+                       "part": p.part}  # fmt: skip
                 rows[p.name] = {**row, **camp.status(p.name)}
     return list(rows.values())

@@ -211,12 +211,21 @@ def _main_sweep(a) -> int:
         raise ValueError("--rate-floor and --target-phi-J-err need --closed-loop")
     recs = sweep.sweep(pl, **kw)
     failed = [r for r in recs if r["state"] == "failed"]
-    for r in failed:
-        print(f"failed  {r['name']}: {r.get('reason')}", file=sys.stderr)
-    rows = protocol.status(pl.out)
-    c = Counter(r["state"] for r in rows)
+    return _report(pl.out, failed)
+
+
+def _report(out, failed: list[dict] | None) -> int:
+    """Name every run the sweep left undone (sweep.left_undone), then the counts; 1 when the
+    plan is incomplete but for runs a live sweep still holds (``failed`` None, the closed loop,
+    whose last step may stop before its runs: 1 when a run failed)."""
+    lines, stuck = sweep.left_undone(out)
+    for line in lines:
+        print(line, file=sys.stderr)
+    c = Counter(r["state"] for r in protocol.status(out))
     print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
-    return 1 if failed else 0
+    if failed is None:
+        return 1 if c.get("failed") else 0
+    return 1 if failed or stuck else 0
 
 
 def _closed_loop(a, pl, kw) -> int:
@@ -225,10 +234,7 @@ def _closed_loop(a, pl, kw) -> int:
     settings = settings_from_args(a)
     limits = loop.LoopLimits(a.rate_floor, a.budget_cpu, a.target_phi_J_err)
     loop.closed_loop(pl, limits, settings, (a.phi_J, a.inv_znu), **kw)
-    rows = protocol.status(pl.out)
-    c = Counter(r["state"] for r in rows)
-    print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
-    return 1 if c.get("failed") else 0
+    return _report(pl.out, None)
 
 
 def _main_status(a) -> int:
@@ -240,8 +246,11 @@ def _main_status(a) -> int:
         t = r.get("cpu_seconds") or r.get("wall_seconds")
         tt = f"{t:9.1f} s" if isinstance(t, (int, float)) and t == t else " " * 11
         why = f"  {r.get('reason')}" if r.get("reason") else ""
+        why = f"  (unverified: no checksums){why}" if r.get("verified") is False else why
+        part = f" part={r['part']}" if r.get("part", 1) > 1 else ""
         print(
-            f"{r['state']:11s} {tt}  phi={r['phi']:.5f} rate={r['rate']:.3e} seed={r['seed']}{why}"
+            f"{r['state']:11s} {tt}  phi={r['phi']:.5f} rate={r['rate']:.3e} seed={r['seed']}"
+            f"{part}{why}"
         )
     c = Counter(r["state"] for r in rows)
     print(", ".join(f"{k} {v}" for k, v in sorted(c.items())))
@@ -251,7 +260,7 @@ def _main_status(a) -> int:
 def _main_table(a) -> int:
     df = table(a.store)
     if a.csv:
-        df.to_csv(a.csv, index=False)
+        atomic_write(a.csv, df.to_csv(index=False), what="--csv")  # aside, then renamed
         print(f"{len(df)} rows -> {a.csv}")
     else:
         print(df.to_string(index=False))
@@ -262,7 +271,7 @@ def _main_facts(a) -> int:
     doc = facts.campaign_facts(a.store, with_paper=not a.no_paper)
     doc = json.dumps(facts.flat(doc) if a.flat else doc, indent=1)
     if a.json:
-        atomic_write(a.json, doc + "\n")
+        atomic_write(a.json, doc + "\n", what="--json")
         print(f"facts of {a.store} -> {a.json}")
     else:
         print(doc)
