@@ -193,9 +193,13 @@ def test_a_sweep_names_the_run_a_live_process_holds(finished, tmp_path):
     assert r.returncode == 0 and r.stdout.strip() == "done 2", (r.stdout, r.stderr)
 
 
-def test_a_sweep_killed_under_a_parent_that_never_reaps_is_rerun_at_once(finished, tmp_path):
+@pytest.mark.parametrize("attempt", range(5))
+def test_a_sweep_killed_under_a_parent_that_never_reaps_is_rerun_at_once(
+    finished, tmp_path, attempt
+):
     """The sweep is SIGKILLed mid-run and left a zombie (this test, its parent, does not wait):
-    the rerun at once takes its run (its flock died with it) and completes the plan."""
+    the rerun at once takes its run (its flock died with it) and completes the plan; five times
+    (the issue's rerun skipped a dead run's chain in 4 of 8 tries)."""
     planf, out, (first, second) = _copy(finished, tmp_path)
     for h in (first, second):
         h.unlink()

@@ -85,6 +85,28 @@ def test_chaining_links_every_run_to_the_previous_end_state(reference_table):
     ]
 
 
+def test_a_finished_store_keeps_no_empty_work_folder(reference_table):
+    """Issue 40: the work folder of each run goes with its end, and work/ with the last one."""
+    out, _ = reference_table
+    assert not (out / "work").exists(), list((out / "work").iterdir())
+
+
+def test_status_labels_both_clocks(reference_table, capsys):
+    """Issue 40: status printed one unlabelled time (the CPU seconds, where sweep says wall)."""
+    from bagnoldwf.cli import main
+
+    out, _ = reference_table
+    assert main(["status", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split()[:5] == ["state", "cpu", "[s]", "wall", "[s]"], lines[0]
+    rows = protocol.status(out)
+    for line, r in zip(lines[1:-1], rows, strict=True):
+        cpu, wall = (float(x) for x in line.split()[1:3])
+        assert cpu == pytest.approx(r["cpu_seconds"], abs=0.05)
+        assert wall == pytest.approx(r["wall_seconds"], abs=0.05)
+    assert lines[-1] == "done 6"
+
+
 def test_rerun_skips_what_is_done(reference_table, tmp_path):
     out, df = reference_table
     pl = P.load(write_plan(tmp_path, out))

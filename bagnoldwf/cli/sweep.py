@@ -237,14 +237,22 @@ def _closed_loop(a, pl, kw) -> int:
     return _report(pl.out, None)
 
 
+def _seconds(t) -> str:
+    """One clock's column of ``status``: seconds to 0.1, blank where the run has not recorded it."""
+    return f"{t:9.1f}" if isinstance(t, (int, float)) and t == t else " " * 9
+
+
 def _main_status(a) -> int:
     rows = protocol.status(a.store)
     if a.json:
         print(json.dumps(rows))
         return 0
+    if rows:
+        # both clocks, labelled: the CPU seconds of the run's process while LAMMPS ran (blank for
+        # MPI ranks), and its wall seconds, the time sweep reports, longer where the run waited for a core
+        print(f"{'state':11s} {'cpu [s]':>9s} {'wall [s]':>9s}  state point")
     for r in rows:
-        t = r.get("cpu_seconds") or r.get("wall_seconds")
-        tt = f"{t:9.1f} s" if isinstance(t, (int, float)) and t == t else " " * 11
+        tt = " ".join(_seconds(r.get(k)) for k in ("cpu_seconds", "wall_seconds"))
         why = f"  {r.get('reason')}" if r.get("reason") else ""
         why = f"  (unverified: no checksums){why}" if r.get("verified") is False else why
         part = f" part={r['part']}" if r.get("part", 1) > 1 else ""

@@ -237,7 +237,12 @@ class Campaign:
         both find it stale never both replace it. False: a live process holds it (or is taking
         it over)."""
         path = self.work(name) / "lock.json"
-        path.parent.mkdir(parents=True, exist_ok=True)
+        for _ in range(5):  # work/ itself may be removed by a sweep that finished its last run
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                break
+            except FileNotFoundError:
+                continue
         fd = _flock_open(path, self.LOCK_TRIES, self.LOCK_RETRY_S)
         if fd is None:
             return False
@@ -317,8 +322,12 @@ class Campaign:
         self.failure_file(name).unlink(missing_ok=True)
 
     def remove_work(self, name: str) -> None:
-        """Remove a finished run's work folder (its lock with it)."""
+        """Remove a finished run's work folder (its lock with it), and work/ once it is empty:
+        a finished store holds runs/, not an empty work/ (rmdir fails on a folder that another
+        run's work still fills, and take_lock makes work/ again where it is gone)."""
         shutil.rmtree(self.work(name), ignore_errors=True)
+        with contextlib.suppress(OSError):
+            os.rmdir(self.root / "work")
 
     def clear_orphans(self, name: str) -> int:
         """Remove the temp files that a killed writer of this run's result left in runs/ (an
