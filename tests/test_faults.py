@@ -59,7 +59,7 @@ def test_signal_during_a_run_then_resume(earlier, sig, code, tmp_path):
         "run",
         *OPTS,
         "--strain",
-        "3.0",
+        "8.0",  # long beside the poll below: a starved poll (nice, a loaded machine) saw the run end
         "--checkpoint-strain",
         "0.2",
         "--out",
