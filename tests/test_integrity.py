@@ -98,6 +98,21 @@ def test_garbage_in_a_dataset_makes_the_run_damaged_everywhere(finished, tmp_pat
     assert not (tmp_path / "packed").exists()
 
 
+def test_a_broken_deck_reference_makes_the_run_damaged_not_a_crash(finished, tmp_path):
+    """The deck is a string whose bytes live in the file's global heap: a garbled reference to
+    them was an h5py error that ended `status` (found by hand, issue 41)."""
+    planf, out, (first, _) = _copy(finished, tmp_path)
+    with h5py.File(first, "r") as f:
+        off = f["deck"].id.get_offset()
+    with open(first, "r+b") as fh:
+        fh.seek(off + 4)
+        fh.write(b"XXXX")
+    with pytest.raises(store.DamagedError, match="deck"):
+        store.verify(first)
+    r = cli("status", out)
+    assert r.returncode == 0 and "damaged" in r.stdout and "deck" in r.stdout, (r.stdout, r.stderr)
+
+
 def test_a_damaged_run_is_rerun_with_retry_failed_and_its_file_set_aside(finished, tmp_path):
     planf, out, (first, second) = _copy(finished, tmp_path)
     _garbage(first, "final/pos")

@@ -107,6 +107,16 @@ def test_status_labels_both_clocks(reference_table, capsys):
     assert lines[-1] == "done 6"
 
 
+def test_a_reader_that_leaves_ends_status_quietly(reference_table):
+    """`status | head -1`: the reader gone, no 'error: Broken pipe' (found by hand, issue 41)."""
+    out, _ = reference_table
+    p = subprocess.Popen([str(BIN), "status", str(out)], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)  # fmt: skip
+    p.stdout.close()  # before it prints: its first write meets a closed pipe
+    err = p.stderr.read()
+    assert p.wait() == 141 and err == "", err
+
+
 def test_rerun_skips_what_is_done(reference_table, tmp_path):
     out, df = reference_table
     pl = P.load(write_plan(tmp_path, out))

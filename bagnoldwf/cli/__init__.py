@@ -38,6 +38,13 @@ def _terminated(signum, frame):
     raise Terminated()
 
 
+def _reader_gone() -> int:
+    """The reader of stdout left (``| head``): stop quietly, as a Unix tool does, with the
+    status of a SIGPIPE; stdout pointed at /dev/null so that its flush at exit cannot fail."""
+    os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+    return 141
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="bagnoldwf", description=DESCRIPTION)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -55,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminated)
     try:
         return a.func(a)
+    except BrokenPipeError:
+        return _reader_gone()
     except (ValueError, OSError) as e:  # ParameterError, PlanError, StoreError among them
         print(f"bagnoldwf: error: {e}", file=sys.stderr)
         return 2

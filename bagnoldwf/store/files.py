@@ -286,7 +286,10 @@ def verify(path: str | Path) -> bool:
                     checksummed |= bool(d.fletcher32)
         want = f.attrs.get("deck_sha256")
         if "deck" in f and want is not None:
-            text = f["deck"][()]
+            try:  # a vlen string: its bytes live in the file's global heap, which can break too
+                text = f["deck"][()]
+            except (OSError, RuntimeError, ValueError) as e:
+                raise DamagedError(f"{path}:/deck damaged: unreadable ({e})") from e
             if (
                 hashlib.sha256(text if isinstance(text, bytes) else text.encode()).hexdigest()
                 != want
