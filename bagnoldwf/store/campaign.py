@@ -341,17 +341,17 @@ class Campaign:
 
     def set_aside_damaged(self, name: str) -> Path:
         """Move a damaged run file into damaged/ (kept for a post-mortem, never read as data)."""
-        d = self.root / "damaged"
-        d.mkdir(exist_ok=True)
-        dest = d / f"{name}.{int(time.time())}.h5"
-        os.replace(self.run_file(name), dest)
-        return dest
+        return self._move_aside(name, "damaged")
 
     def supersede(self, name: str) -> Path:
         """Move a finished run aside (its state point changed in the plan); returns where to."""
-        sup = self.root / "superseded"
-        sup.mkdir(exist_ok=True)
-        dest = sup / f"{name}.{int(time.time())}.h5"
+        return self._move_aside(name, "superseded")
+
+    def _move_aside(self, name: str, folder: str) -> Path:
+        """Move a run file into ``folder``/, named with the time it was moved; returns where to."""
+        d = self.root / folder
+        d.mkdir(exist_ok=True)
+        dest = d / f"{name}.{int(time.time())}.h5"
         os.replace(self.run_file(name), dest)
         return dest
 
