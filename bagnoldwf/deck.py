@@ -305,6 +305,10 @@ _CHECKED_FLIP = [
 _CHECKED_CKPT = ["change_box      all xy delta 0.0 units box", *_CKPT[1:]]
 
 
+#: the first line of a deck's run section: an engine that adds to the setup splits the deck here
+RUNS_MARK = "# --- run: segments between tilt flips (tilt -> tilt - Lx) and checkpoints"
+
+
 def render_runs(
     sched: list[Segment] | tuple[Segment, ...],
     flip_first: bool,
@@ -313,7 +317,7 @@ def render_runs(
 ) -> str:
     """The run section: segments[first:] with their flips and checkpoints. checked (the pressure
     ensemble): a flip is tested after every segment instead of scheduled (scene.py)."""
-    out = ["# --- run: segments between tilt flips (tilt -> tilt - Lx) and checkpoints"]
+    out = [RUNS_MARK]
     if checked:
         out += _CHECKED_FLIP if first == 0 else []
         for k in range(first, len(sched)):

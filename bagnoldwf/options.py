@@ -32,6 +32,10 @@ DEFAULT_OUTPUTS = ("contacts",)
 PAIR_BLOCKS = ("harmonic", "plugin")
 PAIRS = ("auto", *PAIR_BLOCKS)  #: "auto": the compiled plugin if available, else stock
 RANKS_MAX = 4096
+#: the velocity correlations (correlation.py, engine/correlate.py): "auto" accumulates them in a
+#: Bagnold scene (scene.rheology) on one rank, "on" in any scene on one rank, "off" never; a run
+#: that does not accumulate them says why in its summary (xi_reason)
+CORRELATIONS = ("auto", "on", "off")
 #: "scaled": a run that starts from an end state sheared at rate r0 multiplies its velocities by
 #: rate / r0 (the Bagnold scaling of every velocity); "kept": takes them over unchanged
 START_VELOCITIES = ("scaled", "kept")
@@ -41,13 +45,15 @@ START_VELOCITIES = ("scaled", "kept")
 class RunOptions:
     """pair: contact-force formulation (PAIRS); outputs: optional outputs (OUTPUTS), sorted;
     checkpoint_strain: strain between checkpoints of a resumable run; ranks: MPI ranks per run;
-    start_velocities: START_VELOCITIES, for a start sheared at another rate."""
+    start_velocities: START_VELOCITIES, for a start sheared at another rate; correlation:
+    CORRELATIONS, the in-run velocity correlations (never changes the trajectory)."""
 
     pair: str = "auto"
     outputs: tuple[str, ...] = DEFAULT_OUTPUTS
     checkpoint_strain: float = 1.0
     ranks: int = 1
     start_velocities: str = "scaled"
+    correlation: str = "auto"
 
     def __post_init__(self):
         if self.pair not in PAIRS:
@@ -65,6 +71,8 @@ class RunOptions:
             raise ParameterError(
                 "start_velocities", self.start_velocities, f"one of {list(START_VELOCITIES)}"
             )
+        if self.correlation not in CORRELATIONS:
+            raise ParameterError("correlation", self.correlation, f"one of {list(CORRELATIONS)}")
 
     def as_dict(self) -> dict:
         return {**dataclasses.asdict(self), "outputs": list(self.outputs)}

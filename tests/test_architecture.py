@@ -17,7 +17,7 @@ MAX_FUNCTION_LINES = 60
 LAYERS = (
     ("bagnoldwf.errors", "bagnoldwf.stats", "bagnoldwf.model", "bagnoldwf.options",
      "bagnoldwf.scene", "bagnoldwf.samples", "bagnoldwf.deck", "bagnoldwf.configuration",
-     "bagnoldwf.reference", "bagnoldwf.resources"),
+     "bagnoldwf.reference", "bagnoldwf.resources", "bagnoldwf.correlation"),
     ("bagnoldwf.store",),
     ("bagnoldwf.engine",),
     ("bagnold_analysis",),

@@ -1,7 +1,10 @@
 """The analysis table of a campaign store: one row per state point run, its summary's columns.
 
 A run continued in parts (model.Params.part, campaign/extend.py) is one row, its parts combined
-by samples.combine_parts, with a ``parts`` column when any row has more than one.
+by samples.combine_parts, with a ``parts`` column when any row has more than one. The velocity
+correlations' columns (correlation.TABLE_COLUMNS: xi, its interval, L/xi and why xi is NaN) come
+last when any run has them, a row whose run file predates them NaN with that reason; a row
+continued in parts has its first part's xi.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from .. import samples, store
+from .. import correlation, samples, store
 
 _PART = re.compile(r"_part\d+$")
 
@@ -42,6 +45,10 @@ def table(out: str | Path):
         rows.append(s)
     if any(s.get("parts", 1) > 1 for s in rows):
         cols.append("parts")
+    if any("xi" in s for s in rows):
+        cols += correlation.TABLE_COLUMNS
+        rows = [s if "xi" in s else {**s, **correlation.absent(correlation.NOT_RECORDED)}
+                for s in rows]  # fmt: skip
     df = pd.DataFrame([{k: s.get(k, 1 if k == "parts" else None) for k in cols} for s in rows],
                       columns=cols)  # fmt: skip
     return df.sort_values(["phi", "rate", "seed"], ignore_index=True)

@@ -30,12 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import deck, resources, samples, scene, store
+from .. import correlation, deck, resources, samples, scene, store
 from ..configuration import Config, read_data, write_data
 from ..errors import RunFailed
 from ..model import M_SMALL, Params, packing_fraction
 from ..options import DEFAULT_OUTPUTS, RunOptions
-from . import plugin
+from . import correlate, plugin
 from .mpi import ensure_libmpi, env_for_mpiexec, mpich_bin
 
 #: how far (a fraction of the box's side) a start state's disk may lie outside its box before it
@@ -57,6 +57,9 @@ class Result:
     deck: str
     path: Path | None = None
     meta: dict = field(default_factory=dict)
+    #: the velocity correlations (correlation.record: the run file's /correlation), or None
+    #: (the summary's xi_reason says why)
+    correlation: dict | None = None
 
     @property
     def series(self):
@@ -183,8 +186,9 @@ def run(
     wf.path.mkdir(parents=True, exist_ok=True)
     try:
         leg = _prepare(wf, p, start, opts, resume, checkpoints=workdir is not None)
+        corr, _ = correlate.plan(p, opts, leg.state["Lx"], leg.state["Ly"])
         t0, c0 = time.time(), time.process_time()
-        _execute(wf, p, leg.strain0, progress, cmdargs, opts.ranks)
+        _execute(wf, p, leg.strain0, progress, cmdargs, opts.ranks, corr)
         wall, cpu = time.time() - t0, time.process_time() - c0
         return _collect(wf, p, leg, opts, wall, cpu)
     finally:
@@ -222,6 +226,8 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
     resumed = wf.resume_point(p.as_dict(), setup, sha) if resume else None
     if resumed is None:
         wf.clear_checkpoints()
+        wf.correlation.unlink(missing_ok=True)
+        (wf.path / correlate.FAILED).unlink(missing_ok=True)
         if scale != 1.0:
             start = start.with_velocities_scaled(scale)
         dstart = deck_start(start, wf.start_data, wf.start_data.name)
@@ -244,6 +250,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
     else:
         seg, step, state = resumed
         wf.cut_samples(step)
+        wf.cut_correlation(step)
         sched = tuple(deck.Segment(*x) for x in state["schedule"])
         rs = deck.RestartStart(
             wf.restart(seg).name, sched, seg, state["Lx"], state["Ly"], state["strain0"]
@@ -282,7 +289,27 @@ def _collect(wf, p: Params, leg: _Leg, opts: RunOptions, wall: float, cpu: float
         "status": "done",
     }
     record = wf.deck_orig.read_text()  # the deck of the run as planned
-    return Result(p, series, samples.summarize(series, p), final, record, None, meta)
+    summary = samples.summarize(series, p)
+    corr = _correlation(wf, p, opts, state)
+    summary.update(corr[0])
+    return Result(p, series, summary, final, record, None, meta, corr[1])
+
+
+def _correlation(wf, p: Params, opts: RunOptions, state: dict) -> tuple[dict, dict | None]:
+    """(the summary's xi keys, the curves' record or None) of a collected run."""
+    pl, why = correlate.plan(p, opts, state["Lx"], state["Ly"])
+    if pl is None:
+        return correlation.absent(why), None
+    failed = wf.path / correlate.FAILED
+    if failed.exists():
+        return correlation.absent(f"not accumulated: {failed.read_text().strip()}"), None
+    text = wf.correlation.read_text() if wf.correlation.exists() else ""
+    rows = correlation.parse_rows(text)
+    if len(rows) == 0:
+        return correlation.absent("not accumulated: no sample in the steady window"), None
+    Lx, Ly = state["Lx"], state["Ly"]
+    curves = correlation.reduce(rows, pl.nbins, Lx, Ly)
+    return correlation.summary(rows, pl.nbins, Lx, Ly), correlation.record(curves, pl.as_attrs())
 
 
 def start_scale(start: Config | None, p: Params, opts: RunOptions) -> float:
@@ -349,15 +376,22 @@ def _embedded_lammps(log: Path, cmdargs=()):
 
 
 def _execute(
-    wf: store.WorkFolder, p: Params, strain0: float, progress: bool, cmdargs, ranks: int = 1
+    wf: store.WorkFolder,
+    p: Params,
+    strain0: float,
+    progress: bool,
+    cmdargs,
+    ranks: int = 1,
+    corr: correlate.Plan | None = None,
 ) -> None:
-    """Run the work folder's deck: embedded (one rank) or under mpiexec with the wheel's lmp."""
+    """Run the work folder's deck: embedded (one rank, with the correlation callback of ``corr``)
+    or under mpiexec with the wheel's lmp."""
     bar = _Progress(wf.samples, p, strain0) if progress else None
     if bar:
         bar.start()
     try:
         if ranks == 1:
-            _execute_embedded(wf, cmdargs)
+            _execute_embedded(wf, cmdargs, corr)
         else:
             execute_mpi(wf, ranks, cmdargs)
     finally:
@@ -366,15 +400,23 @@ def _execute(
             bar.join()
 
 
-def _execute_embedded(wf: store.WorkFolder, cmdargs) -> None:
+def _execute_embedded(wf: store.WorkFolder, cmdargs, corr: correlate.Plan | None = None) -> None:
     lmp = _embedded_lammps(wf.log, cmdargs)
     err: list[BaseException] = []
+    sampler = correlate.Sampler(lmp, corr, wf.correlation) if corr is not None else None
 
     done = threading.Event()
 
     def work():
         try:
-            lmp.file(wf.deck.name)
+            if sampler is None:
+                lmp.file(wf.deck.name)
+            else:  # the fix external goes after the setup, its callback before the first run
+                text = wf.deck.read_text()
+                cut = text.index(deck.RUNS_MARK)
+                lmp.commands_string(text[:cut])
+                sampler.attach()
+                lmp.commands_string(text[cut:])
         except Exception as e:  # LAMMPS errors arrive as plain Exceptions
             err.append(e)
         finally:
@@ -388,6 +430,8 @@ def _execute_embedded(wf: store.WorkFolder, cmdargs) -> None:
         while th.is_alive():
             th.join(0.2)
     lmp.close()
+    if sampler is not None and not err:
+        sampler.close()
     if err:
         tail = wf.log.read_text(errors="replace")[-4000:] if wf.log.exists() else ""
         raise _classify(str(err[0]), tail) from err[0]

@@ -32,7 +32,7 @@ import threading
 import time
 from pathlib import Path
 
-from .. import deck, samples
+from .. import correlation, deck, samples
 from .files import DamagedError, StoreError, atomic_write, file_kind, read_attrs, verify
 
 #: the lock files this process holds (path -> the open descriptor that holds its flock)
@@ -371,6 +371,7 @@ class WorkFolder:
             ("start_data", "start.data"),
             ("log", "log.lammps"),
             ("movie", "movie.dump"),
+            ("correlation", "correlation.txt"),  # engine/correlate.py's block rows
             ("state_file", "state.json"),
             ("ckpt_prefix", "ckpt"),
             ("ckpt_log", "ckpt.log"),
@@ -421,6 +422,12 @@ class WorkFolder:
             if len(parts) == 3 and parts[0] == "checkpoint" and self.restart(parts[1]).is_file():
                 return int(parts[1]), int(parts[2]), state
         return None
+
+    def cut_correlation(self, step: int) -> None:
+        """Keep the correlation block rows whose samples end at or before ``step``."""
+        if self.correlation.exists():
+            rows = correlation.parse_rows(self.correlation.read_text(), step)
+            atomic_write(self.correlation, "".join(correlation.format_row(r) for r in rows))
 
     def cut_samples(self, step: int) -> None:
         """Keep the sample rows through ``step`` (a resumed run appends the rest)."""

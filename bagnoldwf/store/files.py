@@ -11,6 +11,11 @@ read)::
     /deck             the complete LAMMPS deck (UTF-8 string)
     /series/<col>     float64 time series, one sample per row (samples.REQUIRED, plus the outputs' columns)
     /final/...        end state: ids, types, diameters, masses (N,), pos, vel (N, 2); attrs Lx Ly xy strain
+    /correlation/...  the velocity correlations (correlation.record), where the run accumulated
+                      them: x (nx//2 + 1,), y (ny//2 + 1,) (d_s), x_uy x_ux (as x), y_ux y_uy
+                      (as y) and each one's _err; attrs: every_steps first_step block_samples nx ny
+                      n_samples n_groups. A run without them (an older file, a run on several
+                      ranks, correlation off) has no group; its summary's xi_reason says why.
 
 Every non-empty dataset of /series and /final is one chunk with HDF5's Fletcher32 checksum
 (a file of before the checksums: contiguous, read the same), checked by HDF5 on every read: a
@@ -37,6 +42,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .. import correlation as corr_
 from .. import samples
 from ..configuration import Config, ConfigError
 from ..model import Params
@@ -130,13 +136,15 @@ def write_run(
     summary: dict,
     meta: dict,
     compress: bool = False,
+    correlation: dict | None = None,
 ) -> Path:
     """Write one complete run file atomically (temp file, fsync, rename); ``final`` None (a
     packed store's continued run, module doc) needs ``meta["final_dropped"]``, the reason. ``compress``: the
     series and the end state gzip-compressed with the byte shuffle (lossless, read the same by
     every reader; a packed store's: its types, diameters, masses and ids compress to almost
     nothing, so an N = 4096 run file shrinks by about half), each array one chunk, in the newest
-    HDF5 file format (its smaller metadata: 192 against 154 KB for an N = 4096 run)."""
+    HDF5 file format (its smaller metadata: 192 against 154 KB for an N = 4096 run).
+    ``correlation``: the velocity correlations' record (correlation.record), or None."""
     z = {"compression": "gzip", "compression_opts": 4, "shuffle": True} if compress else {}
     if final is None and not meta.get("final_dropped"):
         raise StoreError(f"{path}: a run file without its end state must say why (final_dropped)")
@@ -153,6 +161,8 @@ def write_run(
             f.attrs["summary_json"] = json.dumps(summary)
             f.create_dataset("deck", data=deck, dtype=h5py.string_dtype("utf-8"))
             _write_series(f.create_group("series"), series, z)
+            if correlation is not None:
+                _write_correlation(f.create_group("correlation"), correlation, z)
             if final is None:
                 return
             fin = f.create_group("final")
@@ -172,6 +182,28 @@ def _write_array(g, name: str, data: np.ndarray, z: dict) -> None:
         g.create_dataset(name, data=data, chunks=data.shape, fletcher32=True, **z)
     else:
         g.create_dataset(name, data=data)
+
+
+def _write_correlation(g, rec: dict, z: dict) -> None:
+    for name in corr_.RECORD_ARRAYS:
+        _write_array(g, name, np.asarray(rec[name], dtype=np.float64), z)
+    for k, v in rec["attrs"].items():
+        g.attrs[k] = v
+
+
+def read_correlation(path: str | Path) -> dict | None:
+    """The velocity correlations of a run file (correlation.record's form), None where it has
+    none (its summary's xi_reason says why; an older file has no reason either)."""
+    with _open(path) as f:
+        if "correlation" not in f:
+            return None
+        g = f["correlation"]
+        missing = [n for n in corr_.RECORD_ARRAYS if n not in g]
+        if missing:
+            raise StoreError(f"{path}: /correlation lacks {missing}")
+        out = {n: _dataset(g, n, "f", 1, None, f"{path}:/correlation") for n in corr_.RECORD_ARRAYS}
+        out["attrs"] = {k: (v.item() if hasattr(v, "item") else v) for k, v in g.attrs.items()}
+        return out
 
 
 def _write_series(g, series: dict[str, np.ndarray], z: dict) -> None:
@@ -279,7 +311,7 @@ def verify(path: str | Path) -> bool:
     match; StoreError what else is wrong."""
     with _open(path) as f:
         checksummed = False
-        for grp in ("series", "final"):
+        for grp in ("series", "final", "correlation"):
             for name, d in f[grp].items() if grp in f else ():
                 if isinstance(d, h5py.Dataset):
                     _dataset(f[grp], name, d.dtype.kind, 1, None, f"{path}:/{grp}")
@@ -375,7 +407,8 @@ def read_series(path: str | Path) -> dict[str, np.ndarray]:
 
 def write_result(path: str | Path, res) -> Path:
     """Write a runner.Result as a run file (see write_run)."""
-    return write_run(path, res.params, res.columns, res.final, res.deck, res.summary, res.meta)
+    return write_run(path, res.params, res.columns, res.final, res.deck, res.summary, res.meta,
+                     correlation=getattr(res, "correlation", None))  # fmt: skip
 
 
 def read_summary(path: str | Path) -> dict:

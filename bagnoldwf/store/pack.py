@@ -166,7 +166,8 @@ def _copy(a: Campaign, b: Campaign, thin: float | None, end_states: str) -> list
                 meta["final_dropped"] = (f"pack --end-states chain-ends kept only the end state of "
                                          f"its chain's last run, {later[f.stem]}")  # fmt: skip
         dest = files.write_run(b.run_file(f.stem), files.read_params(f), series, final,
-                               files.read_deck(f), summ, meta, compress=True)  # fmt: skip
+                               files.read_deck(f), summ, meta, compress=True,
+                               correlation=files.read_correlation(f))  # fmt: skip
         out.append({"name": f.stem, "every": every, "bytes": dest.stat().st_size,
                     "bytes_before": f.stat().st_size})  # fmt: skip
     return out

@@ -1,0 +1,112 @@
+"""The in-run accumulation of the velocity correlations (correlation.py) in an embedded LAMMPS.
+
+LAMMPS offers no compute of a velocity correlation, and the wheel's LAMMPS has no PYTHON package
+(no fix python/invoke), so the embedded engine adds ``fix external pf/callback`` after the deck's
+setup (a post_force fix, defined last: the forces are complete when it is called) and sums each
+sample in numpy (an FFT on a grid of d_s/2 bins). At post_force of step n LAMMPS holds x(n) and
+v(n - 1/2); the callback takes the step's end velocity v(n) = v(n - 1/2) + dt f(n) / (2 m), the
+update fix nve's (and the plugin's bagnold/nve's) final_integrate makes next, so a sample is that
+of the fix print's row at step n. The fix adds no force (its array stays zero: f + 0.0 is f), no
+energy and no virial, so the trajectory is bit for bit the one without it.
+
+The samples of the steady window (samples.steady's, after the discarded fraction) are summed into
+about correlation.ROWS block rows, each appended to the work folder's correlation file as it
+completes; a resumed run keeps the rows through its checkpoint (a block cut by the kill is lost,
+and the row count says so). Under mpiexec (ranks > 1) no callback can reach the lmp executable:
+such a run has no curve and its summary says why.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from .. import correlation, scene
+from ..model import Params
+from ..options import RunOptions
+
+FIX_ID = "bagnoldwf_corr"
+FAILED = "correlation.failed"  #: in the work folder: why a run's accumulation stopped
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What a run accumulates: a sample every ``every`` steps from step ``first`` (the steady
+    window), ``block`` samples per row, on ``nbins`` = (nx, ny) bins; rate (1/tau_e), dt (tau_e)."""
+
+    every: int
+    first: int
+    block: int
+    nbins: tuple[int, int]
+    rate: float
+    dt: float
+
+    def as_attrs(self) -> dict:
+        return {"every_steps": self.every, "first_step": self.first, "block_samples": self.block,
+                "nx": self.nbins[0], "ny": self.nbins[1]}  # fmt: skip
+
+
+def plan(p: Params, opts: RunOptions, Lx: float, Ly: float) -> tuple[Plan | None, str]:
+    """(the Plan, "") of a run that accumulates, or (None, why not)."""
+    if opts.correlation == "off":
+        return None, "not accumulated: correlation = off"
+    if opts.correlation == "auto" and scene.rheology(p) != "Bagnold":
+        return None, f"not accumulated: correlation = auto in a {scene.rheology(p)} scene"
+    if opts.ranks > 1:
+        return None, "not accumulated: a run on several ranks (mpiexec lmp) has no callback"
+    every = correlation.every_steps(p.sample_every)
+    first = correlation.kept_steps(p.nsteps, p.sample_every, p.discard)
+    first = every * math.ceil(max(first, every) / every)
+    n = max(1, (p.nsteps - first) // every + 1)
+    block = max(1, round(n / correlation.ROWS))
+    return Plan(every, first, block, correlation.grid(Lx, Ly), p.rate, p.dt), ""
+
+
+class Sampler:
+    """The callback of one embedded LAMMPS: sums samples into block rows appended to ``path``;
+    ``error`` holds the first exception a sample raised (the run goes on, its curve is dropped)."""
+
+    def __init__(self, lmp, pl: Plan, path: Path):
+        self.lmp, self.plan, self.path = lmp, pl, Path(path)
+        self.acc = correlation.Accumulator(pl.block)
+        self.error: BaseException | None = None
+
+    def attach(self) -> None:
+        """Define the fix (after the deck's setup: the last post_force fix) and its callback."""
+        self.lmp.command(f"fix {FIX_ID} all external pf/callback {self.plan.every} 1")
+        self.lmp.command(f"fix_modify {FIX_ID} energy no virial no")
+        self.lmp.set_fix_external_callback(FIX_ID, self._callback)
+
+    def _callback(self, _caller, step, nlocal, _tag, x, _fext) -> None:
+        if step < self.plan.first or self.error is not None:
+            return
+        try:
+            self._sample(int(step), int(nlocal), x)
+        except Exception as e:  # noqa: BLE001 - an exception cannot cross the C callback
+            self.error = e
+
+    def _sample(self, step: int, n: int, x) -> None:
+        lmp = self.lmp
+        v = lmp.numpy.extract_atom("v", nelem=n, dim=3)[:, :2]
+        f = lmp.numpy.extract_atom("f", nelem=n, dim=3)[:, :2]
+        m = lmp.numpy.extract_atom("rmass", nelem=n)
+        v_end = v + (0.5 * self.plan.dt) * f / m[:, None]
+        lo, hi, xy, _yz, _xz, _per, _chg = lmp.extract_box()
+        box = (hi[0] - lo[0], hi[1] - lo[1], xy, lo[0], lo[1])
+        sums = correlation.sample(x[:n, :2], v_end, box, self.plan.rate, self.plan.nbins)
+        row = self.acc.add(step, sums)
+        if row is not None:
+            with open(self.path, "a") as fh:
+                fh.write(correlation.format_row(row))
+
+    def close(self) -> None:
+        """Append the last, partial block (a run's end is not a multiple of the block)."""
+        if self.error is not None:
+            msg = f"the sample at a step failed: {type(self.error).__name__}: {self.error}"
+            (self.path.parent / FAILED).write_text(msg + "\n")
+            return
+        row = self.acc.flush()
+        if row is not None:
+            with open(self.path, "a") as fh:
+                fh.write(correlation.format_row(row))
