@@ -5,7 +5,8 @@ The correlation along the flow (Olsson and Teitel, PRL 99, 178001 (2007)),
     C_x(x) = <u_y(x0, y) u_y(x0 + x, y)>,
 
 of the non-affine velocities u = v - rate y e_x - <v - rate y e_x> (d_s/tau_e), has its first
-minimum at a distance that scales as the correlation length xi; the transverse one is
+minimum at a distance that scales as the correlation length xi (here the first negative minimum at
+r >= R_MIN); the transverse one is
 
     C_y(y) = <u_x(x, y0) u_x(x, y0 + y)>,
 
@@ -37,6 +38,10 @@ import numpy as np
 from .model import D_SMALL
 
 BIN = 0.5 * D_SMALL  #: target bin width (d_s): about half a small disk's diameter
+#: xi is looked for at r >= R_MIN (d_s), past a big-big contact (1.4 d_s): the anticorrelation
+#: of the flow is negative, while the packing's structure at contact makes dips of its own (seen
+#: at r = d_s/2 in a 5-sample N = 128 run), which are no correlation length
+R_MIN = 1.5 * D_SMALL
 CURVES = ("x_uy", "x_ux", "y_ux", "y_uy")  #: direction _ component
 #: steps between two correlation samples, at least: a sample costs about two steps at N = 4096
 #: (benchmarks/correlation_cost.py), so one per 100 steps or more keeps the cost under 5 %
@@ -217,12 +222,10 @@ def reduce(rows: np.ndarray, nbins: tuple[int, int], Lx: float, Ly: float) -> Cu
 
 
 def _minimum(c: np.ndarray, x: np.ndarray) -> float:
-    """The first local minimum of c where c < 0, strictly inside the range (refined by the
-    parabola through it and its neighbours), or NaN when there is none. The anticorrelation of
-    the flow is negative; the packing's structure at r < 2 d_s makes dips where c is still
-    positive, which are no correlation length."""
+    """The first local minimum of c where c < 0 at R_MIN <= r, strictly inside the range
+    (refined by the parabola through it and its neighbours), or NaN when there is none."""
     for k in range(1, len(c) - 1):
-        if c[k] < 0 and c[k] < c[k - 1] and c[k] <= c[k + 1]:
+        if x[k] >= R_MIN and c[k] < 0 and c[k] < c[k - 1] and c[k] <= c[k + 1]:
             den = c[k - 1] - 2 * c[k] + c[k + 1]
             off = 0.5 * (c[k - 1] - c[k + 1]) / den if den > 0 else 0.0
             return float(x[k] + off * (x[1] - x[0]))
@@ -248,7 +251,7 @@ def first_minimum(rows: np.ndarray, nbins: tuple[int, int], Lx: float, Ly: float
     xi = _minimum(cur.mean["x_uy"], cur.x)
     if not math.isfinite(xi):
         return Xi(math.nan, math.nan, math.nan,
-                  f"C_x has no negative minimum inside L/2 = {Lx / 2:.4g} d_s")  # fmt: skip
+                  f"C_x has no negative minimum at {R_MIN:g} <= x < L/2 = {Lx / 2:.4g} d_s")  # fmt: skip
     groups = _groups(rows[:, 3:])
     if len(groups) < 2:
         return Xi(xi, math.nan, math.nan, "")
