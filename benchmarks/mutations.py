@@ -133,6 +133,24 @@ MUTATIONS = (
         ("tests/test_accuracy.py",),
         "an unresolved finite-size bias pushing the recommendation to the largest N",
     ),
+    Mutation(
+        "correlation-affine-sign",
+        "bagnoldwf/correlation.py",
+        "    u[:, 0] -= rate * pos[:, 1]\n",
+        "    u[:, 0] += rate * pos[:, 1]\n",
+        ("tests/test_correlation.py",),
+        "the non-affine velocities of the correlations with the affine flow added, not subtracted "
+        "(issue 42): v + rate y e_x leaves a profile 2 rate y in u_x",
+    ),
+    Mutation(
+        "correlation-le-shift-reversed",
+        "bagnoldwf/correlation.py",
+        "box[2] * nx / Lx)",
+        "-box[2] * nx / Lx)",
+        ("tests/test_correlation.py",),
+        "the rows past the top of the Lees-Edwards box moved by -xy instead of +xy: the transverse "
+        "correlation of a tilted box correlates the wrong images",
+    ),
 )
 
 
