@@ -43,9 +43,12 @@ BIN = 0.5 * D_SMALL  #: target bin width (d_s): about half a small disk's diamet
 #: at r = d_s/2 in a 5-sample N = 128 run), which are no correlation length
 R_MIN = 1.5 * D_SMALL
 CURVES = ("x_uy", "x_ux", "y_ux", "y_uy")  #: direction _ component
-#: steps between two correlation samples, at least: a sample costs about two steps at N = 4096
-#: (benchmarks/correlation_cost.py), so one per 100 steps or more keeps the cost under 5 %
-MIN_STEPS = 100
+#: steps between two correlation samples, at least. A sample costs 3-5 ms at N = 4096 (152 x 152
+#: bins), 15-25 plugin steps of 0.18 ms (benchmarks/correlation_cost.py, a loaded 2-core AMD
+#: EPYC): one per 1000 steps keeps it near 2 % of the run. The error hardly grows for it: at
+#: rate 1e-4 (dt 0.1) 1000 steps are a strain of 0.01, shorter than the time over which the
+#: velocity field decorrelates, so the samples left out were mostly repeats (docs/running.md)
+MIN_STEPS = 1000
 ROWS = 64  #: about this many block rows over a run's kept samples (the resampling's units)
 GROUPS = 16  #: the jackknife and the bootstrap of xi use at most this many contiguous groups
 BOOTSTRAP = 200  #: resamples of the groups for xi's interval
@@ -81,32 +84,37 @@ def _bins(pos: np.ndarray, box, nx: int, ny: int) -> np.ndarray:
     return row * nx + col
 
 
-def _along_x(fields: list[np.ndarray], m: int) -> list[np.ndarray]:
-    """sum over rows and x0 of A(x0) A(x0 + r), r = 0..m bins (periodic along x)."""
-    nx = fields[0].shape[1]
-    return [np.fft.irfft((np.abs(np.fft.rfft(a, axis=1)) ** 2).sum(axis=0), n=nx)[: m + 1]
-            for a in fields]  # fmt: skip
+def _along_x(fields: np.ndarray, m: int) -> np.ndarray:
+    """fields (k, ny, nx): sum over rows and x0 of A(x0) A(x0 + r), r = 0..m bins (periodic
+    along x), (k, m + 1)."""
+    nx = fields.shape[2]
+    power = (np.abs(np.fft.rfft(fields, axis=2)) ** 2).sum(axis=1)
+    return np.fft.irfft(power, n=nx, axis=1)[:, : m + 1]
 
 
 def _shifted(a: np.ndarray, s: float) -> np.ndarray:
-    """Each row of a evaluated at column i - s (periodic, linear between bins)."""
+    """a (k, nx, rows): each row's value at column i - s (periodic along axis 1, linear between
+    bins)."""
     k = math.floor(s)
     g = s - k
     return (1.0 - g) * np.roll(a, k, axis=1) + g * np.roll(a, k + 1, axis=1)
 
 
-def _along_y(fields: list[np.ndarray], m: int, shift: float) -> list[np.ndarray]:
-    """sum over columns and rows y0 of A(y0) A(y0 + r), r = 0..m rows, where the rows past the
-    top are the bottom ones moved by the tilt (``shift`` = xy in bins)."""
-    ny = fields[0].shape[0]
-    size = ny + m
-    out = []
-    for a in fields:
-        ext = np.vstack([a, _shifted(a[:m], shift)])
-        fa = np.fft.rfft(a, n=size, axis=0)
-        fe = np.fft.rfft(ext, n=size, axis=0)
-        out.append(np.fft.irfft((np.conj(fa) * fe).sum(axis=1), n=size)[: m + 1])
-    return out
+def _fast_size(n: int) -> int:
+    """The power of two >= n (an FFT length without large prime factors)."""
+    return 1 << (n - 1).bit_length()
+
+
+def _along_y(fields: np.ndarray, m: int, shift: float) -> np.ndarray:
+    """fields (k, ny, nx): sum over columns and rows y0 of A(y0) A(y0 + r), r = 0..m rows, where
+    the rows past the top are the bottom ones moved by the tilt (``shift`` = xy in bins),
+    (k, m + 1). The FFTs run along the last axis (y, after a transpose): the contiguous one."""
+    ny = fields.shape[1]
+    a = np.ascontiguousarray(fields.transpose(0, 2, 1))  # (k, nx, ny)
+    ext = np.concatenate([a, _shifted(a[:, :, :m], shift)], axis=2)  # (k, nx, ny + m)
+    size = _fast_size(ny + m)  # no wrap: j + r <= ny - 1 + m < size
+    cross = np.conj(np.fft.rfft(a, n=size, axis=2)) * np.fft.rfft(ext, n=size, axis=2)
+    return np.fft.irfft(cross.sum(axis=1), n=size, axis=1)[:, : m + 1]
 
 
 def sample(pos: np.ndarray, vel: np.ndarray, box, rate: float, nbins: tuple[int, int]) -> dict:
@@ -117,11 +125,12 @@ def sample(pos: np.ndarray, vel: np.ndarray, box, rate: float, nbins: tuple[int,
     Lx = box[0]
     u = non_affine(pos, vel, rate)
     idx = _bins(pos, box, nx, ny)
-    n = np.bincount(idx, minlength=nx * ny).astype(float).reshape(ny, nx)
-    ux = np.bincount(idx, weights=u[:, 0], minlength=nx * ny).reshape(ny, nx)
-    uy = np.bincount(idx, weights=u[:, 1], minlength=nx * ny).reshape(ny, nx)
-    cx_uy, cx_ux, cx_n = _along_x([uy, ux, n], nx // 2)
-    cy_ux, cy_uy, cy_n = _along_y([ux, uy, n], ny // 2, box[2] * nx / Lx)
+    n = np.bincount(idx, minlength=nx * ny).astype(float)
+    ux = np.bincount(idx, weights=u[:, 0], minlength=nx * ny)
+    uy = np.bincount(idx, weights=u[:, 1], minlength=nx * ny)
+    fields = np.stack([uy, ux, n]).reshape(3, ny, nx)
+    cx_uy, cx_ux, cx_n = _along_x(fields, nx // 2)
+    cy_uy, cy_ux, cy_n = _along_y(fields, ny // 2, box[2] * nx / Lx)
     return {"x_uy": cx_uy, "x_ux": cx_ux, "nx": cx_n, "y_ux": cy_ux, "y_uy": cy_uy, "ny": cy_n}
 
 

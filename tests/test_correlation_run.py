@@ -21,12 +21,18 @@ CASE = dict(N=128, phi=0.85, rate=1e-2, steps=600, seed=3, tilt=0.45, every=100)
 
 @pytest.fixture(scope="module")
 def both():
+    with pytest.MonkeyPatch.context() as mp:  # a sample per 100 steps: 5 in a 600-step run
+        mp.setattr(K, "MIN_STEPS", 100)
+        return _both()
+
+
+def _both():
     cfg, p = C.prepare(**CASE)
     res = runner.run(p, cfg, pair="harmonic", correlation="on")
     flip_first, segs = deck.segments(cfg.xy, cfg.Lx, cfg.Ly, p.rate, p.dt, p.nsteps)
     ref = C.run_reference(cfg, p, segs, flip_first)
     pl, why = correlate.plan(p, RunOptions(pair="harmonic"), cfg.Lx, cfg.Ly)
-    assert why == "" and pl.every == K.MIN_STEPS
+    assert why == "" and pl.every == 100
     acc = K.Accumulator(pl.block)
     for step in range(pl.first, p.nsteps + 1, pl.every):
         s = ref[step]
@@ -47,8 +53,9 @@ def test_lammps_and_the_reference_give_the_same_curves(both):
         assert np.abs(rec[c] - ref.mean[c]).max() < REL * scale, c
 
 
-def test_the_accumulation_leaves_the_trajectory_alone(both):
+def test_the_accumulation_leaves_the_trajectory_alone(both, monkeypatch):
     res, _ref, cfg, p = both
+    monkeypatch.setattr(K, "MIN_STEPS", 100)
     off = runner.run(p, cfg, pair="harmonic", correlation="off")
     assert off.correlation is None and "correlation = off" in off.summary["xi_reason"]
     for col in ("pxy_el", "pxx_el", "KE"):

@@ -168,7 +168,9 @@ def test_two_mpi_ranks_run_the_same_deck(tmp_path):
     np.testing.assert_allclose(two.columns["pxy_el"][:20], one.columns["pxy_el"][:20], rtol=1e-6)
     assert np.isfinite(two.summary["sigma"])
     # the velocity correlations need the embedded engine's callback: absent, and the data say why
-    assert one.correlation is not None
+    # (one rank: its 300 steps are shorter than correlation.MIN_STEPS, so it has none either, for
+    # that reason)
+    assert "no sample" in one.summary["xi_reason"]
     assert two.correlation is None and store.read_correlation(two.path) is None
     assert "several ranks" in two.summary["xi_reason"] and np.isnan(two.summary["xi"])
 

@@ -306,7 +306,8 @@ def _correlation(wf, p: Params, opts: RunOptions, state: dict) -> tuple[dict, di
     text = wf.correlation.read_text() if wf.correlation.exists() else ""
     rows = correlation.parse_rows(text)
     if len(rows) == 0:
-        return correlation.absent("not accumulated: no sample in the steady window"), None
+        why = f"not accumulated: no sample in the steady window (one per {pl.every} steps from step {pl.first})"
+        return correlation.absent(why), None
     Lx, Ly = state["Lx"], state["Ly"]
     curves = correlation.reduce(rows, pl.nbins, Lx, Ly)
     return correlation.summary(rows, pl.nbins, Lx, Ly), correlation.record(curves, pl.as_attrs())
