@@ -43,12 +43,12 @@ BIN = 0.5 * D_SMALL  #: target bin width (d_s): about half a small disk's diamet
 #: at r = d_s/2 in a 5-sample N = 128 run), which are no correlation length
 R_MIN = 1.5 * D_SMALL
 CURVES = ("x_uy", "x_ux", "y_ux", "y_uy")  #: direction _ component
-#: steps between two correlation samples, at least. A sample costs 3-5 ms at N = 4096 (152 x 152
-#: bins), 15-25 plugin steps of 0.18 ms (benchmarks/correlation_cost.py, a loaded 2-core AMD
-#: EPYC): one per 1000 steps keeps it near 2 % of the run. The error hardly grows for it: at
-#: rate 1e-4 (dt 0.1) 1000 steps are a strain of 0.01, shorter than the time over which the
-#: velocity field decorrelates, so the samples left out were mostly repeats (docs/running.md)
-MIN_STEPS = 1000
+#: steps between two correlation samples, at least. A sample costs 4-8 ms at N = 4096 (152 x 152
+#: bins) against 0.1 ms for a plugin step (benchmarks/correlation_cost.py, a loaded 2-core AMD
+#: EPYC): one per 5000 steps is 1-2 % of the run. The error hardly grows for it: the velocity
+#: field decorrelates slowly against the steps (at rate 1e-4, 20 samples one per 1000 steps gave
+#: errors of C_x within 5 % (median) of 200 one per 100 steps over the same run; docs/running.md)
+MIN_STEPS = 5000
 ROWS = 64  #: about this many block rows over a run's kept samples (the resampling's units)
 GROUPS = 16  #: the jackknife and the bootstrap of xi use at most this many contiguous groups
 BOOTSTRAP = 200  #: resamples of the groups for xi's interval

@@ -124,7 +124,7 @@ def test_rows_round_trip_and_a_cut_line_is_dropped():
 
 
 def test_the_cadence_keeps_the_cost_bound_and_the_steady_window():
-    assert K.every_steps(100) == K.every_steps(10) == K.MIN_STEPS == 1000
-    assert K.every_steps(300) == 1200 and K.every_steps(5000) == 5000
+    assert K.every_steps(100) == K.every_steps(10) == K.MIN_STEPS == 5000
+    assert K.every_steps(3000) == 6000 and K.every_steps(7000) == 7000
     # samples.steady: strain >= first + discard (last - first), the first sample at sample_every
     assert K.kept_steps(10000, 100, 0.2) == 100 + 0.2 * 9900

@@ -116,3 +116,27 @@ def test_a_reference_state_bins_as_its_images():
     )
     for k in a:
         np.testing.assert_allclose(a[k], b[k], rtol=1e-12, atol=1e-12)
+
+
+def test_the_table_gains_xi_at_its_end_and_old_rows_say_why(both, tmp_path):
+    """Shipped run files (before the correlations) read as before: alone, the table's columns are
+    unchanged; beside a run with xi, they get NaN and the reason, the new columns last."""
+    import shutil
+    from pathlib import Path
+
+    from bagnoldwf.campaign import table
+
+    old = sorted((Path(__file__).parents[1] / "data/vot2016-n1024/store/runs").glob("*.h5"))[:2]
+    (tmp_path / "runs").mkdir()
+    for f in old:
+        shutil.copy(f, tmp_path / "runs" / f.name)
+    before = table.table(tmp_path)
+    assert not set(K.TABLE_COLUMNS) & set(before.columns)
+    res, *_ = both
+    res.path = store.write_result(tmp_path / "runs" / f"{res.params.name}.h5", res)
+    after = table.table(tmp_path)
+    assert list(after.columns) == [*before.columns, *K.TABLE_COLUMNS]
+    new = after[after["N"] == res.params.N].iloc[0]
+    olds = after[after["N"] != res.params.N]
+    assert (olds["xi_reason"] == K.NOT_RECORDED).all() and olds["xi"].isna().all()
+    assert new["xi"] == res.summary["xi"] or (np.isnan(new["xi"]) and new["xi_reason"])

@@ -74,7 +74,10 @@ class Sampler:
 
     def attach(self) -> None:
         """Define the fix (after the deck's setup: the last post_force fix) and its callback."""
-        self.lmp.command(f"fix {FIX_ID} all external pf/callback {self.plan.every} 1")
+        # Napply = Ncall: the zero forces are added on the sampled steps only (N additions a step
+        # would be ~2 % of a plugin step)
+        every = self.plan.every
+        self.lmp.command(f"fix {FIX_ID} all external pf/callback {every} {every}")
         self.lmp.command(f"fix_modify {FIX_ID} energy no virial no")
         self.lmp.set_fix_external_callback(FIX_ID, self._callback)
 
