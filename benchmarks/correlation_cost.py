@@ -72,6 +72,7 @@ def main() -> None:
           f"sample every {every} steps ({p.nsteps // every} samples), pair {a.pair}")  # fmt: skip
     ex: dict = {"off": [], "on": []}
     cpu: dict = {"off": [], "on": []}
+    inside: list[float] = []  # the callback's CPU time over the run's, measured in each run
     tot = {"off": [], "on": []}
     for _ in range(a.repeats):
         for mode in ("off", "on"):  # interleaved: a change of load hits both alike
@@ -80,6 +81,10 @@ def main() -> None:
             tot[mode].append(time.perf_counter() - t0)
             ex[mode].append(r.meta["wall_seconds"])
             cpu[mode].append(r.meta["cpu_seconds"])
+            if mode == "on":
+                inside.append(
+                    r.correlation["attrs"]["callback_cpu_seconds"] / r.meta["cpu_seconds"]
+                )
             if mode == "on":
                 sparse = r
         print(f"  cpu: off {cpu['off'][-1]:7.2f} s  on {cpu['on'][-1]:7.2f} s   wall: off "
@@ -92,6 +97,8 @@ def main() -> None:
               f"on {med['on']:.2f} s; ratio on/off of the medians {med['on'] / med['off']:.4f}; "
               f"pairwise {', '.join(f'{x:.3f}' for x in pair_ratios)} (min "
               f"{pair_ratios.min():.4f}, max {pair_ratios.max():.4f})")  # fmt: skip
+    print(f"the callback's own CPU time, measured inside each run: {statistics.median(inside):.2%} "
+          f"of the run (min {min(inside):.2%}, max {max(inside):.2%})")  # fmt: skip
     step_ms = statistics.median(cpu["off"]) / p.nsteps * 1e3
     one = sample_ms(p, start)
     print(f"whole runs, medians: off {statistics.median(tot['off']):.2f} s, "

@@ -19,6 +19,7 @@ such a run has no curve and its summary says why.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +29,9 @@ from ..options import RunOptions
 
 FIX_ID = "bagnoldwf_corr"
 FAILED = "correlation.failed"  #: in the work folder: why a run's accumulation stopped
+#: in the work folder: one line per leg, the CPU seconds its callback took (the run file's
+#: /correlation attribute callback_cpu_seconds: the accumulation's cost, measured in the run)
+COST = "correlation.cost"
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,7 @@ class Sampler:
         self.lmp, self.plan, self.path = lmp, pl, Path(path)
         self.acc = correlation.Accumulator(pl.block)
         self.error: BaseException | None = None
+        self.seconds = 0.0  #: CPU time of the LAMMPS thread spent in the callback
 
     def attach(self) -> None:
         """Define the fix (after the deck's setup: the last post_force fix) and its callback."""
@@ -84,10 +89,12 @@ class Sampler:
     def _callback(self, _caller, step, nlocal, _tag, x, _fext) -> None:
         if step < self.plan.first or self.error is not None:
             return
+        t0 = time.thread_time()
         try:
             self._sample(int(step), int(nlocal), x)
         except Exception as e:  # noqa: BLE001 - an exception cannot cross the C callback
             self.error = e
+        self.seconds += time.thread_time() - t0
 
     def _sample(self, step: int, n: int, x) -> None:
         lmp = self.lmp
@@ -105,6 +112,8 @@ class Sampler:
 
     def close(self) -> None:
         """Append the last, partial block (a run's end is not a multiple of the block)."""
+        with open(self.path.parent / COST, "a") as fh:
+            fh.write(f"{self.seconds!r}\n")
         if self.error is not None:
             msg = f"the sample at a step failed: {type(self.error).__name__}: {self.error}"
             (self.path.parent / FAILED).write_text(msg + "\n")

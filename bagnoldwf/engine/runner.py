@@ -228,6 +228,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
         wf.clear_checkpoints()
         wf.correlation.unlink(missing_ok=True)
         (wf.path / correlate.FAILED).unlink(missing_ok=True)
+        (wf.path / correlate.COST).unlink(missing_ok=True)
         if scale != 1.0:
             start = start.with_velocities_scaled(scale)
         dstart = deck_start(start, wf.start_data, wf.start_data.name)
@@ -310,7 +311,10 @@ def _correlation(wf, p: Params, opts: RunOptions, state: dict) -> tuple[dict, di
         return correlation.absent(why), None
     Lx, Ly = state["Lx"], state["Ly"]
     curves = correlation.reduce(rows, pl.nbins, Lx, Ly)
-    return correlation.summary(rows, pl.nbins, Lx, Ly), correlation.record(curves, pl.as_attrs())
+    cost = wf.path / correlate.COST
+    spent = sum(float(x) for x in cost.read_text().split()) if cost.exists() else float("nan")
+    attrs = {**pl.as_attrs(), "callback_cpu_seconds": spent}
+    return correlation.summary(rows, pl.nbins, Lx, Ly), correlation.record(curves, attrs)
 
 
 def start_scale(start: Config | None, p: Params, opts: RunOptions) -> float:

@@ -14,7 +14,7 @@ read)::
     /correlation/...  the velocity correlations (correlation.record), where the run accumulated
                       them: x (nx//2 + 1,), y (ny//2 + 1,) (d_s), x_uy x_ux (as x), y_ux y_uy
                       (as y) and each one's _err; attrs: every_steps first_step block_samples nx ny
-                      n_samples n_groups. A run without them (an older file, a run on several
+                      n_samples n_groups callback_cpu_seconds (the accumulation's cost). A run without them (an older file, a run on several
                       ranks, correlation off) has no group; its summary's xi_reason says why.
 
 Every non-empty dataset of /series and /final is one chunk with HDF5's Fletcher32 checksum
