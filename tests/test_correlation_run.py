@@ -89,6 +89,8 @@ def test_which_runs_accumulate_and_why_the_others_do_not():
     assert (
         "off" in why["off"] and "several ranks" in why["ranks"] and "Newtonian" in why["newtonian"]
     )
+    short = correlate.plan(Params(N=256, rate=1e-3, strain=0.4), RunOptions(), 19.0, 19.0)
+    assert short[0] is None and "no sample in the steady window" in short[1]
     # "on" takes a Newtonian scene too
     assert correlate.plan(
         Params(N=256, dissipation="RD"), RunOptions(correlation="on"), 19.0, 19.0

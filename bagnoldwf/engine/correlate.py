@@ -62,6 +62,9 @@ def plan(p: Params, opts: RunOptions, Lx: float, Ly: float) -> tuple[Plan | None
     every = correlation.every_steps(p.sample_every)
     first = correlation.kept_steps(p.nsteps, p.sample_every, p.discard)
     first = every * math.ceil(max(first, every) / every)
+    if first > p.nsteps:  # no fix, no callback: the run is as it was before the correlations
+        return None, (f"not accumulated: no sample in the steady window (one per {every} steps "
+                      f"from step {first}, the run has {p.nsteps})")  # fmt: skip
     n = max(1, (p.nsteps - first) // every + 1)
     block = max(1, round(n / correlation.ROWS))
     return Plan(every, first, block, correlation.grid(Lx, Ly), p.rate, p.dt), ""
