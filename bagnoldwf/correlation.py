@@ -23,6 +23,9 @@ moved by xy in x, linearly interpolated between bins. u is the same at a disk an
 (remap v shifts an image's v_x by rate Ly, its y by Ly), so the stored, not yet wrapped, position
 and velocity of a disk give u directly.
 
+In the pressure ensemble Lx is fixed and Ly moves: the rows are fractions of the current height,
+and the y distances are those of the start box (C_x, and xi, are exact either way).
+
 A run sums the per-sample numerators and denominators over blocks of samples (engine/runner.py);
 :func:`reduce` gives the curves, their errors from the blocks (jackknife), and :func:`first_minimum`
 xi with an interval from resampling the blocks. Distances in d_s, velocities in d_s/tau_e.
@@ -238,7 +241,7 @@ def _minimum(c: np.ndarray, x: np.ndarray) -> float:
             den = c[k - 1] - 2 * c[k] + c[k + 1]
             off = 0.5 * (c[k - 1] - c[k + 1]) / den if den > 0 else 0.0
             return float(x[k] + off * (x[1] - x[0]))
-    return float("nan")
+    return math.nan
 
 
 @dataclass(frozen=True)

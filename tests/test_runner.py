@@ -63,7 +63,10 @@ def test_hdf5_round_trip(run64):
     assert attrs["lammps_version"] and attrs["package_version"] == bagnoldwf.__version__
     assert attrs["deck_sha256"] == deck.Deck(run64.deck, "", "", ()).sha256
     assert store.read_deck(path) == run64.deck
-    assert store.read_summary(path) == run64.summary
+    back = store.read_summary(path)  # NaN (xi where C_x has no minimum) reads back as NaN
+    assert back.keys() == run64.summary.keys()
+    for k, v in back.items():
+        assert v == run64.summary[k] or (np.isnan(v) and np.isnan(run64.summary[k])), k
     # positions wrapped into the tilted box
     L, xy = fin.Lx, fin.xy
     assert np.all((fin.pos[:, 1] >= 0) & (fin.pos[:, 1] < L))

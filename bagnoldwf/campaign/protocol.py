@@ -192,6 +192,7 @@ def stored_result(path: str | Path) -> runner.Result:
         store.read_deck(path),
         Path(path),
         store.read_attrs(path),
+        store.read_correlation(path),
     )
 
 
