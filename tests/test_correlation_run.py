@@ -142,3 +142,18 @@ def test_the_table_gains_xi_at_its_end_and_old_rows_say_why(both, tmp_path):
     olds = after[after["N"] != res.params.N]
     assert (olds["xi_reason"] == K.NOT_RECORDED).all() and olds["xi"].isna().all()
     assert new["xi"] == res.summary["xi"] or (np.isnan(new["xi"]) and new["xi_reason"])
+
+
+def test_a_failed_sample_drops_the_curve_and_says_why(monkeypatch):
+    """An exception in the callback cannot cross LAMMPS: the run goes on, its curve is absent."""
+    monkeypatch.setattr(K, "MIN_STEPS", 100)
+
+    def broken(*a, **k):
+        raise FloatingPointError("a test's broken sample")
+
+    monkeypatch.setattr(K, "sample", broken)
+    cfg, p = C.prepare(**CASE)
+    res = runner.run(p, cfg, pair="harmonic", correlation="on")
+    assert res.correlation is None and np.isnan(res.summary["xi"])
+    assert "FloatingPointError: a test's broken sample" in res.summary["xi_reason"]
+    assert np.isfinite(res.summary["p"])

@@ -28,10 +28,6 @@ from ..model import Params
 from ..options import RunOptions
 
 FIX_ID = "bagnoldwf_corr"
-FAILED = "correlation.failed"  #: in the work folder: why a run's accumulation stopped
-#: in the work folder: one line per leg, the CPU seconds its callback took (the run file's
-#: /correlation attribute callback_cpu_seconds: the accumulation's cost, measured in the run)
-COST = "correlation.cost"
 
 
 @dataclass(frozen=True)
@@ -71,11 +67,15 @@ def plan(p: Params, opts: RunOptions, Lx: float, Ly: float) -> tuple[Plan | None
 
 
 class Sampler:
-    """The callback of one embedded LAMMPS: sums samples into block rows appended to ``path``;
-    ``error`` holds the first exception a sample raised (the run goes on, its curve is dropped)."""
+    """The callback of one embedded LAMMPS: sums samples into block rows appended to the work
+    folder's ``correlation`` file; ``error`` holds the first exception a sample raised (the run
+    goes on, its curve is dropped: the folder's ``correlation_failed`` says why). At the end of
+    the leg the callback's CPU seconds go to ``correlation_cost`` (one line per leg: the run
+    file's callback_cpu_seconds, the accumulation's cost measured in the run)."""
 
-    def __init__(self, lmp, pl: Plan, path: Path):
-        self.lmp, self.plan, self.path = lmp, pl, Path(path)
+    def __init__(self, lmp, pl: Plan, wf):
+        self.lmp, self.plan, self.wf = lmp, pl, wf
+        self.path = Path(wf.correlation)
         self.acc = correlation.Accumulator(pl.block)
         self.error: BaseException | None = None
         self.seconds = 0.0  #: CPU time of the LAMMPS thread spent in the callback
@@ -115,11 +115,11 @@ class Sampler:
 
     def close(self) -> None:
         """Append the last, partial block (a run's end is not a multiple of the block)."""
-        with open(self.path.parent / COST, "a") as fh:
+        with open(self.wf.correlation_cost, "a") as fh:
             fh.write(f"{self.seconds!r}\n")
         if self.error is not None:
             msg = f"the sample at a step failed: {type(self.error).__name__}: {self.error}"
-            (self.path.parent / FAILED).write_text(msg + "\n")
+            Path(self.wf.correlation_failed).write_text(msg + "\n")
             return
         row = self.acc.flush()
         if row is not None:

@@ -226,9 +226,8 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
     resumed = wf.resume_point(p.as_dict(), setup, sha) if resume else None
     if resumed is None:
         wf.clear_checkpoints()
-        wf.correlation.unlink(missing_ok=True)
-        (wf.path / correlate.FAILED).unlink(missing_ok=True)
-        (wf.path / correlate.COST).unlink(missing_ok=True)
+        for f in (wf.correlation, wf.correlation_cost, wf.correlation_failed):
+            f.unlink(missing_ok=True)
         if scale != 1.0:
             start = start.with_velocities_scaled(scale)
         dstart = deck_start(start, wf.start_data, wf.start_data.name)
@@ -301,17 +300,18 @@ def _correlation(wf, p: Params, opts: RunOptions, state: dict) -> tuple[dict, di
     pl, why = correlate.plan(p, opts, state["Lx"], state["Ly"])
     if pl is None:
         return correlation.absent(why), None
-    failed = wf.path / correlate.FAILED
-    if failed.exists():
-        return correlation.absent(f"not accumulated: {failed.read_text().strip()}"), None
+    if wf.correlation_failed.exists():
+        why = f"not accumulated: {wf.correlation_failed.read_text().strip()}"
+        return correlation.absent(why), None
     text = wf.correlation.read_text() if wf.correlation.exists() else ""
     rows = correlation.parse_rows(text)
     if len(rows) == 0:
-        why = f"not accumulated: no sample in the steady window (one per {pl.every} steps from step {pl.first})"
+        why = (f"not accumulated: no sample in the steady window (one per {pl.every} steps "
+               f"from step {pl.first})")  # fmt: skip
         return correlation.absent(why), None
     Lx, Ly = state["Lx"], state["Ly"]
     curves = correlation.reduce(rows, pl.nbins, Lx, Ly)
-    cost = wf.path / correlate.COST
+    cost = wf.correlation_cost
     spent = sum(float(x) for x in cost.read_text().split()) if cost.exists() else float("nan")
     attrs = {**pl.as_attrs(), "callback_cpu_seconds": spent}
     return correlation.summary(rows, pl.nbins, Lx, Ly), correlation.record(curves, attrs)
@@ -408,7 +408,7 @@ def _execute(
 def _execute_embedded(wf: store.WorkFolder, cmdargs, corr: correlate.Plan | None = None) -> None:
     lmp = _embedded_lammps(wf.log, cmdargs)
     err: list[BaseException] = []
-    sampler = correlate.Sampler(lmp, corr, wf.correlation) if corr is not None else None
+    sampler = correlate.Sampler(lmp, corr, wf) if corr is not None else None
 
     done = threading.Event()
 

@@ -372,6 +372,8 @@ class WorkFolder:
             ("log", "log.lammps"),
             ("movie", "movie.dump"),
             ("correlation", "correlation.txt"),  # engine/correlate.py's block rows
+            ("correlation_cost", "correlation.cost"),  # its callback's CPU seconds, one per leg
+            ("correlation_failed", "correlation.failed"),  # why its accumulation stopped
             ("state_file", "state.json"),
             ("ckpt_prefix", "ckpt"),
             ("ckpt_log", "ckpt.log"),
