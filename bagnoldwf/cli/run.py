@@ -52,6 +52,8 @@ HELP = {
     "ranks": "MPI ranks per run (the mpich wheel's mpiexec)",
     "start_velocities": "scaled (velocities of a start sheared at rate r0 times rate/r0, the "
     "Bagnold scaling) or kept (as stored)",
+    "correlation": "velocity correlations and xi in the run (docs/running.md): auto (a Bagnold "
+    "scene on one rank), on (any scene on one rank) or off",
 }
 
 
