@@ -151,6 +151,15 @@ MUTATIONS = (
         "the rows past the top of the Lees-Edwards box moved by -xy instead of +xy: the transverse "
         "correlation of a tilted box correlates the wrong images",
     ),
+    Mutation(
+        "correlation-setup-call-sampled",
+        "bagnoldwf/engine/correlate.py",
+        "        if step <= self.last:\n            return\n",
+        "",
+        ("tests/test_correlation_run.py",),
+        "fix external's setup call at the first step of a run command (after a flip or a "
+        "checkpoint) taken as a sample: a step counted twice, with full-step velocities kicked again",
+    ),
 )
 
 

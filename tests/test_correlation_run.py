@@ -53,6 +53,20 @@ def test_lammps_and_the_reference_give_the_same_curves(both):
         assert np.abs(rec[c] - ref.mean[c]).max() < REL * scale, c
 
 
+def test_run_boundaries_on_sampled_steps_add_no_sample(both, tmp_path, monkeypatch):
+    """Checkpoints every 200 steps: the runs of the deck start on sampled steps, where fix
+    external's setup calls back again (with full-step velocities); those calls are no samples.
+    (The run itself is another trajectory: a run boundary recomputes the damping from v(n).)"""
+    _res, _ref, cfg, p = both
+    monkeypatch.setattr(K, "MIN_STEPS", 100)
+    wd = tmp_path / "w"
+    ck = runner.run(p, cfg, pair="harmonic", correlation="on", workdir=wd, checkpoint_strain=0.2)
+    assert wd.joinpath("ckpt.log").read_text().count("checkpoint") == 2  # at steps 200, 400
+    assert ck.correlation["attrs"]["n_samples"] == 5  # 200, 300, ..., 600: none twice
+    rows = K.parse_rows(wd.joinpath("correlation.txt").read_text())
+    assert rows[:, 0].tolist() == rows[:, 1].tolist() == [200, 300, 400, 500, 600]
+
+
 def test_the_accumulation_leaves_the_trajectory_alone(both, monkeypatch):
     res, _ref, cfg, p = both
     monkeypatch.setattr(K, "MIN_STEPS", 100)

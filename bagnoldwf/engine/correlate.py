@@ -7,7 +7,9 @@ sample in numpy (an FFT on a grid of d_s/2 bins). At post_force of step n LAMMPS
 v(n - 1/2); the callback takes the step's end velocity v(n) = v(n - 1/2) + dt f(n) / (2 m), the
 update fix nve's (and the plugin's bagnold/nve's) final_integrate makes next, so a sample is that
 of the fix print's row at step n. The fix adds no force (its array stays zero: f + 0.0 is f), no
-energy and no virial, so the trajectory is bit for bit the one without it.
+energy and no virial, so the trajectory is bit for bit the one without it. Its setup calls back
+too, at the first step of every ``run`` (a segment after a flip or a checkpoint, a resumed leg),
+with the step's full-step velocities: such a call, at a step already seen, is no sample.
 
 The samples of the steady window (samples.steady's, after the discarded fraction) are summed into
 about correlation.ROWS block rows, each appended to the work folder's correlation file as it
@@ -33,7 +35,8 @@ FIX_ID = "bagnoldwf_corr"
 @dataclass(frozen=True)
 class Plan:
     """What a run accumulates: a sample every ``every`` steps from step ``first`` (the steady
-    window), ``block`` samples per row, on ``nbins`` = (nx, ny) bins; rate (1/tau_e), dt (tau_e)."""
+    window), ``block`` samples per row, on ``nbins`` = (nx, ny) bins; rate (1/tau_e), dt (tau_e);
+    ``step0``: the step the leg starts at (its setup's call is no sample)."""
 
     every: int
     first: int
@@ -41,14 +44,17 @@ class Plan:
     nbins: tuple[int, int]
     rate: float
     dt: float
+    step0: int = 0
 
     def as_attrs(self) -> dict:
         return {"every_steps": self.every, "first_step": self.first, "block_samples": self.block,
                 "nx": self.nbins[0], "ny": self.nbins[1]}  # fmt: skip
 
 
-def plan(p: Params, opts: RunOptions, Lx: float, Ly: float) -> tuple[Plan | None, str]:
-    """(the Plan, "") of a run that accumulates, or (None, why not)."""
+def plan(
+    p: Params, opts: RunOptions, Lx: float, Ly: float, step0: int = 0
+) -> tuple[Plan | None, str]:
+    """(the Plan, "") of a run (its leg from ``step0``) that accumulates, or (None, why not)."""
     if opts.correlation == "off":
         return None, "not accumulated: correlation = off"
     if opts.correlation == "auto" and scene.rheology(p) != "Bagnold":
@@ -63,7 +69,7 @@ def plan(p: Params, opts: RunOptions, Lx: float, Ly: float) -> tuple[Plan | None
                       f"from step {first}, the run has {p.nsteps})")  # fmt: skip
     n = max(1, (p.nsteps - first) // every + 1)
     block = max(1, round(n / correlation.ROWS))
-    return Plan(every, first, block, correlation.grid(Lx, Ly), p.rate, p.dt), ""
+    return Plan(every, first, block, correlation.grid(Lx, Ly), p.rate, p.dt, step0), ""
 
 
 class Sampler:
@@ -79,6 +85,7 @@ class Sampler:
         self.acc = correlation.Accumulator(pl.block)
         self.error: BaseException | None = None
         self.seconds = 0.0  #: CPU time of the LAMMPS thread spent in the callback
+        self.last = pl.step0  #: the step of the last call
 
     def attach(self) -> None:
         """Define the fix (after the deck's setup: the last post_force fix) and its callback."""
@@ -90,6 +97,12 @@ class Sampler:
         self.lmp.set_fix_external_callback(FIX_ID, self._callback)
 
     def _callback(self, _caller, step, nlocal, _tag, x, _fext) -> None:
+        # fix external's setup calls it too, at the first step of every run command: at a
+        # segment's start (a flip, a checkpoint) a step sampled at the end of the one before,
+        # and at a resumed leg's checkpoint step, with the full-step velocities: never a sample
+        if step <= self.last:
+            return
+        self.last = step
         if step < self.plan.first or self.error is not None:
             return
         t0 = time.thread_time()

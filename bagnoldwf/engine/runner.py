@@ -186,7 +186,7 @@ def run(
     wf.path.mkdir(parents=True, exist_ok=True)
     try:
         leg = _prepare(wf, p, start, opts, resume, checkpoints=workdir is not None)
-        corr, _ = correlate.plan(p, opts, leg.state["Lx"], leg.state["Ly"])
+        corr, _ = correlate.plan(p, opts, leg.state["Lx"], leg.state["Ly"], leg.step0)
         t0, c0 = time.time(), time.process_time()
         _execute(wf, p, leg.strain0, progress, cmdargs, opts.ranks, corr)
         wall, cpu = time.time() - t0, time.process_time() - c0
@@ -208,6 +208,7 @@ class _Leg:
 
     state: dict  #: the run's state.json (schedule, box, start, resumes, scene)
     strain0: float  #: accumulated strain at the start of the run (not of the leg)
+    step0: int = 0  #: the step the leg starts at (a resumed leg's checkpoint)
 
 
 def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: bool) -> _Leg:
@@ -258,7 +259,7 @@ def _prepare(wf, p: Params, start, opts: RunOptions, resume: bool, checkpoints: 
         d = deck.render(p, opts, rs, files)
         state = wf.write_state({**state, "resumes": [*state["resumes"], step]})
     store.atomic_write(wf.deck, d.text)
-    return _Leg(state, state["strain0"])
+    return _Leg(state, state["strain0"], state["resumes"][-1] if state["resumes"] else 0)
 
 
 def _collect(wf, p: Params, leg: _Leg, opts: RunOptions, wall: float, cpu: float) -> Result:
