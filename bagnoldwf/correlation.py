@@ -47,10 +47,12 @@ BIN = 0.5 * D_SMALL  #: target bin width (d_s): about half a small disk's diamet
 R_MIN = 1.5 * D_SMALL
 CURVES = ("x_uy", "x_ux", "y_ux", "y_uy")  #: direction _ component
 #: steps between two correlation samples, at least. A sample costs 4-8 ms at N = 4096 (152 x 152
-#: bins) against 0.1 ms for a plugin step (benchmarks/correlation_cost.py, a loaded 2-core AMD
-#: EPYC): one per 5000 steps is 1-2 % of the run. The error hardly grows for it: the velocity
-#: field decorrelates slowly against the steps (at rate 1e-4, 20 samples one per 1000 steps gave
-#: errors of C_x within 5 % (median) of 200 one per 100 steps over the same run; docs/running.md)
+#: bins) against 0.07-0.1 ms for a plugin step (benchmarks/correlation_cost.py, a loaded 2-core
+#: AMD EPYC): one per 5000 steps is about 2 % of the run. The error grows less than the samples
+#: thin out, since the velocity field decorrelates slowly against the steps: at rate 1e-4, one
+#: per 1000 against one per 100 steps over the same run left the errors of C_x the same (median
+#: ratio 1.05, for 10 times fewer samples), one per 5000 against one per 1000 made them 1.5 times
+#: larger (for 5 times fewer; docs/running.md)
 MIN_STEPS = 5000
 ROWS = 64  #: about this many block rows over a run's kept samples (the resampling's units)
 GROUPS = 16  #: the jackknife and the bootstrap of xi use at most this many contiguous groups
