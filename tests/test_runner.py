@@ -63,7 +63,10 @@ def test_hdf5_round_trip(run64):
     assert attrs["lammps_version"] and attrs["package_version"] == bagnoldwf.__version__
     assert attrs["deck_sha256"] == deck.Deck(run64.deck, "", "", ()).sha256
     assert store.read_deck(path) == run64.deck
-    assert store.read_summary(path) == run64.summary
+    back = store.read_summary(path)  # NaN (xi where C_x has no minimum) reads back as NaN
+    assert back.keys() == run64.summary.keys()
+    for k, v in back.items():
+        assert v == run64.summary[k] or (np.isnan(v) and np.isnan(run64.summary[k])), k
     # positions wrapped into the tilted box
     L, xy = fin.Lx, fin.xy
     assert np.all((fin.pos[:, 1] >= 0) & (fin.pos[:, 1] < L))
@@ -167,6 +170,12 @@ def test_two_mpi_ranks_run_the_same_deck(tmp_path):
     # a different summation order: the same trajectory to round-off growth over this short run
     np.testing.assert_allclose(two.columns["pxy_el"][:20], one.columns["pxy_el"][:20], rtol=1e-6)
     assert np.isfinite(two.summary["sigma"])
+    # the velocity correlations need the embedded engine's callback: absent, and the data say why
+    # (one rank: its 300 steps are shorter than correlation.MIN_STEPS, so it has none either, for
+    # that reason)
+    assert "no sample" in one.summary["xi_reason"]
+    assert two.correlation is None and store.read_correlation(two.path) is None
+    assert "several ranks" in two.summary["xi_reason"] and np.isnan(two.summary["xi"])
 
 
 class _StartInterrupted:
