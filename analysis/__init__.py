@@ -1,7 +1,7 @@
 """Critical-scaling analysis of Bagnold rheology (Vagberg, Olsson & Teitel, PRE 93, 052902 (2016)).
 
 Installed as the import package ``bagnold_analysis`` (the folder ``analysis/``; see pyproject.toml).
-Reads the state-point table that ``bagnoldwf table`` writes (its columns: :mod:`.table`); never
+Reads the state-point table that ``bagnoldwf table`` writes (its columns: :mod:`.table.load`); never
 imports lammps, h5py or bagnoldwf.
 
 Modules: ``paper`` (the paper's published values), ``errors``, ``table`` (reading, validation),

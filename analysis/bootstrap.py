@@ -2,9 +2,9 @@
 
 Each replica redraws every row of the table from its value and error, O* = O + dO N(0, 1)
 (the errors are honest Gaussian standard errors, docs/model.md); where a realisation term is active
-(:mod:`.realisations`) the realisations come first: each cell's relative scatter s* is drawn from
+(:mod:`.table.realisations`) the realisations come first: each cell's relative scatter s* is drawn from
 its confidence distribution, then one realisation offset per row, s* |O| N(0, 1), then the
-noise of the run's own error (the fit itself weights by both in quadrature, :mod:`.rows`). The
+noise of the run's own error (the fit itself weights by both in quadrature, :mod:`.table.row_rules`). The
 replica is refitted with the same model,
 window and iterated selection, starting from the best fit (warm start) and from each rival
 minimum its start search found (:attr:`.result.FitResult.rivals`: another omega/z of nearly equal

@@ -22,16 +22,16 @@ from . import paper
 from .console import Progress, finite_size_text, fit_text
 from .errors import AnalysisError
 from .exponents import exponents_from_beta_y
-from .finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
 from .fit import F2_PRIOR, fit_scaling
 from .hardcore import I_MAX, hardcore_analysis
 from .report import README_BEGIN, README_END, write_report
 from .report_markdown import render_markdown
 from .report_numbers import DEFAULT_BOOTSTRAP
-from .rows import REALISATION_MODES, RowRules
 from .scan import DEFAULT_X_MAX, scan
 from .systematics import with_systematics
-from .table import load_table
+from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
+from .table.load import load_table
+from .table.row_rules import REALISATION_MODES, RowRules
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 #: what --help says first: for a user, in plain text

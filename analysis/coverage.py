@@ -52,10 +52,10 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from .bootstrap import UNRESOLVED_WARNING, default_workers
-from .finite_size import SizeRule
 from .fit import fit_scaling
-from .rows import RowRules
 from .synthetic import LEADING_TRUTH, TruthParameters, realistic_table, synthetic_table
+from .table.finite_size import SizeRule
+from .table.row_rules import RowRules
 
 STRONG = TruthParameters()
 WEAK = TruthParameters(b_p=(1.5, 1.2, -0.4, 0.0), b_sigma=(0.4, 1.0, -0.3, 0.0))

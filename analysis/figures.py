@@ -40,7 +40,7 @@ from .figures_common import (  # noqa: E402
 from .figures_scan import fig_scan  # noqa: E402
 from .fit import FitResult  # noqa: E402
 from .hardcore import LawFit  # noqa: E402
-from .table import seed_means  # noqa: E402
+from .table.load import seed_means  # noqa: E402
 
 __all__ = ["FigureSkipped", "Marked", "fig_collapse", "fig_finite_size", "fig_law", "fig_mu",
            "fig_raw", "fig_rate_dependence", "fig_sampling", "fig_scan", "make_all"]  # fmt: skip

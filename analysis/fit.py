@@ -4,7 +4,7 @@ The residuals are (O_model - O)/dO over the selected rows (:mod:`.lsq`), with th
 selection of note [39] (:mod:`.selection`); the result and its status fields are described in
 :mod:`.result`, resampling errors in :mod:`.bootstrap`.
 
-Rows: every fit applies the row rules of :mod:`.rows`; where the realisation term is active the
+Rows: every fit applies the row rules of :mod:`.table.row_rules`; where the realisation term is active the
 result also carries the same fit without it (``FitResult.without``), both intervals quotable.
 
 Starting values: for the leading form a grid over (phi_J, 1/z nu) on which ln O = q ln rate + P(x)
@@ -24,7 +24,6 @@ from .bootstrap import bootstrap_fit
 from .borrowed import borrowed_omega_z, omega_z_samples, with_borrowed_errors
 from .errors import AnalysisError
 from .models import make_model
-from .realisations import RealisationTerm
 from .result import (
     MIN_RATES,
     P_ACCEPT,
@@ -34,9 +33,10 @@ from .result import (
     unneeded_message,
     unresolved_message,
 )
-from .rows import RowRules, obs_window, under_size_rule
 from .selection import Trial, fit_with_selection, select, trial_rank, window_mask
-from .table import ObservableData, load_table, observable_data
+from .table.load import ObservableData, load_table, observable_data
+from .table.realisations import RealisationTerm
+from .table.row_rules import RowRules, obs_window, under_size_rule
 
 __all__ = ["FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
 
@@ -196,7 +196,7 @@ def fit_scaling(
     bootstrap values of omega/z (or a Gaussian draw from its covariance error), so that the
     uncertainty of omega/z enters every interval (:func:`omega_z_note` says so on the result).
     ``f2_prior`` (corrections form): the width of the prior on f2's exponent (:data:`F2_PRIOR`;
-    None or 0: none, the plain least squares of the paper). ``rows``: :mod:`.rows`, module doc.
+    None or 0: none, the plain least squares of the paper). ``rows``: :mod:`.table.row_rules`, module doc.
     Invalid input raises :class:`AnalysisError`; numerical failure gives ``converged=False``.
     """
     table = load_table(table)

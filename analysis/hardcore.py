@@ -22,7 +22,7 @@ import pandas as pd
 
 from . import lsq, paper
 from .errors import AnalysisError
-from .table import load_table
+from .table.load import load_table
 
 TOL_SIGMA = 2.0
 I_MAX = paper.HARDCORE_I_MAX

@@ -5,11 +5,11 @@ With ``--compare`` (other campaigns' tables, e.g. the N = 1024 one beside the N 
 ``--fss`` (companion tables at other N) and ``--facts`` (a JSON file of what the analysis cannot
 compute), :func:`campaign_numbers` gives:
 
-* ``realisations``: the realisation scatter (:mod:`.realisations`) measured per (N, rate) on the
+* ``realisations``: the realisation scatter (:mod:`.table.realisations`) measured per (N, rate) on the
   union of every table given, each realisation counted once (rows of equal (N, phi, rate, seed)
   in two tables are the same realisation, the first table's row is kept); every (N, rate) of the
   tables without a state point of two seeds is listed as unmeasured;
-* ``finite_size``: :func:`.finite_size.study` on the union of every table (rows with unconverged
+* ``finite_size``: :func:`.table.finite_size.study` on the union of every table (rows with unconverged
   errors left out): A of xi with its interval and source, the onset of N-dependence, which
   (N, rate) the rule calls safe, and the N-pairs drawn in :data:`SIZE_FIGURE` (O_N / O_ref
   against L/xi of the smaller box; ref: the main table's most common N);
@@ -30,10 +30,10 @@ import pandas as pd
 
 from . import paper
 from .errors import AnalysisError
-from .finite_size import INV_Z_REF, N_LADDER, NU, SizeRule, study
-from .realisations import RULE, measure
-from .rows import RowRules
-from .table import load_table
+from .table.finite_size import INV_Z_REF, N_LADDER, NU, SizeRule, study
+from .table.load import load_table
+from .table.realisations import RULE, measure
+from .table.row_rules import RowRules
 
 SIZE_FIGURE = "fig22_size_ratio.png"  #: O_N / O_ref against L/xi (not a figure of the paper)
 #: the facts file's keys, in the order the report gives them: key -> (label, unit or "")
@@ -135,7 +135,7 @@ def size_inv_z(rec: dict | None) -> tuple[float, str]:
 
 
 def size_numbers(df: pd.DataFrame, inv_z: float, how: str, ref_N: float) -> dict:
-    """:func:`.finite_size.study` of the union (unconverged rows left out), the safe (N, rate)
+    """:func:`.table.finite_size.study` of the union (unconverged rows left out), the safe (N, rate)
     at the table's N and the next size up, and the ratios of the figure."""
     rows = RowRules()
     df, _ = rows.converged(df, np.ones(len(df), bool))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from . import report_campaign as rc
 from .report_numbers import DEFAULT_BOOTSTRAP, scaling_numbers, table_sha256
-from .table import load_table
+from .table.load import load_table
 
 
 def campaign_numbers(table, table_arg, nums, *, compare=(), fss=None, facts=None,

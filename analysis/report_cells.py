@@ -8,7 +8,7 @@ import numpy as np
 
 from . import paper
 from .report_numbers import rate_arg
-from .rows import describe_excluded, describe_rates
+from .table.row_rules import describe_excluded, describe_rates
 
 LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "y",
           "omega_z": "omega/z", "omega_nu": "omega nu"}  # fmt: skip

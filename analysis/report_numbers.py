@@ -32,7 +32,7 @@ from .hardcore import I_MAX, hardcore_analysis, hardcore_points
 from .result import MIN_RATES, P_ACCEPT, realisation_status
 from .scan import THRESHOLD_SIGMA, scan, verdicts
 from .systematics import with_systematics
-from .table import load_table, seed_means
+from .table.load import load_table, seed_means
 from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
@@ -164,7 +164,7 @@ def _systematic_summary(sy) -> dict | None:
 
 
 def left_out(rows: dict) -> dict:
-    """What the row rules left out of a fit's window, and why, with counts (:mod:`.rows`)."""
+    """What the row rules left out of a fit's window, and why, with counts (:mod:`.table.row_rules`)."""
     if not rows:
         return {}
     u, f = rows.get("unconverged") or {}, rows.get("finite_size") or {}

@@ -29,7 +29,7 @@ bootstrap replicas as ``X_lo``, ``X_hi`` and the half width ``X_err``; ``"none"`
 did not converge (a bootstrap asked of it is skipped, and ``bootstrap_skipped`` says why).
 
 Beside the statistical interval a fit carries what its rows were (``rows``: the rows left out
-for unconverged errors and for finite size, and the realisation term, :mod:`.rows`), the same fit
+for unconverged errors and for finite size, and the realisation term, :mod:`.table.row_rules`), the same fit
 without the realisation term where that term is active (``without``), the spread over analysis
 choices where :func:`.systematics.with_systematics` measured it (``systematics``), and, where a
 central value lies outside its own 68 % interval, the modes of its replicas
@@ -44,8 +44,8 @@ import numpy as np
 from scipy import stats
 
 from .exponents import derived_exponents, derived_with_gradients
-from .rows import describe_excluded, describe_rates
-from .table import ObservableData
+from .table.load import ObservableData
+from .table.row_rules import describe_excluded, describe_rates
 
 P_ACCEPT = 0.01  # chi2 p-value below this: the form (or the errors) fail in this window
 #: with free exponents a fit needs this many distinct rates: with two, f1 absorbs what q and
@@ -99,7 +99,9 @@ class FitResult:
     #: end points of the start search other than the best: distinct minima (corrections form,
     #: another omega/z) from which every bootstrap replica starts too (:mod:`.bootstrap`)
     rivals: tuple = field(default=(), repr=False)
-    term: object = field(default=None, repr=False)  # the :class:`.realisations.RealisationTerm`
+    term: object = field(
+        default=None, repr=False
+    )  # the :class:`.table.realisations.RealisationTerm`
     rows: dict = field(default_factory=dict, repr=False)  # what the row rules did (.rows)
     without: object = field(default=None, repr=False)  # the same fit without the realisation term
     systematics: dict | None = field(default=None, repr=False)  # .systematics.with_systematics
@@ -357,7 +359,7 @@ def realisation_status(rows: dict) -> str:
 
 
 def rows_warnings(rows: dict, fit: FitResult) -> tuple:
-    """What the row rules left out or could not measure, as warnings (see :mod:`.rows`)."""
+    """What the row rules left out or could not measure, as warnings (see :mod:`.table.row_rules`)."""
     out = []
     u = rows["unconverged"]
     if u["n"]:

@@ -28,8 +28,8 @@ from .bootstrap import bootstrap_fit
 from .errors import AnalysisError
 from .fit import F2_PRIOR, FitResult, fit_scaling
 from .result import realisation_status
-from .rows import RowRules
-from .table import load_table
+from .table.load import load_table
+from .table.row_rules import RowRules
 
 DEFAULT_X_MAX = (0.15, 0.2, 0.3, 0.4)
 DRIFT_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y", "omega_z", "omega_nu")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import lsq
-from .table import ObservableData
+from .table.load import ObservableData
 
 _LENIENT_NFEV = 20  # evaluations per parameter for a replica: ~3x what a resolved one needs
 

@@ -26,8 +26,8 @@ import numpy as np
 import pandas as pd
 
 from . import paper
-from .finite_size import AREA_PER_DISK
 from .models import corrections_form, log_form, scaling_variable
+from .table.finite_size import AREA_PER_DISK
 
 RATES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8)
 
@@ -168,7 +168,7 @@ CAMPAIGN = Sampling(rates=CAMPAIGN_RATES, phi_min=0.826, phi_max=0.858, coarse_s
 @dataclass(frozen=True)
 class FiniteSize:
     """O_N = O_inf (1 + amplitude exp(-L/xi)), xi = A rate^(-1/z), 1/z = (1/z nu) nu_true: the
-    finite-size form issue 27 names (L of :func:`.finite_size.box_side`; lengths in d_s)."""
+    finite-size form issue 27 names (L of :func:`.table.finite_size.box_side`; lengths in d_s)."""
 
     amplitude: float = 0.3
     A: float = 0.3

@@ -25,7 +25,7 @@ import numpy as np
 
 from .fit import FitResult, fit_scaling
 from .result import DERIVED
-from .rows import RowRules
+from .table.row_rules import RowRules
 from .windows import PHI_ABOVE, PHI_BELOW
 
 X_MAX_CHOICES = (0.3, 0.4, 0.5)

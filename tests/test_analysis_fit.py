@@ -5,7 +5,7 @@ import pytest
 from bagnold_analysis import AnalysisError, fit_scaling
 from bagnold_analysis.fit import select, window_mask
 from bagnold_analysis.synthetic import TruthParameters, synthetic_table
-from bagnold_analysis.table import observable_data
+from bagnold_analysis.table.load import observable_data
 
 TRUTH = TruthParameters()
 CRITICAL = {"phi_J": TRUTH.phi_J, "q": TRUTH.q, "inv_znu": TRUTH.inv_znu, "omega_z": TRUTH.omega_z}

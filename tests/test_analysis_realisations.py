@@ -6,12 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis.errors import AnalysisError
-from bagnold_analysis.finite_size import SizeRule
 from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.realisations import measure
-from bagnold_analysis.rows import RowRules
 from bagnold_analysis.synthetic import Realisations, realistic_table
-from bagnold_analysis.table import load_table
+from bagnold_analysis.table.finite_size import SizeRule
+from bagnold_analysis.table.load import load_table
+from bagnold_analysis.table.realisations import measure
+from bagnold_analysis.table.row_rules import RowRules
 from scipy.stats import binom
 
 NO_SIZE = RowRules(size=SizeRule(c=0.0))  # these tests are about the realisation term alone
@@ -52,7 +52,7 @@ def test_a_small_cell_without_excess_gets_a_finite_upper_bound():
     """Two points with three seeds each (dof 4), chi2(0) about half its dof, as at the N = 4096
     floor: half the width of the chi2 band is more than chi2(0), a target chi2 cannot reach; the
     upper end is then where chi2 halves, a few times the runs' errors, not the grid's cap."""
-    from bagnold_analysis.realisations import S_MAX
+    from bagnold_analysis.table.realisations import S_MAX
 
     for seed in range(20):
         t = _cell_table(0.0, 2, np.random.default_rng(seed), rel_err=0.03, seeds=3)

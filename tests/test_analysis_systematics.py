@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
-from bagnold_analysis.finite_size import SizeRule
 from bagnold_analysis.fit import fit_scaling
 from bagnold_analysis.result import modes
-from bagnold_analysis.rows import RowRules
 from bagnold_analysis.synthetic import synthetic_table
 from bagnold_analysis.systematics import X_MAX_CHOICES, choices, with_systematics
+from bagnold_analysis.table.finite_size import SizeRule
+from bagnold_analysis.table.row_rules import RowRules
 
 ROWS = RowRules(size=SizeRule(c=0.0))
 

@@ -1,10 +1,14 @@
 """The package's shape, read from its source: the layers import downward only, no module takes
 another's private name, project imports sit at a module's top unless a comment says why, and no
-function is over 60 lines (the module map in the README describes these folders)."""
+function is over 60 lines (the module map in docs/developers.md describes these folders); in the
+analysis package, the table sits under the scaling fits and the laws, which never import each
+other, only the figures import matplotlib and the markdown of the report reads its numbers only;
+every package folder ships in the wheel."""
 
 from __future__ import annotations
 
 import ast
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -20,6 +24,12 @@ LAYERS = (
      "bagnoldwf.reference", "bagnoldwf.resources"),
     ("bagnoldwf.store",),
     ("bagnoldwf.engine",),
+    # the analysis package: its ground (the paper's values, errors, least squares, agreement),
+    # the table, the scaling fits beside the laws, the figures beside the validation, the report,
+    # the command line (and the package's lazy face)
+    ("bagnold_analysis.paper", "bagnold_analysis.errors", "bagnold_analysis.lsq",
+     "bagnold_analysis.agreement"),
+    ("bagnold_analysis.table",),
     ("bagnold_analysis",),
     ("bagnoldwf.campaign",),
     ("bagnoldwf.studies",),
@@ -182,3 +192,62 @@ def test_only_the_engine_imports_lammps_and_only_the_store_h5py():
                         assert name.startswith("bagnoldwf.engine"), f"{name} imports lammps"
                     if m.split(".")[0] == "h5py":
                         assert name.startswith("bagnoldwf.store"), f"{name} imports h5py"
+
+
+def _in(module: str, package: str) -> bool:
+    return module == package or module.startswith(package + ".")
+
+
+def test_scaling_and_laws_never_import_each_other():
+    pairs = (("bagnold_analysis.scaling", "bagnold_analysis.laws"),) * 2
+    wrong = [
+        f"{m} imports {d}"
+        for (a, b), flip in zip(pairs, (False, True), strict=True)
+        for m, deps in _graph().items()
+        for d in deps
+        if _in(m, b if flip else a) and _in(d, a if flip else b)
+    ]
+    assert not wrong, wrong
+
+
+def test_only_the_figures_import_matplotlib_in_the_analysis():
+    wrong = []
+    for name, path in MODULES.items():
+        if not name.startswith("bagnold_analysis") or _in(name, "bagnold_analysis.figures"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import | ast.ImportFrom):
+                mods = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+                mods += [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+                wrong += [f"{name} imports {m}" for m in mods if m.split(".")[0] == "matplotlib"]
+    assert not wrong, wrong
+
+
+def test_figures_take_results_and_never_fit():
+    """A figure draws what it is given: from the fits and laws it takes types and constants
+    (capitalised names: FitResult, ScanResult, LawFit), never a function that fits."""
+    wrong = []
+    for name, path in MODULES.items():
+        if not _in(name, "bagnold_analysis.figures"):
+            continue
+        for target, names, _top, _node in _imports(name, path):
+            if _in(target, "bagnold_analysis.scaling") or _in(target, "bagnold_analysis.laws"):
+                wrong += [
+                    f"{name} imports {target}.{n}" for n in names or [""] if not n[:1].isupper()
+                ]
+    assert not wrong, wrong
+
+
+def test_every_package_folder_ships_in_the_wheel():
+    """pyproject.toml lists its packages by hand (package-dir renames analysis/): a folder with an
+    __init__.py that is not listed would be missing from the installed package."""
+    tool = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    dirs = {pkg: ROOT / folder for pkg, folder in tool.get("package-dir", {}).items()}
+    listed = set(tool["packages"])
+    found = set()
+    for pkg, root in PACKAGES.items():
+        assert dirs.get(pkg, ROOT / pkg) == root, f"{pkg} is not installed from {root}"
+        for init in root.rglob("__init__.py"):
+            found.add(".".join([pkg, *init.parent.relative_to(root).parts]))
+    assert found - listed == set(), f"package folders missing from pyproject.toml: {found - listed}"
+    assert listed - found == set(), f"listed packages without a folder: {listed - found}"

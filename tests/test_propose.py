@@ -221,7 +221,7 @@ def test_a_fit_whose_phi_J_error_exceeds_the_window_is_refused_by_name():
 
 
 def test_N_is_the_smallest_with_L_over_xi_at_the_new_rate():
-    from bagnold_analysis.finite_size import box_side, correlation_length, default_amplitude
+    from bagnold_analysis.table.finite_size import box_side, correlation_length, default_amplitude
 
     st, rate = P.Settings(seed_points=0), 1e-5
     prop = P.propose(table(), FIT, rate, Params(N=256), cost, st)
@@ -252,7 +252,7 @@ def test_the_loop_plan_runs_the_chosen_N(tmp_path):
 
 
 def test_settings_default_rule_is_the_analysis_rule():
-    from bagnold_analysis.finite_size import MIN_L_OVER_XI
+    from bagnold_analysis.table.finite_size import MIN_L_OVER_XI
 
     assert P.Settings().min_l_over_xi == MIN_L_OVER_XI
 

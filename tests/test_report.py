@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis import AnalysisError, agreement, report, report_markdown, report_numbers
-from bagnold_analysis.table import load_table
+from bagnold_analysis.table.load import load_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "data" / "vot2016-n1024"

@@ -17,11 +17,11 @@ from bagnold_analysis.cli import _parser
 from bagnold_analysis.errors import AnalysisError
 from bagnold_analysis.figures_campaign import fig_size_ratio, size_ratio_points
 from bagnold_analysis.figures_common import FigureSkipped
-from bagnold_analysis.finite_size import study
 from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.realisations import measure
 from bagnold_analysis.report_campaign_numbers import campaign_numbers
 from bagnold_analysis.synthetic import LEADING_TRUTH, FiniteSize, Sampling, realistic_table
+from bagnold_analysis.table.finite_size import study
+from bagnold_analysis.table.realisations import measure
 
 SMALL = Sampling(rates=(1e-3, 3e-4, 1e-4, 3e-5), phi_min=0.836, phi_max=0.848, coarse_step=0.002,
                  fine_step=0.001, fine_halfwidth=0.002, rel_err_fast=0.01, rel_err_slow=0.02)  # fmt: skip
@@ -216,7 +216,7 @@ def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path)
     """Fig. 17's table and its figure rest on one value per state point and size: the mean over
     the seeds (table.seed_means), not the first seed; the seeds are named; a row of the
     companion's own N in the main table is no finite-size check."""
-    from bagnold_analysis.table import seed_means
+    from bagnold_analysis.table.load import seed_means
 
     main = pd.DataFrame(
         [{"N": 4096, "phi": 0.843, "rate": 1e-5, "seed": k, "p": v, "p_err": 1e-5,

@@ -12,7 +12,7 @@ Acceptable includes, with free exponents, at least ``result.MIN_RATES`` (3) dist
 (with two, f1 absorbs what the exponents should say: an N = 256 grid at 1e-3 and 3e-4 gave
 phi_J = 0.857 +- 0.005 against a truth of 0.842 at chi2/dof 0.24). The fits tried, in order, each
 with the analysis' row rules (unconverged rows out, the
-finite-size rule L/xi >= c: ``bagnold_analysis.rows``):
+finite-size rule L/xi >= c: ``bagnold_analysis.table.row_rules``):
 
 1. the leading fit, Eq. (11), |x| <= x_max, in the narrowest rate window (rate_max from the
    smallest rate upward) that holds MIN_FIT_POINTS rows;
@@ -103,7 +103,10 @@ def check_window(fit: FitUsed, rate: float, x_max: float) -> None:
 
 
 def _used(f, label: str, fallback: str, table, rate) -> FitUsed:
-    from bagnold_analysis.finite_size import NU, SizeRule  # on use: scipy (see fit_from_table)
+    from bagnold_analysis.table.finite_size import (  # on use: scipy (see fit_from_table)
+        NU,
+        SizeRule,
+    )
 
     inv_z = f.value("inv_znu") * NU
     amp = SizeRule().amplitude(table, f.observable, inv_z)

@@ -34,11 +34,11 @@ x = (phi - phi_J) / rate^(1/znu) stays small, and the strain per run grows near 
 * **The fit.** Only an acceptable fit, whose phi_J error fits inside the window it would place;
   on a coarse first grid a widened window or the paper's exponents, said so (:mod:`.planfit`).
 * **System size.** N at the new rate is the smallest of the store's N x 4^k with L/xi >= c
-  (``min_l_over_xi``; xi = A rate^(-1/z) of ``bagnold_analysis.finite_size``, L at phi_J): a
+  (``min_l_over_xi``; xi = A rate^(-1/z) of ``bagnold_analysis.table.finite_size``, L at phi_J): a
   chain at a new N starts at the largest rate of the ladder, as every chain does.
 * **Seeds.** The ``seed_points`` points nearest phi_J (4 by default) get a second seed, an
   independent chain from its own random start, so that the realisation scatter is measured where
-  it is largest; a third where the scatter measured at that N (``bagnold_analysis.realisations``)
+  it is largest; a third where the scatter measured at that N (``bagnold_analysis.table.realisations``)
   exceeds the target error, which more strain cannot reach. With ``seed_points = 0``: one seed,
   and a second at every point where the measured scatter exceeds the target error.
 
@@ -265,7 +265,7 @@ class Settings:
     proposal may cost (None: no limit); strain_min, strain_max: the bounds of a run's strain;
     discard: the fraction of a run discarded before averaging (the store's plan sets it);
     min_l_over_xi: the finite-size rule L/xi >= c by which N is chosen at the new rate (0: the
-    store's N; the default is bagnold_analysis.finite_size.MIN_L_OVER_XI, which a test checks);
+    store's N; the default is bagnold_analysis.table.finite_size.MIN_L_OVER_XI, which a test checks);
     max_N: the largest N the planner proposes; seed_points: how many points nearest phi_J get
     more seeds (0: only where the measured realisation scatter asks for them)."""
 
@@ -414,7 +414,11 @@ def _within_budget(groups, phis, fit, rate, budget) -> tuple[list, list]:
 def _xi(fit: FitUsed, rate: float) -> tuple[float, float, float]:
     """(xi, A, 1/z) at ``rate`` for the fit: A and 1/z as the fit carries them, else the
     analysis' default A at 1/z = (1/z nu) nu."""
-    from bagnold_analysis.finite_size import NU, correlation_length, default_amplitude  # scipy
+    from bagnold_analysis.table.finite_size import (  # scipy
+        NU,
+        correlation_length,
+        default_amplitude,
+    )
 
     inv_z = fit.inv_z if fit.inv_z is not None else fit.inv_znu * NU
     A = fit.xi_amplitude if fit.xi_amplitude is not None else default_amplitude(inv_z)
@@ -423,11 +427,11 @@ def _xi(fit: FitUsed, rate: float) -> tuple[float, float, float]:
 
 def choose_N(fit: FitUsed, rate: float, N0: int, st: Settings) -> tuple[int, str]:
     """The smallest N of N0 * 4^k (k >= 0, at most max_N) with L/xi >= min_l_over_xi at
-    ``rate`` and phi_J, L = sqrt(N 1.1624 / phi) (bagnold_analysis.finite_size.box_side), and
+    ``rate`` and phi_J, L = sqrt(N 1.1624 / phi) (bagnold_analysis.table.finite_size.box_side), and
     what was chosen and why."""
     if st.min_l_over_xi == 0:
         return N0, f"N = {N0} (the store's; the finite-size rule is off)"
-    from bagnold_analysis.finite_size import box_side  # on use: scipy
+    from bagnold_analysis.table.finite_size import box_side  # on use: scipy
 
     xi, A, inv_z = _xi(fit, rate)
     N = N0
@@ -450,7 +454,7 @@ def choose_seeds(table, N: int, rate: float, seed: int, st: Settings) -> tuple[l
     smallest measured rate, a lower bound at a smaller one, as the scatter grows when the rate
     falls); with k = 0, those of every point, [seed] or [seed, seed + 1] by the same test.
     And what was chosen and why."""
-    from bagnold_analysis.realisations import measure  # on use: scipy
+    from bagnold_analysis.table.realisations import measure  # on use: scipy
 
     cells = [c for obs in ("p", "sigma") for c in measure(table, obs).cells if c.N == N]
     k, target = st.seed_points, st.target_err

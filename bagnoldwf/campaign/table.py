@@ -24,7 +24,7 @@ def points(camp: store.Campaign) -> dict[str, list[tuple[Path, object, dict]]]:
 
 
 def table(out: str | Path):
-    """The analysis table (the columns bagnold_analysis.table reads first) of every finished run, as a DataFrame."""
+    """The analysis table (the columns bagnold_analysis.table.load reads first) of every finished run, as a DataFrame."""
     import pandas as pd  # on use: a quarter second of the CLI's start-up
 
     camp = store.Campaign(out)

@@ -33,8 +33,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .errors import AnalysisError
-from .table import ObservableData, observable_data
+from ..errors import AnalysisError
+from .load import ObservableData, observable_data
 
 LEVEL = 0.6827
 S_MAX = 10.0  #: the largest relative scatter the grid explores (1000 %): far beyond any cell

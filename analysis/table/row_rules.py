@@ -3,12 +3,12 @@
 1. **Unconverged errors.** Rows with ``errors_converged = False`` (the run's autocorrelation
    time was not resolved, so its error is a guess) are left out by default, and counted;
    ``include_unconverged`` keeps them.
-2. **Finite size** (:mod:`.finite_size`). Rows with L/xi < c are left out, xi = A rate^(-1/z).
+2. **Finite size** (:mod:`.table.finite_size`). Rows with L/xi < c are left out, xi = A rate^(-1/z).
    1/z = (1/z nu) nu comes from the fit itself: the first pass cuts with the paper's
    1/z nu = 0.32, the fit's own 1/z nu then recomputes the cut, and where that excludes rows the
    first pass kept, the fit is repeated without them too (the union of both cuts: the rule never
    keeps a row that either pass calls unsafe). ``SizeRule(c=0)`` keeps every row.
-3. **Realisation scatter** (:mod:`.realisations`): measured from the table's state points with
+3. **Realisation scatter** (:mod:`.table.realisations`): measured from the table's state points with
    two or more seeds (or from another table, ``realisation_from``), added to each row's error,
    drawn in the bootstrap; the fit says where it is unmeasured.
 
@@ -22,19 +22,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from . import paper
-from .errors import AnalysisError
-from .finite_size import (
-    A_DEFAULT,
-    INV_Z_REF,
-    NU,
-    Amplitude,
-    SizeRule,
-    box_side,
-    correlation_length,
-)
+from .. import paper
+from ..errors import AnalysisError
+from .finite_size import A_DEFAULT, INV_Z_REF, NU, Amplitude, SizeRule, box_side, correlation_length
+from .load import load_table
 from .realisations import RealisationTerm, measure
-from .table import load_table
 
 #: the 1/z of the finite-size rule's first pass: the paper's 1/z nu times NU
 PRIOR_INV_Z = INV_Z_REF
@@ -45,7 +37,7 @@ REALISATION_MODES = ("auto", "off")
 class RowRules:
     """The three rules of the module doc. ``realisation``: "auto" (measured from
     ``realisation_from``, else from the fitted table), "off", or a ready
-    :class:`.realisations.RealisationTerm`; ``realisation_assumed``: a relative scatter for the
+    :class:`.table.realisations.RealisationTerm`; ``realisation_assumed``: a relative scatter for the
     rows no measurement reaches."""
 
     include_unconverged: bool = False

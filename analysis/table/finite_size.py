@@ -36,9 +36,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from . import paper
-from .errors import AnalysisError
-from .table import load_table
+from .. import paper
+from ..errors import AnalysisError
+from .load import load_table
 
 AREA_PER_DISK = np.pi / 8.0 * (1.0 + 1.4**2)  #: d_s^2, the 1:1.4 mixture's mean disk area
 #: nu: the value that MODEL.md's 1/z = (1/z nu) nu ~ 0.35-0.38 at the paper's 1/z nu = 0.32

@@ -3,7 +3,7 @@
 One row per run, (N, phi, rate, seed), with columns ``phi, rate, p, p_err, sigma, sigma_err`` and
 optionally ``N, strain, mu, mu_err, seed, errors_converged``: a state point run with several seeds
 (independent realisations) keeps one row per seed, so that the fits see the realisation scatter
-(:mod:`.realisations`). Units: d_s = 1, k_e = 1, m_s = 1, so rates are in 1/tau_e and stresses in
+(:mod:`.table.realisations`). Units: d_s = 1, k_e = 1, m_s = 1, so rates are in 1/tau_e and stresses in
 k_e/d_s^2. ``p`` and ``sigma`` are the elastic pressure and shear stress of Eq. (9).
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from .errors import AnalysisError
+from ..errors import AnalysisError
 
 REQUIRED = ("phi", "rate", "p", "p_err", "sigma", "sigma_err")
 OPTIONAL = ("N", "strain", "mu", "mu_err", "seed")
@@ -33,7 +33,7 @@ def load_table(source: str | os.PathLike | pd.DataFrame) -> pd.DataFrame:
     If ``mu`` is absent it is computed as sigma/p with an error propagated as if p and sigma were
     uncorrelated (an over-estimate: they are positively correlated in a real run).
 
-    ``errors_converged`` (optional) is read as a boolean (True/False, 1/0); :mod:`.rows` leaves
+    ``errors_converged`` (optional) is read as a boolean (True/False, 1/0); :mod:`.table.row_rules` leaves
     the rows whose errors did not converge out of the fits by default. Two rows with the same
     (N, phi, rate, seed) are refused: one run, two results.
 
@@ -140,7 +140,7 @@ class ObservableData:
     """The rows of one observable that a fit may use, as float arrays of equal length.
 
     ``error`` is what the fit weights by: the run's own error ``noise`` and, where a realisation
-    term is measured (:mod:`.realisations`), the realisation scatter ``rel * |value|`` added in
+    term is measured (:mod:`.table.realisations`), the realisation scatter ``rel * |value|`` added in
     quadrature. ``cell`` is the index of the term's cell that gave ``rel`` (-1: none), through
     which the bootstrap draws that cell's scatter from its uncertainty."""
 
