@@ -21,18 +21,18 @@ import pandas as pd
 from . import paper
 from .console import Progress, finite_size_text, fit_text
 from .errors import AnalysisError
-from .exponents import exponents_from_beta_y
-from .fit import F2_PRIOR, fit_scaling
-from .hardcore import I_MAX, hardcore_analysis
-from .report import README_BEGIN, README_END, write_report
-from .report_markdown import render_markdown
-from .report_numbers import DEFAULT_BOOTSTRAP
-from .scan import DEFAULT_X_MAX, scan
-from .systematics import with_systematics
+from .laws.hardcore import I_MAX, hardcore_analysis
+from .report.markdown import render_markdown
+from .report.numbers import DEFAULT_BOOTSTRAP
+from .report.writer import README_BEGIN, README_END, write_report
+from .scaling.choices import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+from .scaling.exponents import exponents_from_beta_y
+from .scaling.fit import F2_PRIOR, fit_scaling
+from .scaling.scan import DEFAULT_X_MAX, scan
+from .scaling.systematics import with_systematics
 from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
 from .table.load import load_table
 from .table.row_rules import REALISATION_MODES, RowRules
-from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
 
 #: what --help says first: for a user, in plain text
 DESCRIPTION = (
@@ -130,7 +130,7 @@ def _main_scan(a) -> int:
         out.mkdir(parents=True, exist_ok=True)
         res.to_frame().to_csv(out / "scan.csv", index=False)
         (out / "verdict.json").write_text(json.dumps(res.verdict, indent=1, allow_nan=False))
-        from .figures import (  # matplotlib-heavy: only where plots are asked for
+        from .figures.rheology import (  # matplotlib-heavy: only where plots are asked for
             FigureSkipped,
             fig_scan,
         )
@@ -235,7 +235,7 @@ def _scaling_fits(table, a, lo, hi) -> tuple[dict, dict]:
 
 
 def _main_figures(a) -> int:
-    from .figures import make_all  # matplotlib-heavy: imported here to keep start-up fast
+    from .figures.rheology import make_all  # matplotlib-heavy: imported here to keep start-up fast
 
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)

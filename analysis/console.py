@@ -68,8 +68,9 @@ def _rows_line(d: dict) -> str | None:
 def fit_text(d: dict) -> str:
     keys = ["phi_J", "q", "inv_znu", "omega_z", "c1", "c2", "beta", "y", "omega_nu", "a", "b"]
     rate_max = "all rates" if d["rate_max"] is None else f"{d['rate_max']:g}"
+    x_max = "none (no |x| cut)" if d["x_max"] is None else f"{d['x_max']:g}"
     lines = [
-        f"{d['observable']} / {d['model']}  rate_max = {rate_max}  x_max = {d['x_max']:g}  "
+        f"{d['observable']} / {d['model']}  rate_max = {rate_max}  x_max = {x_max}  "
         f"phi in [{_g(d['phi_min'], 5)}, {_g(d['phi_max'], 5)}]  errors: {d['errors']}"
     ]
     if d.get("bootstrap_skipped"):

@@ -21,8 +21,8 @@ from contextlib import redirect_stdout
 from pathlib import Path
 
 from bagnold_analysis.cli import main as cli_main
-from bagnold_analysis.scan import scan
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.scaling.scan import scan
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 ROOT = Path(__file__).resolve().parents[1]
 RATE_MAX = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6)

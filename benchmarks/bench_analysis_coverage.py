@@ -3,7 +3,7 @@ window, and the narrow window with omega/z from the broad one (``narrow<-broad``
 synthetic replicas with a known truth. Target: 0.60-0.76 for every parameter.
 
 With ``--campaign`` (issue 27): campaign-like tables with a realisation scatter and a finite-size
-correction (bagnold_analysis.coverage.campaign_coverage), fitted with both new terms, with one
+correction (bagnold_analysis.validation.coverage.campaign_coverage), fitted with both new terms, with one
 of them off, and with neither. Measured (100 tables x 30 bootstrap replicas, 2 shared cores):
 
   both                 phi_J 0.73  q 0.73  inv_znu 0.61  beta 0.63   (148 s)
@@ -21,7 +21,7 @@ Run: .venv/bin/python benchmarks/bench_analysis_coverage.py [--campaign] [N_REPL
 
 import sys
 
-from bagnold_analysis.coverage import (
+from bagnold_analysis.validation.coverage import (
     CAMPAIGN_CHECKED,
     CAMPAIGN_RULES,
     CHECKED,

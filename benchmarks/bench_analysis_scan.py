@@ -6,8 +6,8 @@ Run: .venv/bin/python benchmarks/bench_analysis_scan.py
 
 import time
 
-from bagnold_analysis.scan import scan
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.scaling.scan import scan
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 RATE_MAX = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6)
 X_MAX = (0.15, 0.2, 0.3, 0.4)

@@ -29,8 +29,8 @@ import math
 
 import numpy as np
 import pandas as pd
-from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.synthetic import TruthParameters, _true_values
+from bagnold_analysis.scaling.fit import fit_scaling
+from bagnold_analysis.validation.synthetic import TruthParameters, _true_values
 
 from bagnoldwf.campaign import propose as P
 from bagnoldwf.model import Params

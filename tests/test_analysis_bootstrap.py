@@ -4,9 +4,9 @@ fit always has errors, a degenerate correction gives wide finite errors, seeds r
 import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
-from bagnold_analysis.bootstrap import bootstrap_fit
-from bagnold_analysis.result import DERIVED, OMEGA_Z_OPEN, P_ACCEPT, RESOLVED_SIGMA
-from bagnold_analysis.synthetic import TruthParameters, synthetic_table
+from bagnold_analysis.scaling.bootstrap import bootstrap_fit
+from bagnold_analysis.scaling.result import DERIVED, OMEGA_Z_OPEN, P_ACCEPT, RESOLVED_SIGMA
+from bagnold_analysis.validation.synthetic import TruthParameters, synthetic_table
 
 CORE = ("phi_J", "q", "inv_znu", "omega_z")
 N_BOOT = 30  # enough for a 68 % interval good to ~15 % in width, cheap in the default suite

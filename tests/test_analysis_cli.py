@@ -4,7 +4,7 @@ import json
 
 import pytest
 from bagnold_analysis.cli import main
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 KEYS = "phi_J phi_J_err q q_err inv_znu inv_znu_err beta beta_err y y_err chi2_dof n_points converged".split()
 
@@ -138,7 +138,7 @@ def test_fit_text_quotes_the_systematic_interval_and_the_rows(csv, capsys):
 
 
 def test_finite_size_command(tmp_path, capsys):
-    from bagnold_analysis.synthetic import FiniteSize, realistic_table
+    from bagnold_analysis.validation.synthetic import FiniteSize, realistic_table
 
     t = realistic_table(seed=2, realisations=None, check_N=4096, check_x=0.3,
                         finite_size=FiniteSize(amplitude=0.5, A=0.5))  # fmt: skip

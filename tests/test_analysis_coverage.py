@@ -3,7 +3,7 @@
 The full study (slow) fits 100 replicas per (correction strength, window) and requires every
 checked parameter to be covered in 60-76 % of them: that band is +-1.7 binomial sigma around 68 %
 for n = 100. Every case must be in it, the weak correction in the narrow window too (measured
-at 100 x 30: 0.68-0.75; see :mod:`bagnold_analysis.coverage` for what it took), and the fits
+at 100 x 30: 0.68-0.75; see :mod:`bagnold_analysis.validation.coverage` for what it took), and the fits
 whose correction the bootstrap does not resolve must say what that means (the warning).
 
 The default suite runs a small version (strong correction, broad window: the case that must be
@@ -15,7 +15,7 @@ the noise: coverage ~0), not by chance (P(k < 2 of 12) = 3e-4 per parameter, <= 
 """
 
 import pytest
-from bagnold_analysis.coverage import (
+from bagnold_analysis.validation.coverage import (
     CAMPAIGN_CHECKED,
     CAMPAIGN_RULES,
     CHECKED,

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from bagnold_analysis.exponents import (
+from bagnold_analysis.scaling.exponents import (
     derived_exponents,
     derived_with_gradients,
     exponents_from_beta_y,

@@ -4,10 +4,10 @@ minima where f2 collapses onto a few points, and it leaves chi^2 and its p-value
 import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
-from bagnold_analysis.coverage import WEAK
 from bagnold_analysis.errors import AnalysisError
-from bagnold_analysis.models import corrections_form, scaling_variable
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.scaling.models import corrections_form, scaling_variable
+from bagnold_analysis.validation.coverage import WEAK
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 
 @pytest.fixture(scope="module")

@@ -4,10 +4,10 @@ unconverged errors left out by default."""
 
 import numpy as np
 import pytest
-from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.synthetic import LEADING_TRUTH, FiniteSize, realistic_table
+from bagnold_analysis.scaling.fit import fit_scaling
 from bagnold_analysis.table import finite_size as fs
 from bagnold_analysis.table.row_rules import RowRules
+from bagnold_analysis.validation.synthetic import LEADING_TRUTH, FiniteSize, realistic_table
 
 from bagnoldwf.model import box_side
 

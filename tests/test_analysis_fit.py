@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 from bagnold_analysis import AnalysisError, fit_scaling
-from bagnold_analysis.fit import select, window_mask
-from bagnold_analysis.synthetic import TruthParameters, synthetic_table
+from bagnold_analysis.scaling.fit import select, window_mask
 from bagnold_analysis.table.load import observable_data
+from bagnold_analysis.validation.synthetic import TruthParameters, synthetic_table
 
 TRUTH = TruthParameters()
 CRITICAL = {"phi_J": TRUTH.phi_J, "q": TRUTH.q, "inv_znu": TRUTH.inv_znu, "omega_z": TRUTH.omega_z}
@@ -165,7 +165,7 @@ def test_a_corrections_start_whose_linear_refit_fails_is_a_failed_fit_not_a_cras
     """The N = 4096 report crashed on one window of its corrections scan: the linear refit of
     f1 that starts the corrections form raised LinAlgError (SVD did not converge). Such a
     window is now a fit that did not converge, saying why."""
-    from bagnold_analysis import fit as F
+    from bagnold_analysis.scaling import fit as F
 
     lead = fit_scaling(table, "p", "leading", rate_max=1e-4)
     assert lead.converged

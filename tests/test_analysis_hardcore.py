@@ -4,14 +4,14 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis import AnalysisError
-from bagnold_analysis.hardcore import (
+from bagnold_analysis.laws.hardcore import (
     fit_dilatancy,
     fit_friction_phi,
     fit_friction_rate,
     hardcore_analysis,
     hardcore_points,
 )
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 
 def _table(phi, rate, p, sigma, rel=0.01, seed=0):
@@ -151,7 +151,7 @@ def test_dilatancy_bias_is_stated_and_real(crossover):
     """Sec. V D: without corrections to scaling the hard-core dilatancy fit overestimates a and
     so underestimates beta = 2/a and phi_J. On a crossover table with a correction (truth known)
     the bias is many of its own errors, in the stated direction, and the output says so."""
-    from bagnold_analysis.synthetic import TruthParameters
+    from bagnold_analysis.validation.synthetic import TruthParameters
 
     truth = TruthParameters()
     dil = hardcore_analysis(crossover, phi_J_scaling=truth.phi_J)["dilatancy"]

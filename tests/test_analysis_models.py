@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from bagnold_analysis.models import (
+from bagnold_analysis.scaling.models import (
     CorrectionsModel,
     LeadingModel,
     LogModel,
@@ -69,7 +69,7 @@ def test_log_model_recovers_log_corrected_data(seed):
     """App. B: data made with the logarithmic form Eq. (47) (c1, c2 known) are fitted back within
     3 quoted errors, with all exponents free and with q, 1/z nu fixed as in Figs. 20, 21."""
     from bagnold_analysis import fit_scaling
-    from bagnold_analysis.synthetic import TruthParameters, synthetic_table
+    from bagnold_analysis.validation.synthetic import TruthParameters, synthetic_table
 
     truth = TruthParameters()
     t = synthetic_table(kind="log", seed=seed)

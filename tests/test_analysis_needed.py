@@ -11,10 +11,10 @@ correction in the same window stays needed.
 import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
-from bagnold_analysis.bootstrap import UNNEEDED_WARNING, UNRESOLVED_WARNING, bootstrap_fit
-from bagnold_analysis.coverage import STRONG, WEAK, WINDOWS
-from bagnold_analysis.result import NEEDED_GAIN, RESOLVED_SIGMA
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.scaling.bootstrap import UNNEEDED_WARNING, UNRESOLVED_WARNING, bootstrap_fit
+from bagnold_analysis.scaling.result import NEEDED_GAIN, RESOLVED_SIGMA
+from bagnold_analysis.validation.coverage import STRONG, WEAK, WINDOWS
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 RATE_MAX, X_MAX = WINDOWS["narrow"]
 

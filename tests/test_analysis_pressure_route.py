@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis.errors import AnalysisError
-from bagnold_analysis.pressure_route import pressure_points, pressure_route
+from bagnold_analysis.laws.pressure_route import pressure_points, pressure_route
 
 TRUE = {"phi_J": 0.8433, "a": 0.40, "C_phi": 0.5, "mu_J": 0.10, "b": 0.39, "C_mu": 1.2}
 

@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
-from bagnold_analysis.bootstrap import bootstrap_fit
-from bagnold_analysis.coverage import WEAK
-from bagnold_analysis.profile import LEVEL, omega_profile, penalised_chi2
-from bagnold_analysis.result import OMEGA_Z_OPEN
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.scaling.bootstrap import bootstrap_fit
+from bagnold_analysis.scaling.profile import LEVEL, omega_profile, penalised_chi2
+from bagnold_analysis.scaling.result import OMEGA_Z_OPEN
+from bagnold_analysis.validation.coverage import WEAK
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 N_BOOT = 20
 

@@ -6,12 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis.errors import AnalysisError
-from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.synthetic import Realisations, realistic_table
+from bagnold_analysis.scaling.fit import fit_scaling
 from bagnold_analysis.table.finite_size import SizeRule
 from bagnold_analysis.table.load import load_table
 from bagnold_analysis.table.realisations import measure
 from bagnold_analysis.table.row_rules import RowRules
+from bagnold_analysis.validation.synthetic import Realisations, realistic_table
 from scipy.stats import binom
 
 NO_SIZE = RowRules(size=SizeRule(c=0.0))  # these tests are about the realisation term alone

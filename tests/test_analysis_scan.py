@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-from bagnold_analysis.scan import default_rate_max_grid, drift_verdict, scan, summarize
-from bagnold_analysis.synthetic import synthetic_table
+from bagnold_analysis.scaling.scan import default_rate_max_grid, drift_verdict, scan, summarize
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 
 @pytest.fixture(scope="module")

@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
-from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.result import modes
-from bagnold_analysis.synthetic import synthetic_table
-from bagnold_analysis.systematics import X_MAX_CHOICES, choices, with_systematics
+from bagnold_analysis.scaling.fit import fit_scaling
+from bagnold_analysis.scaling.result import modes
+from bagnold_analysis.scaling.systematics import X_MAX_CHOICES, choices, with_systematics
 from bagnold_analysis.table.finite_size import SizeRule
 from bagnold_analysis.table.row_rules import RowRules
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 ROWS = RowRules(size=SizeRule(c=0.0))
 
@@ -69,8 +69,8 @@ def test_modes_of_two_groups_are_two():
 def test_a_central_value_outside_its_interval_is_reported_multimodal(fitted):
     from dataclasses import replace
 
-    from bagnold_analysis.bootstrap import Bootstrap
-    from bagnold_analysis.result import DERIVED
+    from bagnold_analysis.scaling.bootstrap import Bootstrap
+    from bagnold_analysis.scaling.result import DERIVED
 
     _, f = fitted
     rng = np.random.default_rng(1)

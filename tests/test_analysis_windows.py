@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 from bagnold_analysis import fit_scaling
 from bagnold_analysis.paper import PHI_WINDOW
-from bagnold_analysis.synthetic import synthetic_table
-from bagnold_analysis.windows import (
+from bagnold_analysis.scaling.choices import (
     MIN_POINTS_PER_PARAM,
     MIN_RATES,
     PHI_ABOVE,
@@ -14,6 +13,7 @@ from bagnold_analysis.windows import (
     default_phi_window,
     parse_phi_window,
 )
+from bagnold_analysis.validation.synthetic import synthetic_table
 
 
 @pytest.fixture(scope="module")

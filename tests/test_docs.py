@@ -102,3 +102,29 @@ def test_the_docs_give_the_readmes_two_commands():
     for page in ("index.md", "getting-started.md"):
         text = (DOCS / page).read_text()
         assert first in text and second in text, page
+
+
+def _analysis_map() -> set[str]:
+    """The modules that docs/developers.md's table of the analysis package names, as paths under
+    analysis/ (a row with an empty first cell is in the folder of the row above)."""
+    text = (DOCS / "developers.md").read_text()
+    table = text[text.index("The analysis package (`analysis/`") :].split("\n\n")[1]
+    named, floor = set(), ""
+    for line in table.splitlines()[2:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        floor = cells[0] or floor
+        folder = re.match(r"`(\w+)/`", floor)
+        for module in re.findall(r"`(\w+\.py)`", cells[1]):
+            named.add(f"{folder.group(1)}/{module}" if folder else module)
+    return named
+
+
+def test_the_module_map_names_every_module_of_the_analysis():
+    tree = {
+        p.relative_to(ROOT / "analysis").as_posix()
+        for p in (ROOT / "analysis").rglob("*.py")
+        if p.name != "__init__.py" or p.parent == ROOT / "analysis"
+    }
+    named = _analysis_map()
+    assert tree - named == set(), f"add them to docs/developers.md: {sorted(tree - named)}"
+    assert named - tree == set(), f"not in the tree: {sorted(named - tree)}"

@@ -7,7 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis import fit_scaling
-from bagnold_analysis.figures import (
+from bagnold_analysis.figures.common import SHIPPED_FIGURES, rate_label
+from bagnold_analysis.figures.rheology import (
     FigureSkipped,
     _bagnold_title,
     fig_law,
@@ -15,9 +16,8 @@ from bagnold_analysis.figures import (
     make_all,
     not_drawn_text,
 )
-from bagnold_analysis.figures_common import SHIPPED_FIGURES, rate_label
-from bagnold_analysis.hardcore import LawFit
-from bagnold_analysis.scan import ScanResult
+from bagnold_analysis.laws.hardcore import LawFit
+from bagnold_analysis.scaling.scan import ScanResult
 
 
 def _quick_table() -> pd.DataFrame:
@@ -74,7 +74,7 @@ def test_fig3_says_where_the_rates_coincide():
 
 
 def test_fig8_names_as_many_phi_as_it_draws(tmp_path, monkeypatch):
-    from bagnold_analysis import figures
+    from bagnold_analysis.figures import rheology as figures
 
     said = []
     monkeypatch.setattr(figures, "caption", lambda fig, text: said.append(text))

@@ -164,7 +164,7 @@ def test_refuses_a_rate_not_below_the_store():
 
 
 def test_fit_from_table_recovers_a_synthetic_truth():
-    from bagnold_analysis.synthetic import Sampling, TruthParameters, synthetic_table
+    from bagnold_analysis.validation.synthetic import Sampling, TruthParameters, synthetic_table
 
     truth = TruthParameters()
     t = synthetic_table(truth, Sampling(), seed=3)
@@ -358,7 +358,7 @@ def test_the_window_holds_the_systematic_interval_of_phi_J():
 def _grid(rates, N=256, seed=1):
     """A coarse first grid, 7 phi (0.830 to 0.855 and phi_J) x len(rates), from the
     leading-form truth (no correction to scaling)."""
-    from bagnold_analysis.synthetic import LEADING_TRUTH, Sampling, realistic_table
+    from bagnold_analysis.validation.synthetic import LEADING_TRUTH, Sampling, realistic_table
 
     s = Sampling(rates=rates, phi_min=0.83, phi_max=0.855, coarse_step=0.005, fine_step=0.005,
                  fine_halfwidth=0.0, rel_err_fast=0.01, rel_err_slow=0.02)  # fmt: skip

@@ -18,7 +18,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from bagnold_analysis import AnalysisError, agreement, report, report_markdown, report_numbers
+from bagnold_analysis import AnalysisError, agreement
+from bagnold_analysis.report import markdown as report_markdown
+from bagnold_analysis.report import numbers as report_numbers
+from bagnold_analysis.report import writer as report
 from bagnold_analysis.table.load import load_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -145,8 +148,8 @@ def test_central_values_are_what_the_analysis_prints(numbers, variant):
 def test_systematic_intervals_are_what_the_analysis_prints(numbers, variant):
     """The systematic interval of every acceptable leading window (covariance fits of the
     analysis choices: deterministic) is what with_systematics gives from the table."""
-    from bagnold_analysis.fit import fit_scaling
-    from bagnold_analysis.systematics import with_systematics
+    from bagnold_analysis.scaling.fit import fit_scaling
+    from bagnold_analysis.scaling.systematics import with_systematics
 
     table = shipped_table(TABLE, variant)
     lo, hi = numbers["phi_window"]
@@ -348,7 +351,7 @@ def test_4096_central_values_are_what_the_analysis_prints(numbers_4096, variant)
 
 
 def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_4096, variant):
-    from bagnold_analysis import report_campaign as rc
+    from bagnold_analysis.report import campaign as rc
 
     c = numbers_4096["campaign"]
     main = shipped_table(N4096 / "table.csv", variant)

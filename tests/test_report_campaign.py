@@ -11,17 +11,23 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from bagnold_analysis import report_campaign as rc
-from bagnold_analysis import report_markdown, report_numbers
 from bagnold_analysis.cli import _parser
 from bagnold_analysis.errors import AnalysisError
-from bagnold_analysis.figures_campaign import fig_size_ratio, size_ratio_points
-from bagnold_analysis.figures_common import FigureSkipped
-from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.report_campaign_numbers import campaign_numbers
-from bagnold_analysis.synthetic import LEADING_TRUTH, FiniteSize, Sampling, realistic_table
+from bagnold_analysis.figures.campaign import fig_size_ratio, size_ratio_points
+from bagnold_analysis.figures.common import FigureSkipped
+from bagnold_analysis.report import campaign as rc
+from bagnold_analysis.report import markdown as report_markdown
+from bagnold_analysis.report import numbers as report_numbers
+from bagnold_analysis.report.campaign_numbers import campaign_numbers
+from bagnold_analysis.scaling.fit import fit_scaling
 from bagnold_analysis.table.finite_size import study
 from bagnold_analysis.table.realisations import measure
+from bagnold_analysis.validation.synthetic import (
+    LEADING_TRUTH,
+    FiniteSize,
+    Sampling,
+    realistic_table,
+)
 
 SMALL = Sampling(rates=(1e-3, 3e-4, 1e-4, 3e-5), phi_min=0.836, phi_max=0.848, coarse_step=0.002,
                  fine_step=0.001, fine_halfwidth=0.002, rel_err_fast=0.01, rel_err_slow=0.02)  # fmt: skip
@@ -61,7 +67,7 @@ def test_realisation_scatter_is_what_measure_prints_and_where_unmeasured():
     assert abs(cell["s"] - 0.10) < 3 * 0.5 * (cell["s_hi"] - cell["s_lo"])
     assert r["per_observable"]["p"]["unmeasured"] == [{"N": 4096.0, "rates": [3e-5]}]
     assert r["n_state_points_two_seeds"] == 12
-    from bagnold_analysis.report_campaign_markdown import _realisation_section
+    from bagnold_analysis.report.campaign_markdown import _realisation_section
 
     text = "\n".join(_realisation_section(r))
     assert f"{100 * cell['s']:.0f} % [{100 * cell['s_lo']:.0f}, {100 * cell['s_hi']:.0f}]" in text
@@ -110,7 +116,7 @@ def test_no_pairs_no_figure_and_said_why(sizes, tmp_path):
     res = rc.size_numbers(main[main.N == 4096], 0.35, "given", 4096.0)
     with pytest.raises(FigureSkipped, match="no state point"):
         fig_size_ratio(res, tmp_path / "x.png")
-    from bagnold_analysis.report_campaign_markdown import _pairs_table
+    from bagnold_analysis.report.campaign_markdown import _pairs_table
 
     assert _pairs_table(res) == ["No two sizes ran at equal (phi, rate)."]
 
@@ -121,7 +127,7 @@ def test_facts_file_flat_or_refused_by_name(tmp_path):
     f = rc.facts_numbers(good, "facts.json")
     assert f["given"] == {"campaign_cpu_hours": 12.5, "loop_runs": 31}
     assert f["unknown"] == {"extra": "x"}
-    from bagnold_analysis.report_campaign_markdown import _facts_section
+    from bagnold_analysis.report.campaign_markdown import _facts_section
 
     text = "\n".join(_facts_section(f))
     assert "| CPU of the campaign, all runs (`campaign_cpu_hours`) | 12.5 CPU-hours |" in text
@@ -193,7 +199,7 @@ def test_every_fact_key_is_documented():
 def test_side_by_side_systematic_intervals_meet_when_they_overlap():
     """The N = 4096 report said p's phi_J bands "do not meet" for [0.84152, 0.84193] against
     [0.84071, 0.84207]: it intersected each band with its statistical interval first."""
-    from bagnold_analysis import report_campaign as rc
+    from bagnold_analysis.report import campaign as rc
 
     def record(value, stat, syst, other_syst=(0.0, 1.0)):
         cell = {"value": value, "err": 0.0005, "lo": stat[0], "hi": stat[1],

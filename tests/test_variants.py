@@ -287,7 +287,7 @@ def test_a_constant_pressure_campaign_from_plan_to_the_pressure_route(tmp_path):
     """A plan sets the effect like any Params field; the rate chain runs at constant pressure (each
     rate from the end state of the one before); the table has the measured mean phi with its
     error, which the analysis' constant-pressure route reads."""
-    from bagnold_analysis.pressure_route import pressure_points
+    from bagnold_analysis.laws.pressure_route import pressure_points
 
     from bagnoldwf.campaign import plan as P
     from bagnoldwf.campaign import sweep

@@ -12,7 +12,7 @@
    two or more seeds (or from another table, ``realisation_from``), added to each row's error,
    drawn in the bootstrap; the fit says where it is unmeasured.
 
-What each rule did is the fit's ``rows`` record (:meth:`.result.FitResult.to_dict`).
+What each rule did is the fit's ``rows`` record (:meth:`.scaling.result.FitResult.to_dict`).
 """
 
 from __future__ import annotations

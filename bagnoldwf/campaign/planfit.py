@@ -2,7 +2,7 @@
 
 A proposal places its points by phi_J and 1/(z nu), so a fit the data reject places them by
 accident. :func:`fit_from_table` therefore takes only an *acceptable* fit
-(``bagnold_analysis.result.FitResult.acceptable``: converged, chi2 p-value >= P_ACCEPT, the
+(``bagnold_analysis.scaling.result.FitResult.acceptable``: converged, chi2 p-value >= P_ACCEPT, the
 iterated selection settled, 1/z nu > 0), and :func:`check_window` refuses one whose phi_J error
 exceeds the width 2 x_max R^(1/z nu) of the window it would place at the new rate R: such a
 window would be a guess (the store of issue 27: phi_J = 0.8629 +- 0.028 at 3.16e-7 placed 109
@@ -63,7 +63,7 @@ class FitUsed:
     inv_z: float | None = None
     fallback: str = ""
     rate_min: float | None = None  #: the smallest rate among the fit's points
-    #: phi_J's systematic interval (bagnold_analysis.systematics: the spread over x_max, the phi
+    #: phi_J's systematic interval (bagnold_analysis.scaling.systematics: the spread over x_max, the phi
     #: window and the order of f1); None where it was not measured (a fallback, given values)
     phi_J_sys: tuple[float, float] | None = None
 
@@ -127,7 +127,7 @@ def _systematic_phi_J(f, table, fallback: str) -> tuple[float, float] | None:
     statistical error alone could miss the phi_J that another analysis choice finds."""
     if fallback:
         return None
-    from bagnold_analysis.systematics import with_systematics  # on use: scipy
+    from bagnold_analysis.scaling.systematics import with_systematics  # on use: scipy
 
     band = (with_systematics(f, table).systematics or {}).get("params", {}).get("phi_J")
     return (band["lo"], band["hi"]) if band else None
@@ -141,7 +141,7 @@ def _with_prior_spread(f, table, kw: dict):
     truth 0.842)."""
     from dataclasses import replace
 
-    from bagnold_analysis.fit import fit_scaling  # on use: scipy (see fit_from_table)
+    from bagnold_analysis.scaling.fit import fit_scaling  # on use: scipy (see fit_from_table)
 
     var = f.error("phi_J") ** 2
     for name, (value, err) in PRIOR.items():
@@ -159,7 +159,10 @@ def _with_prior_spread(f, table, kw: dict):
 
 
 def _why_not(f) -> str:
-    from bagnold_analysis.result import MIN_RATES, P_ACCEPT  # on use: scipy (fit_from_table)
+    from bagnold_analysis.scaling.result import (  # on use: scipy (fit_from_table)
+        MIN_RATES,
+        P_ACCEPT,
+    )
 
     if not f.converged:
         return f.message
@@ -209,7 +212,7 @@ def fit_from_table(
 ) -> FitUsed:
     """The first acceptable fit of the module doc (with ``rate``: whose phi_J error also fits
     the window it would place there), or a ProposalError naming every fit tried and why."""
-    from bagnold_analysis.fit import fit_scaling  # on use: scipy, not at the CLI's start-up
+    from bagnold_analysis.scaling.fit import fit_scaling  # on use: scipy, not at the CLI's start-up
 
     tried = []
     for label, fallback, kw in _candidates(table, x_max, observable):

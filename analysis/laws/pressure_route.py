@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from . import lsq
-from .errors import AnalysisError
+from .. import lsq
+from ..errors import AnalysisError
+from ..table.load import load_table
 from .hardcore import I_MAX, LawFit
-from .table.load import load_table
 
 _EXPONENTS = np.linspace(0.05, 2.5, 50)  #: the grid that seeds LM for a and b
 _RULE = "constant-pressure rows with I <= I_max; phi and mu fitted against I = rate/sqrt(p)"

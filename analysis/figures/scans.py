@@ -4,7 +4,7 @@ parameter against rate_max, one curve per x_max, p left and sigma right.
 What a reader needs without the text: acceptable fits are coloured, with their covariance errors;
 rejected fits (chi2 p-value, an unsettled |x| selection, 1/z nu <= 0) are grey and do not set the
 axes; fits that did not converge are omitted and counted in each column's title; where the report
-quotes bootstrap intervals (x_max = 0.4, :mod:`.report_numbers`) they are drawn beside, in black;
+quotes bootstrap intervals (x_max = 0.4, :mod:`.report.numbers`) they are drawn beside, in black;
 Table I's value is a red band on every panel that has one, the paper's leading-fit beta a red star
 at its rate_max; and a corrections scan none of whose windows determines omega/z says so on the
 figure."""
@@ -19,17 +19,9 @@ import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from . import paper  # noqa: E402
-from .figures_common import (  # noqa: E402
-    GREY,
-    FigureSkipped,
-    band,
-    note,
-    plain_log_ticks,
-    rate_axis,
-    save,
-)
-from .scan import ScanResult  # noqa: E402
+from .. import paper  # noqa: E402
+from ..scaling.scan import ScanResult  # noqa: E402
+from .common import GREY, FigureSkipped, band, note, plain_log_ticks, rate_axis, save  # noqa: E402
 
 PANELS = {
     "params": (("chi2_dof", r"$\chi^2_{dof}$"), ("phi_J", r"$\phi_J$"), ("q", "q"),

@@ -1,23 +1,23 @@
-"""The campaign part of ``bagnold-analysis report`` (issue 31) as numbers: :mod:`.report_campaign`
+"""The campaign part of ``bagnold-analysis report`` (issue 31) as numbers: :mod:`.report.campaign`
 over the main table, the ``--compare`` tables and ``--fss``, added to the report's numbers by
-:func:`.report.write_report` (``nums["campaign"]``)."""
+:func:`.report.writer.write_report` (``nums["campaign"]``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from . import report_campaign as rc
-from .report_numbers import DEFAULT_BOOTSTRAP, scaling_numbers, table_sha256
-from .table.load import load_table
+from ..table.load import load_table
+from . import campaign as rc
+from .numbers import DEFAULT_BOOTSTRAP, scaling_numbers, table_sha256
 
 
 def campaign_numbers(table, table_arg, nums, *, compare=(), fss=None, facts=None,
                      bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None, out=None,
                      systematics=True) -> dict:  # fmt: skip
-    """The campaign part of the report (:mod:`.report_campaign`): the realisation scatter and
+    """The campaign part of the report (:mod:`.report.campaign`): the realisation scatter and
     the finite size over the union of ``table``, the ``compare`` tables and ``fss``; the leading
     fits of each ``compare`` table side by side (same windows' rule, bootstrap and seed); the
-    ``facts`` file; with ``out``, :data:`.report_campaign.SIZE_FIGURE`."""
+    ``facts`` file; with ``out``, :data:`.report.campaign.SIZE_FIGURE`."""
     table = load_table(table)
     others = [str(c) for c in compare] + ([str(fss)] if fss is not None else [])
     loaded = {t: load_table(t) for t in others}  # each file read once
@@ -39,8 +39,8 @@ def campaign_numbers(table, table_arg, nums, *, compare=(), fss=None, facts=None
             "side_by_side": rc.side_by_side(nums, sc),
         })  # fmt: skip
     if out is not None:
-        from .figures_campaign import fig_size_ratio  # matplotlib-heavy (see draw_figures)
-        from .figures_common import FigureSkipped  # matplotlib too
+        from ..figures.campaign import fig_size_ratio  # matplotlib-heavy (see draw_figures)
+        from ..figures.common import FigureSkipped  # matplotlib too
 
         try:
             c["figure"] = fig_size_ratio(c["finite_size"], Path(out) / rc.SIZE_FIGURE).name

@@ -1,4 +1,4 @@
-"""What every figure of :mod:`.figures` and :mod:`.figures_scan` shares: the Agg backend, how a
+"""What every figure of :mod:`.figures.rheology` and :mod:`.figures.scans` shares: the Agg backend, how a
 rate is written, which fit a figure's phi_J comes from, the paper's values as bands, and the one
 exception of a figure that has nothing to show (:class:`FigureSkipped`)."""
 
@@ -14,8 +14,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FixedLocator, FuncFormatter, LogLocator, NullLocator  # noqa: E402
 
-from .errors import AnalysisError  # noqa: E402
-from .fit import FitResult  # noqa: E402
+from ..errors import AnalysisError  # noqa: E402
+from ..scaling.result import FitResult  # noqa: E402
 
 #: where the shipped headline campaign's figures are, from the repository root (named when a
 #: table's own figures cannot all be drawn): the README's Results campaign since issue 31

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import AnalysisError
+from ..errors import AnalysisError
 
 _EXP_CLIP = 700.0  # exp(700) ~ 1e304: far outside any physical stress, still finite in float64
 

@@ -7,9 +7,9 @@ its confidence distribution, then one realisation offset per row, s* |O| N(0, 1)
 noise of the run's own error (the fit itself weights by both in quadrature, :mod:`.table.row_rules`). The
 replica is refitted with the same model,
 window and iterated selection, starting from the best fit (warm start) and from each rival
-minimum its start search found (:attr:`.result.FitResult.rivals`: another omega/z of nearly equal
+minimum its start search found (:attr:`.scaling.result.FitResult.rivals`: another omega/z of nearly equal
 chi2_dof, where the correction is weak), keeping the best of these as the fit itself does
-(:func:`.selection.trial_rank`): the replica reruns the estimator's choice between the minima,
+(:func:`.scaling.selection.trial_rank`): the replica reruns the estimator's choice between the minima,
 which a warm start alone would not. The 68 % interval of a
 parameter or derived exponent is the central 68 % of its replica values, [X_lo, X_hi] = the
 15.9 and 84.1 percentiles; ``X_err`` is its half width. Replicas are independent given the seed
@@ -21,7 +21,7 @@ Why a bootstrap rather than a profile likelihood: the selection |x| <= x_max mov
 replicas carry that selection jitter and the non-linearity of omega nu = (omega/z)/(1/z nu) into
 the intervals, at the cost of N fits. Where omega/z is not resolved the replicas stay in the best
 fit's part of a flat valley; :func:`bootstrap_fit` then also walks the omega/z profile on the best
-fit's selection (:mod:`.profile`), and the intervals join it (:meth:`.result.FitResult.interval`).
+fit's selection (:mod:`.scaling.profile`), and the intervals join it (:meth:`.scaling.result.FitResult.interval`).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import AnalysisError
+from ..errors import AnalysisError
 from .profile import omega_profile
 from .result import DERIVED, FitResult, unneeded_message, unresolved_message, with_derived
 from .selection import fit_with_selection, trial_rank, window_mask
@@ -180,7 +180,7 @@ def bootstrap_fit(
     ``fixed_samples`` (name -> array) gives a fixed parameter a distribution instead of a value:
     replica i holds it at the i-th value (cycled), so its uncertainty enters every interval.
     ``profile`` (a corrections fit with omega/z free): join each interval with the range along
-    the omega/z profile (:mod:`.profile`), which reaches where the replicas do not.
+    the omega/z profile (:mod:`.scaling.profile`), which reaches where the replicas do not.
     ``progress(done, total)``: called as the replicas finish (in chunks)."""
     if n < 2:
         raise AnalysisError(f"bootstrap needs at least 2 replicas, got {n}")

@@ -2,15 +2,15 @@
 
 One call (:func:`write_report`) reads a state-point table and writes, into ``out``:
 
-* ``numbers.json``: every number of the report (:func:`.report_numbers.compute_numbers`), each
+* ``numbers.json``: every number of the report (:func:`.report.numbers.compute_numbers`), each
   with the command that reproduces it;
-* ``numbers.md``: the same numbers as a markdown block (:func:`.report_markdown.render_markdown`),
+* ``numbers.md``: the same numbers as a markdown block (:func:`.report.markdown.render_markdown`),
   which also replaces the text between :data:`BEGIN` and :data:`END` in ``REPORT.md`` if that
   file exists, and, with ``readme``, the README's Results table between :data:`README_BEGIN` and
-  :data:`README_END` (:func:`.report_markdown.render_summary`);
-* the figures of :func:`.figures.make_all` and a list of the paper's figures not drawn, and why;
+  :data:`README_END` (:func:`.report.markdown.render_summary`);
+* the figures of :func:`.figures.rheology.make_all` and a list of the paper's figures not drawn, and why;
 * with ``compare`` (other campaigns' tables) or ``facts`` (a JSON file of the campaign's facts),
-  the campaign part (:mod:`.report_campaign`) and its figure.
+  the campaign part (:mod:`.report.campaign`) and its figure.
 
 Every text file is written whole or not at all (:func:`write_text_atomic`). The command line
 (its options) is :mod:`.cli`'s.
@@ -24,13 +24,10 @@ import secrets
 import stat
 from pathlib import Path
 
-from .errors import AnalysisError
-from .report_campaign_numbers import campaign_numbers
-from .report_markdown import render_markdown, render_summary
-from .report_numbers import (
-    DEFAULT_BOOTSTRAP,
-    compute_numbers,
-)
+from ..errors import AnalysisError
+from .campaign_numbers import campaign_numbers
+from .markdown import render_markdown, render_summary
+from .numbers import DEFAULT_BOOTSTRAP, compute_numbers
 
 BEGIN = "<!-- numbers:begin -->"
 END = "<!-- numbers:end -->"

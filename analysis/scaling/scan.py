@@ -24,12 +24,12 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from ..errors import AnalysisError
+from ..table.load import load_table
+from ..table.row_rules import RowRules
 from .bootstrap import bootstrap_fit
-from .errors import AnalysisError
 from .fit import F2_PRIOR, FitResult, fit_scaling
 from .result import realisation_status
-from .table.load import load_table
-from .table.row_rules import RowRules
 
 DEFAULT_X_MAX = (0.15, 0.2, 0.3, 0.4)
 DRIFT_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y", "omega_z", "omega_nu")
@@ -262,7 +262,7 @@ def scan(
     ``order``/``order2`` apply to the model they name only when a single model is scanned.
     ``bootstrap`` > 0 gives every fit bootstrap errors (seed ``seed`` + the fit's index), so the
     drift and agreement verdicts rest on them (and say which errors they used, with the
-    realisation term's status). ``f2_prior``, ``rows``: as for :func:`.fit.fit_scaling`.
+    realisation term's status). ``f2_prior``, ``rows``: as for :func:`.scaling.fit.fit_scaling`.
     ``progress(done, total, label)``: after each window's fits and each fit's bootstrap.
     """
     table = load_table(table)

@@ -1,4 +1,4 @@
-"""The markdown of ``bagnold-analysis report``, from its ``numbers.json`` (:mod:`.report_numbers`).
+"""The markdown of ``bagnold-analysis report``, from its ``numbers.json`` (:mod:`.report.numbers`).
 
 :func:`render_markdown` gives REPORT.md's generated block (also written as ``numbers.md``),
 :func:`render_summary` the README's Results table, each beside the paper's values
@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from . import paper
-from .hardcore import I_MAX
-from .report_campaign_markdown import render_campaign
-from .report_cells import (
+from .. import paper
+from ..laws.hardcore import I_MAX
+from .campaign_markdown import render_campaign
+from .cells import (
     LABELS,
     fit_table,
     floor_sentence,
@@ -26,7 +26,7 @@ from .report_cells import (
     realisation_text,
     sci,
 )
-from .report_numbers import CORR_PARAMS, LEAD_PARAMS, PAPER_MATCH_FACTOR, rate_arg
+from .numbers import CORR_PARAMS, LEAD_PARAMS, PAPER_MATCH_FACTOR, rate_arg
 
 # ----------------------------------------------------------------------------- cells
 
@@ -95,8 +95,8 @@ def _mu_phi_reason(h: dict) -> str:
 
 
 def render_markdown(n: dict) -> str:
-    """The generated block of REPORT.md (between :data:`.report.BEGIN` and
-    :data:`.report.END`) from ``numbers.json``."""
+    """The generated block of REPORT.md (between :data:`.report.writer.BEGIN` and
+    :data:`.report.writer.END`) from ``numbers.json``."""
     L = _header(n) + _leading_section(n)
     if "corrections" in n:
         L += _corrections_section(n)

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from . import paper
-from .models import corrections_form, log_form, scaling_variable
-from .table.finite_size import AREA_PER_DISK
+from .. import paper
+from ..scaling.models import corrections_form, log_form, scaling_variable
+from ..table.finite_size import AREA_PER_DISK
 
 RATES = (1e-4, 5e-5, 2e-5, 1e-5, 5e-6, 2e-6, 1e-6, 5e-7, 2e-7, 1e-7, 5e-8, 2e-8)
 

@@ -1,4 +1,4 @@
-"""The cells of the report's tables (:mod:`.report_markdown`, :mod:`.report_campaign_markdown`):
+"""The cells of the report's tables (:mod:`.report.markdown`, :mod:`.report.campaign_markdown`):
 a parameter with its statistical, without-realisation and systematic intervals or its modes
 (:func:`fmt_bands`), a fit's status, the rows it left out, the realisation term, a fit table."""
 
@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import paper
-from .report_numbers import rate_arg
-from .table.row_rules import describe_excluded, describe_rates
+from .. import paper
+from ..table.row_rules import describe_excluded, describe_rates
+from .numbers import rate_arg
 
 LABELS = {"phi_J": "phi_J", "q": "q", "inv_znu": "1/znu", "beta": "beta", "y": "y",
           "omega_z": "omega/z", "omega_nu": "omega nu"}  # fmt: skip

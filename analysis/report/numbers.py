@@ -4,16 +4,16 @@
 
 * the leading fit, Eq. (11)/(35), of p and sigma for each rate_max of the table
   (``rate_max_grid``) at |x| <= 0.4 with parametric-bootstrap 68 % intervals and the drift verdict
-  of :func:`.scan.drift_verdict` on those intervals; the corrections fit, Eq. (18)/(36), in the
+  of :func:`.scaling.scan.drift_verdict` on those intervals; the corrections fit, Eq. (18)/(36), in the
   same windows against Table I; the Bagnold plateau below phi_J and the range of inertial number
   I reached; the hard-core laws of Sec. V D exactly as ``bagnold-analysis hardcore`` gives them;
   the window scan's summary (Figs. 4, 6, 7, 9-12, covariance errors); the sha256 of the table;
   and, with each number, the command that reproduces it;
-* with a folder ``out``, the figures of :func:`.figures.make_all` drawn there, and a list of the
+* with a folder ``out``, the figures of :func:`.figures.rheology.make_all` drawn there, and a list of the
   paper's figures not drawn, and why; with ``fss``, the finite-size check (Fig. 17).
 
 Deterministic: every fit is seeded (bootstrap replica i of a fit is the same for any number of
-worker processes, :mod:`.bootstrap`), so the same table, ``--bootstrap`` and ``--seed`` give the
+worker processes, :mod:`.scaling.bootstrap`), so the same table, ``--bootstrap`` and ``--seed`` give the
 same numbers. The paper's values they are compared with are :mod:`.paper`'s.
 """
 
@@ -25,15 +25,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import agreement, paper
-from .errors import AnalysisError
-from .fit import fit_scaling
-from .hardcore import I_MAX, hardcore_analysis, hardcore_points
-from .result import MIN_RATES, P_ACCEPT, realisation_status
-from .scan import THRESHOLD_SIGMA, scan, verdicts
-from .systematics import with_systematics
-from .table.load import load_table, seed_means
-from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+from .. import agreement, paper
+from ..errors import AnalysisError
+from ..laws.hardcore import I_MAX, hardcore_analysis, hardcore_points
+from ..scaling.choices import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+from ..scaling.fit import fit_scaling
+from ..scaling.result import MIN_RATES, P_ACCEPT, realisation_status
+from ..scaling.scan import THRESHOLD_SIGMA, scan, verdicts
+from ..scaling.systematics import with_systematics
+from ..table.load import load_table, seed_means
 
 X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
 DEFAULT_BOOTSTRAP = 100
@@ -133,7 +133,7 @@ def _fit_record(f, names, command) -> dict:
 def _param_record(f, n, multimodal) -> dict:
     """One parameter: value, statistical interval and error; the interval without the
     realisation term (where that term is active), the systematic interval (the spread over the
-    analysis choices, :mod:`.systematics`) and, where the value lies outside its own interval,
+    analysis choices, :mod:`.scaling.systematics`) and, where the value lies outside its own interval,
     the modes of its replicas."""
     if not f.converged:
         return {"value": None, "lo": None, "hi": None, "err": None, "without": None,
@@ -266,7 +266,7 @@ def _verdict(fits) -> dict:
     """The one drift verdict (and p/sigma agreement) of a scan over rate_max, over the
     *acceptable* windows only (the parameters of a fit the data reject, by chi2 or an unsettled
     selection, say nothing about self-consistency), with the errors it rests on named
-    (:func:`.scan.verdicts`: the fits' statistical intervals, and the realisation term's status;
+    (:func:`.scaling.scan.verdicts`: the fits' statistical intervals, and the realisation term's status;
     the systematic intervals do not enter it)."""
     ok = [f for f in fits if f.acceptable]
     v = verdicts(ok, THRESHOLD_SIGMA)
@@ -286,7 +286,7 @@ def _verdict(fits) -> dict:
 
 
 def bagnold_numbers(table, phi_J) -> dict:
-    """The Bagnold plateau below phi_J (hard-core rule of :mod:`.hardcore`) and the I reached."""
+    """The Bagnold plateau below phi_J (hard-core rule of :mod:`.laws.hardcore`) and the I reached."""
     df = load_table(table)
     df = df[np.isfinite(df["p"]) & (df["p"] > 0)]
     I_all = df["rate"] / np.sqrt(df["p"])
@@ -349,7 +349,7 @@ def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=(), corr_fits=()):
     with enough points, as ``bagnold-analysis figures``), its phi_J marked on every figure, and
     the bootstrap intervals of ``lead_fits`` and ``corr_fits`` on the scan figures. Returns the
     file names drawn and the paper's figures not drawn, with why."""
-    from .figures import make_all  # matplotlib-heavy: only where figures are drawn
+    from ..figures.rheology import make_all  # matplotlib-heavy: only where figures are drawn
 
     leading, corr, selection = {}, {}, []
     for obs in ("p", "sigma"):
@@ -419,7 +419,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
         names, not_drawn = draw_figures(table, out, lead_kw, hc_res,
                                         scan_res if with_scan else None, lead_fits, corr_fits)  # fmt: skip
         if fss is not None and nums["fss"]["rows"]:
-            from .figures import fig_finite_size  # matplotlib-heavy (see draw_figures)
+            from ..figures.rheology import fig_finite_size  # matplotlib-heavy (see draw_figures)
 
             names.append(fig_finite_size(table, load_table(fss), Path(out) / FSS_FIGURE).name)
             not_drawn.pop("Fig. 17", None)
@@ -432,7 +432,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
 
 
 def scan_numbers(scan_res, table_arg) -> dict:
-    """What the window scan of the figures (every x_max of :data:`.scan.DEFAULT_X_MAX`,
+    """What the window scan of the figures (every x_max of :data:`.scaling.scan.DEFAULT_X_MAX`,
     covariance errors) is: its fits are drawn, but it gives no second drift verdict; the one
     verdict of each form is the rate_max scan's, on bootstrap errors over acceptable windows
     (:func:`_verdict`). Its counts are kept so that the report can say what it holds."""

@@ -10,7 +10,7 @@ choice is varied alone from the fit's own ("one at a time": 7 fits with the fit 
 parameters and row rules, with covariance errors.
 
 The systematic interval of a parameter is [min, max] of its value over the fit and the variants
-that are *acceptable* (:attr:`.result.FitResult.acceptable`: the data reject the others); the
+that are *acceptable* (:attr:`.scaling.result.FitResult.acceptable`: the data reject the others); the
 variants that are not are listed, with why. On the shipped N = 1024 table the phi window and the
 order moved phi_J over 0.8415-0.8431 and beta over 3.2-5.1 at rate_max 3e-5 (issue 27), many
 times the statistical interval: the spread is the part of the error a single fit cannot show.
@@ -23,10 +23,10 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..table.row_rules import RowRules
+from .choices import PHI_ABOVE, PHI_BELOW
 from .fit import FitResult, fit_scaling
 from .result import DERIVED
-from .table.row_rules import RowRules
-from .windows import PHI_ABOVE, PHI_BELOW
 
 X_MAX_CHOICES = (0.3, 0.4, 0.5)
 PHI_SCALES = (0.75, 1.0, 1.5)

@@ -3,7 +3,7 @@
 Selection: rows with rate <= rate_max, phi_min <= phi <= phi_max and |x| <= x_max, where
 x = (phi - phi_J)/rate^(1/z nu) (Eq. 17) is computed from the current phi_J and 1/z nu; after each
 fit the rows are selected again with the fitted values and the fit repeated until the selection no
-longer changes. Used by :mod:`.fit` for the best fit and by :mod:`.bootstrap` for every replica.
+longer changes. Used by :mod:`.scaling.fit` for the best fit and by :mod:`.scaling.bootstrap` for every replica.
 """
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import lsq
-from .table.load import ObservableData
+from .. import lsq
+from ..table.load import ObservableData
 
 _LENIENT_NFEV = 20  # evaluations per parameter for a replica: ~3x what a resolved one needs
 

@@ -1,5 +1,5 @@
 """The campaign report's own figure (issue 31): O_N / O_ref at equal (phi, rate) against L/xi,
-from the N-pairs of :func:`.report_campaign.size_numbers` (not a figure of the paper)."""
+from the N-pairs of :func:`.report.campaign.size_numbers` (not a figure of the paper)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib.ticker as mticker
 import numpy as np
 
-from .figures_common import FigureSkipped, caption, plt, save
+from .common import FigureSkipped, caption, plt, save
 
 _MARKERS = {256.0: "v", 1024.0: "o", 4096.0: "s", 16384.0: "D", 65536.0: "^", 262144.0: "P"}
 

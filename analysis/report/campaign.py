@@ -28,12 +28,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import paper
-from .errors import AnalysisError
-from .table.finite_size import INV_Z_REF, N_LADDER, NU, SizeRule, study
-from .table.load import load_table
-from .table.realisations import RULE, measure
-from .table.row_rules import RowRules
+from .. import paper
+from ..errors import AnalysisError
+from ..table.finite_size import INV_Z_REF, N_LADDER, NU, SizeRule, study
+from ..table.load import load_table
+from ..table.realisations import RULE, measure
+from ..table.row_rules import RowRules
 
 SIZE_FIGURE = "fig22_size_ratio.png"  #: O_N / O_ref against L/xi (not a figure of the paper)
 #: the facts file's keys, in the order the report gives them: key -> (label, unit or "")

@@ -1,8 +1,8 @@
 """Weighted Levenberg-Marquardt fits of p or sigma to the scaling forms (Sec. V A, V B, App. B).
 
 The residuals are (O_model - O)/dO over the selected rows (:mod:`.lsq`), with the iterated
-selection of note [39] (:mod:`.selection`); the result and its status fields are described in
-:mod:`.result`, resampling errors in :mod:`.bootstrap`.
+selection of note [39] (:mod:`.scaling.selection`); the result and its status fields are described in
+:mod:`.scaling.result`, resampling errors in :mod:`.scaling.bootstrap`.
 
 Rows: every fit applies the row rules of :mod:`.table.row_rules`; where the realisation term is active the
 result also carries the same fit without it (``FitResult.without``), both intervals quotable.
@@ -19,10 +19,13 @@ from dataclasses import replace
 
 import numpy as np
 
-from . import lsq
+from .. import lsq
+from ..errors import AnalysisError
+from ..table.load import ObservableData, load_table, observable_data
+from ..table.realisations import RealisationTerm
+from ..table.row_rules import RowRules, obs_window, under_size_rule
 from .bootstrap import bootstrap_fit
-from .borrowed import borrowed_omega_z, omega_z_samples, with_borrowed_errors
-from .errors import AnalysisError
+from .borrowed_omega import borrowed_omega_z, omega_z_samples, with_borrowed_errors
 from .models import make_model
 from .result import (
     MIN_RATES,
@@ -34,9 +37,6 @@ from .result import (
     unresolved_message,
 )
 from .selection import Trial, fit_with_selection, select, trial_rank, window_mask
-from .table.load import ObservableData, load_table, observable_data
-from .table.realisations import RealisationTerm
-from .table.row_rules import RowRules, obs_window, under_size_rule
 
 __all__ = ["FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
 
@@ -189,7 +189,7 @@ def fit_scaling(
     ``fixed`` holds parameters at given values (e.g. q and inv_znu of a theory, App. B).
     ``leading`` may pass an existing leading fit of the same window to start the corrections fit.
     ``bootstrap`` > 0 replaces the covariance errors by those of that many parametric bootstrap
-    replicas (:mod:`.bootstrap`; ``seed``, ``workers`` processes, default all cores;
+    replicas (:mod:`.scaling.bootstrap`; ``seed``, ``workers`` processes, default all cores;
     ``progress(done, total, label)`` hears of them).
     ``omega_z_from`` (corrections form): a converged corrections fit of a broader window whose
     omega/z this fit holds, with its distribution: each bootstrap replica takes one of that fit's
@@ -350,7 +350,7 @@ def _rivals(mdl, best: Trial, trials) -> tuple:
     0.68-0.75. A replica starts from each rival as well and keeps its best, as the whole
     estimator would. Where LM slides from every start into one minimum there are no rivals
     (starts first fitted with omega/z held, then released, slid back to it as well): the
-    wrong-branch fits that :attr:`.result.FitResult.correction_needed` flags."""
+    wrong-branch fits that :attr:`.scaling.result.FitResult.correction_needed` flags."""
     if mdl.key != "corrections" or not best.ok:
         return ()
     iw = mdl.names.index("omega_z")
@@ -426,7 +426,7 @@ def _starts(mdl, data, ln_r, base, start, fixed, n_starts, leading, window):
 
 
 def _status(t: Trial, names, free) -> tuple[bool, str, list[str]]:
-    """converged, the message and the warnings of the best trial (see :mod:`.result`)."""
+    """converged, the message and the warnings of the best trial (see :mod:`.scaling.result`)."""
     th, ok, msg, warnings = t.theta, t.ok, t.message, []
     if ok and t.boundary < 0:
         ok = False  # the iteration never reproduced a selection: no minimum of one data set

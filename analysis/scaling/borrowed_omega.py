@@ -7,7 +7,7 @@ import dataclasses
 
 import numpy as np
 
-from .errors import AnalysisError
+from ..errors import AnalysisError
 from .result import FitResult, unresolved_message
 
 

@@ -21,17 +21,17 @@ Status fields, each meaning one thing:
   joining the leading fit's intervals for every unneeded fit too made them cover the truth in
   77-91 % of the weak/narrow tables (0.68 wanted; ``benchmarks/bench_analysis_coverage.py``),
   so an unneeded fit keeps its bootstrap intervals and says what they may miss
-  (:data:`.bootstrap.UNNEEDED_WARNING`).
+  (:data:`.scaling.bootstrap.UNNEEDED_WARNING`).
 
 Errors are ``"covariance"`` ((J^T J)^-1 of the best fit, linear propagation to the exponents) or,
-after :func:`.bootstrap.bootstrap_fit`, ``"bootstrap"``: the central 68 % of the parametric
+after :func:`.scaling.bootstrap.bootstrap_fit`, ``"bootstrap"``: the central 68 % of the parametric
 bootstrap replicas as ``X_lo``, ``X_hi`` and the half width ``X_err``; ``"none"`` for a fit that
 did not converge (a bootstrap asked of it is skipped, and ``bootstrap_skipped`` says why).
 
 Beside the statistical interval a fit carries what its rows were (``rows``: the rows left out
 for unconverged errors and for finite size, and the realisation term, :mod:`.table.row_rules`), the same fit
 without the realisation term where that term is active (``without``), the spread over analysis
-choices where :func:`.systematics.with_systematics` measured it (``systematics``), and, where a
+choices where :func:`.scaling.systematics.with_systematics` measured it (``systematics``), and, where a
 central value lies outside its own 68 % interval, the modes of its replicas
 (:meth:`FitResult.multimodal`): such a parameter has no single interval to quote.
 """
@@ -43,9 +43,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
+from ..table.load import ObservableData
+from ..table.row_rules import describe_excluded, describe_rates
 from .exponents import derived_exponents, derived_with_gradients
-from .table.load import ObservableData
-from .table.row_rules import describe_excluded, describe_rates
 
 P_ACCEPT = 0.01  # chi2 p-value below this: the form (or the errors) fail in this window
 #: with free exponents a fit needs this many distinct rates: with two, f1 absorbs what q and
@@ -92,12 +92,14 @@ class FitResult:
     n_dropped: int = 0
     selected: np.ndarray = field(default_factory=lambda: np.zeros(0, bool), repr=False)
     data: ObservableData | None = field(default=None, repr=False)
-    spec: object = field(default=None, repr=False)  # the model object of :mod:`.models`
-    boot: object = field(default=None, repr=False)  # a :class:`.bootstrap.Bootstrap`
-    profile: object = field(default=None, repr=False)  # a :class:`.profile.Profile` (with boot)
+    spec: object = field(default=None, repr=False)  # the model object of :mod:`.scaling.models`
+    boot: object = field(default=None, repr=False)  # a :class:`.scaling.bootstrap.Bootstrap`
+    profile: object = field(
+        default=None, repr=False
+    )  # a :class:`.scaling.profile.Profile` (with boot)
     leading: object = field(default=None, repr=False)  # the leading fit of the same window
     #: end points of the start search other than the best: distinct minima (corrections form,
-    #: another omega/z) from which every bootstrap replica starts too (:mod:`.bootstrap`)
+    #: another omega/z) from which every bootstrap replica starts too (:mod:`.scaling.bootstrap`)
     rivals: tuple = field(default=(), repr=False)
     term: object = field(
         default=None, repr=False
@@ -226,7 +228,7 @@ class FitResult:
         ``RESOLVED_SIGMA`` of its errors of 0), chi^2 has a flat valley along omega/z that the
         replicas, started at the best fit, do not explore, and the data do not tell the
         corrections form from the leading one. The interval is then joined with the range along
-        the omega/z profile where Delta chi^2 <= 1 (:mod:`.profile`), for phi_J, q, 1/z nu,
+        the omega/z profile where Delta chi^2 <= 1 (:mod:`.scaling.profile`), for phi_J, q, 1/z nu,
         beta, y and a with the leading fit's interval of the same window, and for omega/z it
         reaches up to ``OMEGA_Z_OPEN`` (the leading form is omega/z -> inf)."""
         if self.boot is not None:

@@ -1,11 +1,11 @@
-"""The markdown of the campaign part of ``bagnold-analysis report`` (:mod:`.report_campaign`):
+"""The markdown of the campaign part of ``bagnold-analysis report`` (:mod:`.report.campaign`):
 the realisation scatter per (N, rate), the finite size over every table, the compared
 campaigns side by side and the campaign's facts, from ``numbers.json``'s ``campaign``."""
 
 from __future__ import annotations
 
-from .report_campaign import FACTS, SIDE_PARAMS, SIZE_FIGURE
-from .report_cells import (
+from .campaign import FACTS, SIDE_PARAMS, SIZE_FIGURE
+from .cells import (
     LABELS,
     fit_table,
     floor_sentence,
@@ -14,7 +14,7 @@ from .report_cells import (
     realisation_text,
     sci,
 )
-from .report_numbers import LEAD_PARAMS
+from .numbers import LEAD_PARAMS
 
 
 def render_campaign(n: dict) -> list[str]:

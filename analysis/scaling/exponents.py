@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import AnalysisError
+from ..errors import AnalysisError
 
 
 def derived_with_gradients(q: float, inv_znu: float, omega_z: float | None = None, n: float = 2.0):

@@ -1,6 +1,6 @@
 """Coverage of the bootstrap intervals on seeded synthetic replicas with a known truth (issue 13).
 
-Each replica is a synthetic table like Fig. 1 (:mod:`.synthetic`, truths not the paper's) with its
+Each replica is a synthetic table like Fig. 1 (:mod:`.validation.synthetic`, truths not the paper's) with its
 own noise seed, fitted to the corrections form with bootstrap errors; an interval covers when
 X_lo <= truth <= X_hi. Honest 68 % intervals cover in ~68 % of the replicas; with n replicas the
 fraction scatters by sqrt(0.68 * 0.32 / n) (0.047 for n = 100).
@@ -17,15 +17,15 @@ replicas, fraction of 68 % intervals of phi_J, q, 1/z nu, beta, omega/z containi
 
 What it took (before: strong/narrow 0.56-0.61, weak/narrow 0.18-0.44):
 
-1. the prior on f2's exponent (:data:`.fit.F2_PRIOR`): without it a weak correction's fit fell
+1. the prior on f2's exponent (:data:`.scaling.fit.F2_PRIOR`): without it a weak correction's fit fell
    into minima where f2 collapses onto a few points (b_0 -> 0, |b_n| ~ 10-1000), phi_J biased by
    1.5-4 of its errors, with errors shrunk to the leading form's;
 2. where the bootstrap does not resolve omega/z, the intervals are joined with the omega/z
-   profile's span (:mod:`.profile`) and the leading fit's interval of the same window, and
-   omega/z's reaches up to :data:`.result.OMEGA_Z_OPEN` (:meth:`.result.FitResult.interval`).
+   profile's span (:mod:`.scaling.profile`) and the leading fit's interval of the same window, and
+   omega/z's reaches up to :data:`.scaling.result.OMEGA_Z_OPEN` (:meth:`.scaling.result.FitResult.interval`).
    Applied to resolved fits as well, the profile's span (the same width as the bootstrap's where
    the likelihood is Gaussian) only added noise: strong/broad q went from 0.69 to 0.77;
-3. every replica starting from the fit's rival minima too (:attr:`.result.FitResult.rivals`),
+3. every replica starting from the fit's rival minima too (:attr:`.scaling.result.FitResult.rivals`),
    so that it reruns the fit's choice between them: weak/narrow went from 0.60-0.73 (q 0.596)
    to 0.68-0.75.
 
@@ -33,10 +33,10 @@ Where the bootstrap resolves a weak correction on a wrong branch (omega/z ~ 0.14
 ``correction_needed`` is False and the fit says so; joining the leading fit's intervals there as
 well over-covered (weak/narrow 0.77-0.90, weak narrow<-broad 0.80-0.91), so it is not done.
 
-Such a fit carries :data:`.bootstrap.UNRESOLVED_WARNING` (``warned`` below counts it).
+Such a fit carries :data:`.scaling.bootstrap.UNRESOLVED_WARNING` (``warned`` below counts it).
 
 Realisations and finite size (issue 27, :func:`campaign_coverage`): campaign-like tables
-(:func:`.synthetic.realistic_table`, N = 1024, a realisation scatter of 2-8 % and a finite-size
+(:func:`.validation.synthetic.realistic_table`, N = 1024, a realisation scatter of 2-8 % and a finite-size
 correction 0.3 exp(-L/xi)) fitted with every new term, with one of them off, or with neither
 (``CAMPAIGN_RULES``). Measured with ``benchmarks/bench_analysis_coverage.py --campaign 100 30``
 (phi_J, q, 1/z nu, beta): both 0.73, 0.73, 0.61, 0.63; without the finite-size rule 0.00, 0.12,
@@ -51,11 +51,11 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from .bootstrap import UNRESOLVED_WARNING, default_workers
-from .fit import fit_scaling
+from ..scaling.bootstrap import UNRESOLVED_WARNING, default_workers
+from ..scaling.fit import fit_scaling
+from ..table.finite_size import SizeRule
+from ..table.row_rules import RowRules
 from .synthetic import LEADING_TRUTH, TruthParameters, realistic_table, synthetic_table
-from .table.finite_size import SizeRule
-from .table.row_rules import RowRules
 
 STRONG = TruthParameters()
 WEAK = TruthParameters(b_p=(1.5, 1.2, -0.4, 0.0), b_sigma=(0.4, 1.0, -0.3, 0.0))
@@ -155,7 +155,7 @@ def _one_campaign(job) -> dict | None:
 
 def campaign_coverage(rules: str, n: int, n_boot: int, *, workers: int | None = None) -> dict:
     """Coverage of the leading fit's 68 % bootstrap intervals on ``n`` campaign-like tables with
-    a realisation scatter and a finite-size correction (:func:`.synthetic.realistic_table`: N =
+    a realisation scatter and a finite-size correction (:func:`.validation.synthetic.realistic_table`: N =
     1024, rates 1e-3 to 1e-6, two seeds at |x| <= 0.3), fitted at |x| <= 0.4 over all rates with
     the row rules ``CAMPAIGN_RULES[rules]``; plus the fraction converged, the mean number of rows
     the finite-size rule left out, the mean chi2_dof and the time taken (s)."""

@@ -19,7 +19,7 @@ Why the union is honest in both regimes: for a Gaussian likelihood the profile i
 a parameter X by at most rho sigma_X within Delta chi^2 <= 1 (rho its correlation with omega/z),
 so the union is the bootstrap interval itself where the correction is resolved; where it is not,
 the walk reaches the part of the valley the replicas miss. Measured by
-``benchmarks/bench_analysis_coverage.py`` (see :mod:`.coverage`).
+``benchmarks/bench_analysis_coverage.py`` (see :mod:`.validation.coverage`).
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ class Profile:
 
 
 def penalised_chi2(spec, theta, chi2: float) -> float:
-    """The objective the fit minimises: data chi^2 plus the f2 prior's (:mod:`.models`)."""
+    """The objective the fit minimises: data chi^2 plus the f2 prior's (:mod:`.scaling.models`)."""
     prior = getattr(spec, "prior", None)
     p = prior(theta) if prior is not None else None
     return float(chi2 + (0.0 if p is None else p[0] @ p[0]))

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import paper
-from .errors import AnalysisError
+from .. import paper
+from ..errors import AnalysisError
+from ..table.load import load_table, observable_data
 from .fit import fit_scaling
 from .selection import select
-from .table.load import load_table, observable_data
 
 PHI_BELOW = paper.PHI_J - paper.PHI_WINDOW[0]  # 0.00535
 PHI_ABOVE = paper.PHI_WINDOW[1] - paper.PHI_J  # 0.00265

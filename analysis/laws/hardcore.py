@@ -20,9 +20,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pandas as pd
 
-from . import lsq, paper
-from .errors import AnalysisError
-from .table.load import load_table
+from .. import lsq, paper
+from ..errors import AnalysisError
+from ..table.load import load_table
 
 TOL_SIGMA = 2.0
 I_MAX = paper.HARDCORE_I_MAX

@@ -1,10 +1,10 @@
 """The paper's figures as files (matplotlib, Agg backend): Figs. 1-3, 5, 8, 13-17 here, the window
-scans (Figs. 4, 6, 7, 9-12) in :mod:`.figures_scan`. Each function takes data or results and a
+scans (Figs. 4, 6, 7, 9-12) in :mod:`.figures.scans`. Each function takes data or results and a
 path, writes one PNG and returns its path; a figure with nothing to show raises
-:class:`.figures_common.FigureSkipped` instead of drawing empty axes.
+:class:`.figures.common.FigureSkipped` instead of drawing empty axes.
 
 Each figure says what it marks and from which fit: the phi_J line's legend entry names its fit
-(:class:`.figures_common.Marked`), rates are written as the table has them (3.16e-6), and the
+(:class:`.figures.common.Marked`), rates are written as the table has them (3.16e-6), and the
 collapse's caption gives its window and how that window was chosen. :func:`make_all` draws them
 all, with one phi_J for the whole set, and says in one line which it could not draw and why."""
 
@@ -21,8 +21,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 
-from . import paper  # noqa: E402
-from .figures_common import (  # noqa: E402
+from .. import paper  # noqa: E402
+from ..laws.hardcore import LawFit  # noqa: E402
+from ..scaling.result import FitResult  # noqa: E402
+from ..table.load import seed_means  # noqa: E402
+from .common import (  # noqa: E402
     GREY,
     SHIPPED_FIGURES,
     FigureSkipped,
@@ -37,10 +40,7 @@ from .figures_common import (  # noqa: E402
     rate_label,
     save,
 )
-from .figures_scan import fig_scan  # noqa: E402
-from .fit import FitResult  # noqa: E402
-from .hardcore import LawFit  # noqa: E402
-from .table.load import seed_means  # noqa: E402
+from .scans import fig_scan  # noqa: E402
 
 __all__ = ["FigureSkipped", "Marked", "fig_collapse", "fig_finite_size", "fig_law", "fig_mu",
            "fig_raw", "fig_rate_dependence", "fig_sampling", "fig_scan", "make_all"]  # fmt: skip

@@ -1,0 +1,8 @@
+"""The paper's figures as PNG files: results in, pictures out; the only part that imports
+matplotlib, and it never fits.
+
+``common`` (what every figure shares: rate labels, the marked phi_J, the paper's bands,
+``FigureSkipped``), ``rheology`` (Figs. 1-3, 5, 8, 13-17 and ``make_all``), ``scans`` (the
+window-scan figures, Figs. 4, 6, 7, 9-12) and ``campaign`` (the campaign report's O_N/O_ref
+figure).
+"""
