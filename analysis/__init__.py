@@ -6,7 +6,7 @@ imports lammps, h5py or bagnoldwf.
 
 Subpackages, lowest first, each importing only those before it (tests/test_architecture.py):
 the ground (``paper``: the paper's published values; ``errors``; ``lsq``: the one weighted
-least-squares core; ``agreement``: the one comparison of floats made on two machines), ``table``
+least-squares core; ``files``: the one atomic writer; ``agreement``: the one comparison of floats made on two machines), ``table``
 (loading, realisations, finite size, the row rules), ``scaling`` (the scaling fits, their
 intervals, scans and the analysis choices) beside ``laws`` (hard-core laws, the constant-pressure
 route), ``validation`` (synthetic truths, coverage) beside ``figures`` (the only matplotlib),

@@ -18,14 +18,23 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import paper
 from .console import Progress, finite_size_text, fit_text
 from .errors import AnalysisError
+from .files import write_text_atomic
 from .laws.hardcore import I_MAX, hardcore_analysis
 from .report.markdown import render_markdown
 from .report.numbers import DEFAULT_BOOTSTRAP
 from .report.writer import README_BEGIN, README_END, write_report
-from .scaling.choices import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+from .scaling.choices import (
+    X_MAX,
+    figure_fits,
+    headline,
+    marked,
+    parse_phi_window,
+    rate_max_grid,
+    scaling_phi_J,
+    size_inv_z,
+)
 from .scaling.exponents import exponents_from_beta_y
 from .scaling.fit import F2_PRIOR, fit_scaling
 from .scaling.scan import DEFAULT_X_MAX, scan
@@ -42,7 +51,6 @@ DESCRIPTION = (
     "(figures), and a campaign's whole report: figures, numbers.json and REPORT.md (report). "
     "`bagnold-analysis COMMAND --help` describes each command."
 )
-DEFAULT_FIT_X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
 
 
 def _float_or_none(s: str):
@@ -128,8 +136,8 @@ def _main_scan(a) -> int:
     if a.out:
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
-        res.to_frame().to_csv(out / "scan.csv", index=False)
-        (out / "verdict.json").write_text(json.dumps(res.verdict, indent=1, allow_nan=False))
+        write_text_atomic(out / "scan.csv", res.to_frame().to_csv(index=False))
+        write_text_atomic(out / "verdict.json", json.dumps(res.verdict, indent=1, allow_nan=False))
         from .figures.rheology import (  # matplotlib-heavy: only where plots are asked for
             FigureSkipped,
             fig_scan,
@@ -161,17 +169,15 @@ def _main_scan(a) -> int:
 
 
 def _finite_size_inv_z(table, a) -> tuple[float, str]:
-    """1/z of the finite-size study: given, else the leading fit of p (all rates, |x| <= 0.4,
-    the default phi window and rows) times nu, else the paper's 1/z nu times nu."""
+    """1/z of the finite-size study: given, else :func:`.scaling.choices.size_inv_z` of the
+    headline leading fit of p (the report's rule: its windows, |x| <= 0.4, the default phi window,
+    covariance errors)."""
     if a.inv_z is not None:
         return a.inv_z, "given"
     lo, hi = parse_phi_window("auto", table)
-    f = fit_scaling(table, "p", "leading", x_max=DEFAULT_FIT_X_MAX, phi_min=lo, phi_max=hi,
-                    drop_invalid=True, rows=_rows(a))  # fmt: skip
-    if f.acceptable and f.error("inv_znu") < f.value("inv_znu"):
-        s = f.value("inv_znu")
-        return s * NU, f"the leading fit of p (all rates): 1/z nu = {s:.3g} times nu = {NU:g}"
-    return INV_Z_REF, f"the paper's 1/z nu times nu = {NU:g} (the leading fit of p: {f.message})"
+    fits = [fit_scaling(table, "p", "leading", rate_max=rm, x_max=X_MAX, phi_min=lo, phi_max=hi,
+                        drop_invalid=True, rows=_rows(a)) for rm in rate_max_grid(table)]  # fmt: skip
+    return size_inv_z(headline(fits, "p"))
 
 
 def _main_finite_size(a) -> int:
@@ -202,7 +208,7 @@ def _main_hardcore(a) -> int:
     table = load_table(a.table)
     pj = None
     if a.phi_J is None:  # the scaling fit's phi_J picks phi for Eq. (38), as in the paper
-        pj, _ = scaling_phi_J(table, DEFAULT_FIT_X_MAX)
+        pj, _ = scaling_phi_J(table, X_MAX)
     res = hardcore_analysis(table, phi_mu=a.phi_mu, phi_J=a.phi_J, phi_J_scaling=pj,
                             tol_sigma=a.tol_sigma, I_max=a.I_max)  # fmt: skip
     d = {k: v.to_dict() for k, v in res.items()}
@@ -216,42 +222,26 @@ def _main_hardcore(a) -> int:
     return 0
 
 
-def _scaling_fits(table, a, lo, hi) -> tuple[dict, dict]:
-    """Corrections fits in the requested window; leading fits for the Fig. 5 collapse from the
-    narrowest window with enough points (windows.collapse_rate_max), as the paper's Fig. 5."""
-    leading, corr = {}, {}
-    for obs in ("p", "sigma"):
-        kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, drop_invalid=a.drop_invalid)
-        broad = fit_scaling(table, obs, "leading", rate_max=a.rate_max, **kw)
-        corr[obs] = fit_scaling(table, obs, "corrections", leading=broad, rate_max=a.rate_max, **kw)
-        rm = a.collapse_rate_max
-        if rm is None and broad.converged:
-            rm = collapse_rate_max(table, broad, obs)
-        kw["x_max"] = COLLAPSE_X_MAX if a.x_max is not None else None
-        leading[obs] = (
-            broad if rm is None else fit_scaling(table, obs, "leading", rate_max=rm, **kw)
-        )
-    return leading, corr
-
-
 def _main_figures(a) -> int:
-    from .figures.rheology import make_all  # matplotlib-heavy: imported here to keep start-up fast
+    from .figures.catalogue import make_all  # matplotlib-heavy: imported here for a fast start-up
 
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
-    leading, corr = _scaling_fits(table, a, lo, hi)
+    leading, selection = figure_fits(table, phi_window=(lo, hi), x_max=a.x_max,
+                                     drop_invalid=a.drop_invalid, rate_max=a.rate_max,
+                                     collapse_rate_max_=a.collapse_rate_max)  # fmt: skip
     sc = None
     if not a.no_scan:
         sc = scan(table, rate_max=a.scan_rate_max, x_max=a.scan_x_max, phi_min=lo, phi_max=hi,
                   drop_invalid=a.drop_invalid)  # fmt: skip
-    pj = corr["p"].value("phi_J") if corr["p"].converged else None
+    pj, _ = scaling_phi_J(table, X_MAX)  # the phi_J the laws use, as the report's
     hc, also = None, {}
     try:
         hc = hardcore_analysis(table, phi_J_scaling=pj)
     except AnalysisError as exc:  # said in make_all's one line with the other figures not drawn
         also = {"fig14-16 (hard-core laws)": str(exc)}
-    paths = make_all(table, a.out, leading=leading, corrections=corr, scan=sc, hardcore=hc,
-                     also=also)  # fmt: skip
+    paths = make_all(table, a.out, leading=leading, marked=marked(leading), scan=sc, hardcore=hc,
+                     collapse_selection=selection, also=also)  # fmt: skip
     _emit({"figures": [str(p) for p in paths]}, a.json, "\n".join(str(p) for p in paths))
     return 0
 
@@ -316,8 +306,8 @@ def _add_fit(sub) -> None:
     f.add_argument("--model", choices=("leading", "corrections", "log"), default="leading",
                    help="Eq. (11) leading form, Eq. (18) with corrections, or App. B's log form")  # fmt: skip
     f.add_argument("--rate-max", type=_float_or_none, default=None, help="default: all rates")
-    f.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
-                   help=f"|x| cut (default {DEFAULT_FIT_X_MAX}; 'none' for no cut)")  # fmt: skip
+    f.add_argument("--x-max", type=_float_or_none, default=X_MAX,
+                   help=f"|x| cut (default {X_MAX}; 'none' for no cut)")  # fmt: skip
     f.add_argument("--start", help="starting values, e.g. phi_J=0.843,inv_znu=0.3")
     f.add_argument("--systematics", choices=("one", "all", "off"), default="one",
                    help="the systematic interval: x_max, phi window and order of f1 varied one "
@@ -374,14 +364,14 @@ def _add_figures(sub) -> None:
         "--rate-max",
         type=_float_or_none,
         default=None,
-        help="the fits' largest rate (default: all rates)",
+        help="the largest window the headline is chosen from (default: all)",
     )
-    g.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
+    g.add_argument("--x-max", type=_float_or_none, default=X_MAX,
                    help="the fits' |x| cut")  # fmt: skip
     _phi_args(g)
     g.add_argument("--collapse-rate-max", type=float,
-                   help="rate_max of the Fig. 5 collapse (default: narrowest window with enough "
-                        "points, as the paper's 5e-6)")  # fmt: skip
+                   help="rate_max of the Fig. 5 collapse (default: the report's headline, the "
+                        "narrowest acceptable window, else the narrowest with enough points)")  # fmt: skip
     g.add_argument(
         "--scan-rate-max",
         type=_floats,

@@ -28,7 +28,7 @@ LAYERS = (
     # the table, the scaling fits beside the laws, the figures beside the validation, the report,
     # the command line (and the package's lazy face)
     ("bagnold_analysis.paper", "bagnold_analysis.errors", "bagnold_analysis.lsq",
-     "bagnold_analysis.agreement"),
+     "bagnold_analysis.agreement", "bagnold_analysis.files"),
     ("bagnold_analysis.table",),
     ("bagnold_analysis.scaling", "bagnold_analysis.laws"),
     ("bagnold_analysis.validation", "bagnold_analysis.figures"),

@@ -3,18 +3,20 @@ table has them, one line naming the shipped figures when a table's own fits do n
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
 from bagnold_analysis import fit_scaling
+from bagnold_analysis.figures.catalogue import make_all, not_drawn_text
 from bagnold_analysis.figures.common import SHIPPED_FIGURES, rate_label
 from bagnold_analysis.figures.rheology import (
     FigureSkipped,
     _bagnold_title,
     fig_law,
     fig_rate_dependence,
-    make_all,
-    not_drawn_text,
 )
 from bagnold_analysis.laws.hardcore import LawFit
 from bagnold_analysis.scaling.scan import ScanResult
@@ -42,11 +44,12 @@ def test_a_table_without_converged_fits_gets_the_figures_that_need_none(tmp_path
     fits = {o: fit_scaling(table, o, "leading", x_max=0.4, rate_max=1e-4) for o in ("p", "sigma")}
     assert not any(f.converged for f in fits.values())
     scan = ScanResult(fits=tuple(fits.values()), verdict={})
-    paths = make_all(table, tmp_path, leading=fits, corrections={}, scan=scan, hardcore=None)
+    paths = make_all(table, tmp_path, leading=fits, marked=fits["p"], scan=scan, hardcore=None)
     names = sorted(p.name for p in paths)
     assert names == ["fig01_state_points.png", "fig02_raw_p_sigma.png", "fig03_bagnold.png",
                      "fig08_O_over_rate_q.png", "fig13_mu_vs_phi.png"]  # fmt: skip
-    assert sorted(p.name for p in tmp_path.iterdir()) == names  # nothing else, no empty figure
+    # nothing else, no empty figure; the catalogue says what each marks (no fit converged)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([*names, "figures.json"])
     err = capsys.readouterr().err.strip().splitlines()
     assert err[0] == "3 of 8 figures not drawn, having nothing to show:"
     assert any(x.strip().startswith("fig05:") for x in err[1:])
@@ -86,7 +89,7 @@ def test_skipped_figures_are_reported_to_the_caller_instead(tmp_path, capsys):
     table = _quick_table()
     fits = {o: fit_scaling(table, o, "leading", x_max=0.4, rate_max=1e-4) for o in ("p", "sigma")}
     skipped = {}
-    make_all(table, tmp_path, leading=fits, corrections={}, scan=None, hardcore=None,
+    make_all(table, tmp_path, leading=fits, marked=fits["p"], scan=None, hardcore=None,
              skipped=skipped)  # fmt: skip
     assert set(skipped) == {"fig05_collapse_leading.png"}
     assert "no leading fit converged" in skipped["fig05_collapse_leading.png"]
@@ -100,3 +103,26 @@ def test_an_undetermined_law_is_not_drawn(tmp_path):
     with pytest.raises(FigureSkipped, match="not determined"):
         fig_law(law, tmp_path / "fig16.png")
     assert not list(tmp_path.iterdir())
+
+
+def test_figures_and_the_report_draw_the_same_collapse_and_mark_the_same_phi_J(tmp_path):
+    """One owner of the choice (scaling.choices): ``bagnold-analysis figures`` on the shipped
+    table draws Fig. 5 from the report's headline windows and marks the report's phi_J, and
+    both say so in figures.json."""
+    from bagnold_analysis.cli import main
+    from bagnold_analysis.report.numbers import compute_numbers
+
+    table = str(Path(__file__).resolve().parents[1] / "data" / "vot2016-n4096" / "table.csv")
+    compute_numbers(table, bootstrap=0, out=tmp_path / "report", with_scan=False,
+                    systematics=False, corrections=False)  # fmt: skip
+    assert main(["figures", table, "--out", str(tmp_path / "figures"), "--no-scan"]) == 0
+    rep, fig = (
+        json.loads((tmp_path / d / "figures.json").read_text()) for d in ("report", "figures")
+    )
+    assert fig["marked"] == rep["marked"] and rep["marked"]["observable"] == "p"
+    collapse = "fig05_collapse_leading.png"
+    assert fig["figures"][collapse] == rep["figures"][collapse]
+    shipped = json.loads((Path(table).parent / "numbers.json").read_text())
+    p = min((r for r in shipped["leading"] if r["observable"] == "p" and r["acceptable"]),
+            key=lambda r: r["rate_max"])  # fmt: skip
+    assert rep["marked"]["rate_max"] == p["rate_max"]  # the README's headline

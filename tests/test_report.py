@@ -22,6 +22,7 @@ from bagnold_analysis import AnalysisError, agreement
 from bagnold_analysis.report import markdown as report_markdown
 from bagnold_analysis.report import numbers as report_numbers
 from bagnold_analysis.report import writer as report
+from bagnold_analysis.scaling.choices import headline, size_inv_z
 from bagnold_analysis.table.load import load_table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -358,7 +359,7 @@ def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_
     df = rc.union([main, shipped_table(TABLE, variant), shipped_table(N4096_FSS, variant)])
     real = json.loads(json.dumps(rc.realisation_numbers(df)))
     _agree(real, c["realisations"], numbers_4096, "realisations")
-    inv_z, how = rc.size_inv_z(rc.narrowest(numbers_4096["leading"], "p"))
+    inv_z, how = size_inv_z(headline(numbers_4096["leading"], "p"))
     fs = json.loads(json.dumps(rc.size_numbers(df, inv_z, how, rc.ref_size(main))))
     _agree(fs, c["finite_size"], numbers_4096, "finite_size")
 

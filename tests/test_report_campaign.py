@@ -19,6 +19,7 @@ from bagnold_analysis.report import campaign as rc
 from bagnold_analysis.report import markdown as report_markdown
 from bagnold_analysis.report import numbers as report_numbers
 from bagnold_analysis.report.campaign_numbers import campaign_numbers
+from bagnold_analysis.scaling.choices import headline
 from bagnold_analysis.scaling.fit import fit_scaling
 from bagnold_analysis.table.finite_size import study
 from bagnold_analysis.table.realisations import measure
@@ -175,7 +176,7 @@ def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
             assert r["phi_J"]["value"] == pytest.approx(f.value("phi_J"), rel=1e-6)
             assert r["left_out"]["finite_size"]["n"] == f.rows["finite_size"]["n"]
     for obs, row in comp["side_by_side"].items():
-        a, b = rc.narrowest(nums["leading"], obs), rc.narrowest(comp["leading"], obs)
+        a, b = headline(nums["leading"], obs), headline(comp["leading"], obs)
         for n, d in row["diff"].items():
             z = abs(a[n]["value"] - b[n]["value"]) / np.hypot(a[n]["err"], b[n]["err"])
             assert d["z"] == pytest.approx(z, rel=1e-12), (obs, n)

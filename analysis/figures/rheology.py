@@ -5,13 +5,11 @@ path, writes one PNG and returns its path; a figure with nothing to show raises
 
 Each figure says what it marks and from which fit: the phi_J line's legend entry names its fit
 (:class:`.figures.common.Marked`), rates are written as the table has them (3.16e-6), and the
-collapse's caption gives its window and how that window was chosen. :func:`make_all` draws them
-all, with one phi_J for the whole set, and says in one line which it could not draw and why."""
+collapse's caption gives its window and how that window was chosen. :func:`.figures.catalogue.make_all`
+draws them all, with one phi_J for the whole set."""
 
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import matplotlib
@@ -27,7 +25,6 @@ from ..scaling.result import FitResult  # noqa: E402
 from ..table.load import seed_means  # noqa: E402
 from .common import (  # noqa: E402
     GREY,
-    SHIPPED_FIGURES,
     FigureSkipped,
     Marked,
     caption,
@@ -43,9 +40,9 @@ from .common import (  # noqa: E402
 from .scans import fig_scan  # noqa: E402
 
 __all__ = ["FigureSkipped", "Marked", "fig_collapse", "fig_finite_size", "fig_law", "fig_mu",
-           "fig_raw", "fig_rate_dependence", "fig_sampling", "fig_scan", "make_all"]  # fmt: skip
-#: the collapse window's rule when the caller does not say (``bagnold-analysis figures``)
-COLLAPSE_SELECTION = "the narrowest window with enough points (windows.collapse_rate_max)"
+           "fig_raw", "fig_rate_dependence", "fig_sampling", "fig_scan"]  # fmt: skip
+#: the collapse window's rule when the caller does not say
+COLLAPSE_SELECTION = "a window the caller did not name"
 
 
 def fig_sampling(table, path, marked: Marked | None = None) -> Path:
@@ -362,94 +359,3 @@ def fig_finite_size(table, companion, path) -> Path:
               else "bars: the range of the realisations at a state point")  # fmt: skip
     caption(fig, f"Error bars: one standard error (Sokal's windowing); {spread}.")
     return save(fig, path)
-
-
-def marked_fit(leading: dict, corrections: dict) -> Marked | None:
-    """The one phi_J a set of figures marks: the corrections fit of p where it is acceptable and
-    determines omega/z, else the leading fit of p (acceptable first), else none."""
-    c, lead = corrections.get("p"), leading.get("p")
-    for f in (c if c is not None and c.acceptable and c.correction_determined else None, lead):
-        if f is not None and f.converged:
-            return Marked.of(f)
-    return None
-
-
-def _scan_figures(out, scan, bootstrap_fits) -> list:
-    """(file, label, draw) of every scan figure of the forms the scan fitted."""
-    names = {"leading": ("04_06", "07", None), "corrections": ("09_10", "11", "12")}
-    jobs = []
-    for m in ("leading", "corrections"):
-        if m not in {f.model for f in scan.fits}:
-            continue
-        for n, which in zip(names[m], ("params", "exponents", "omega"), strict=True):
-            if n is not None:
-                name = f"fig{n}_scan_{m}{'' if which == 'params' else '_' + which}.png"
-                jobs.append((name, lambda n=name, m=m, w=which: fig_scan(
-                    scan, m, out / n, w, bootstrap_fits)))  # fmt: skip
-    return jobs
-
-
-def make_all(table, out: str | os.PathLike, *, leading: dict, corrections: dict, scan,
-             hardcore: dict | None, bootstrap_fits=(), collapse_selection: str | None = None,
-             skipped: dict | None = None, also: dict | None = None) -> list[Path]:  # fmt: skip
-    """Write every figure that has something to show into ``out``; returns their paths.
-
-    ``leading`` are the collapse's fits (Fig. 5), ``corrections`` the corrections fits whose p
-    may mark phi_J (:func:`marked_fit`), ``bootstrap_fits`` the report's bootstrapped fits whose
-    intervals the scan figures draw. A figure that cannot be drawn goes into ``skipped`` (file
-    name -> why); without ``skipped`` one line on stderr says which and why (``also``: more
-    figures the caller could not even start, name -> why), and where the shipped campaign's
-    figures are."""
-    out = Path(out)
-    mk = marked_fit(leading, corrections)
-    jobs = [
-        ("fig01_state_points.png", lambda: fig_sampling(table, out / "fig01_state_points.png", mk)),
-        ("fig02_raw_p_sigma.png", lambda: fig_raw(table, out / "fig02_raw_p_sigma.png", mk)),
-        ("fig03_bagnold.png", lambda: fig_raw(table, out / "fig03_bagnold.png", mk, True)),
-        ("fig05_collapse_leading.png", lambda: fig_collapse(
-            leading, table, out / "fig05_collapse_leading.png", collapse_selection)),
-        ("fig08_O_over_rate_q.png", lambda: fig_rate_dependence(
-            table, out / "fig08_O_over_rate_q.png", mk)),
-        ("fig13_mu_vs_phi.png", lambda: fig_mu(table, out / "fig13_mu_vs_phi.png", mk)),
-    ]  # fmt: skip
-    if scan is not None:
-        jobs += _scan_figures(out, scan, bootstrap_fits)
-    for law, name in (("friction_rate", "fig14_mu_vs_rate.png"), ("dilatancy",
-                      "fig15_dilatancy.png"), ("friction_phi", "fig16_friction_phi.png")):  # fmt: skip
-        if hardcore:
-            jobs.append((name, lambda law=law, name=name: fig_law(hardcore[law], out / name)))
-    paths, why = [], {}
-    for name, draw in jobs:
-        try:
-            paths.append(draw())
-        except FigureSkipped as exc:
-            why[name] = str(exc)
-    why.update(also or {})
-    if skipped is not None:
-        skipped.update(why)
-    elif why:
-        print(not_drawn_text(why, len(jobs) + len(also or {})), file=sys.stderr)
-    return paths
-
-
-_BY_RULE = "by the rule: "
-
-
-def not_drawn_text(why: dict[str, str], n_figures: int) -> str:
-    """What ``figures`` says of the figures it did not draw: one line per reason (the figures
-    that share it together), a rule that several reasons quote stated once below them, and where
-    the shipped figures are."""
-    groups: dict[str, list[str]] = {}
-    rules: list[str] = []
-    for name, w in why.items():
-        if _BY_RULE in w:  # "... by the rule: <the rule>" -> "... by the rule below"
-            head, rule = w.split(_BY_RULE, 1)
-            w = head + "by the rule below"
-            if rule not in rules:
-                rules.append(rule)
-        groups.setdefault(w, []).append(name.split("_")[0])
-    lines = [f"{len(why)} of {n_figures} figures not drawn, having nothing to show:"]
-    lines += [f"  {', '.join(names)}: {w}" for w, names in groups.items()]
-    lines += [f"  the rule: {r}" for r in rules]
-    lines.append(f"  the shipped campaign's figures, whose fits converge: {SHIPPED_FIGURES}*.png")
-    return "\n".join(lines)

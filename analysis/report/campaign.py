@@ -30,7 +30,8 @@ import pandas as pd
 
 from .. import paper
 from ..errors import AnalysisError
-from ..table.finite_size import INV_Z_REF, N_LADDER, NU, SizeRule, study
+from ..scaling.choices import headline
+from ..table.finite_size import N_LADDER, SizeRule, study
 from ..table.load import load_table
 from ..table.realisations import RULE, measure
 from ..table.row_rules import RowRules
@@ -124,16 +125,6 @@ def realisation_numbers(df: pd.DataFrame) -> dict:
     return out
 
 
-def size_inv_z(rec: dict | None) -> tuple[float, str]:
-    """1/z of the finite-size study: the narrowest acceptable leading fit of p (its record in
-    numbers.json: 1/z nu times nu) where it determines 1/z nu, else the paper's."""
-    s = (rec or {}).get("inv_znu") or {}
-    if s.get("value") is not None and s.get("err") is not None and s["err"] < s["value"]:
-        return float(s["value"] * NU), (f"the leading fit of p at rate_max {rec['rate_max']:g}: "
-                                        f"1/z nu = {s['value']:.3g} times nu = {NU:g}")  # fmt: skip
-    return float(INV_Z_REF), f"the paper's 1/z nu = {paper.INV_ZNU:g} times nu = {NU:g}"
-
-
 def size_numbers(df: pd.DataFrame, inv_z: float, how: str, ref_N: float) -> dict:
     """:func:`.table.finite_size.study` of the union (unconverged rows left out), the safe (N, rate)
     at the table's N and the next size up, and the ratios of the figure."""
@@ -170,12 +161,6 @@ def ref_size(table: pd.DataFrame) -> float:
 SIDE_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y")
 
 
-def narrowest(records: list[dict], obs: str) -> dict | None:
-    """The acceptable leading fit of ``obs`` with the smallest rate_max (None: none)."""
-    ok = [r for r in records if r["observable"] == obs and r["acceptable"]]
-    return min(ok, key=lambda r: r["rate_max"]) if ok else None
-
-
 def lowest_safe_rate(table: pd.DataFrame, records: list[dict]) -> float | None:
     """The lowest rate of the table that the finite-size rule of its broadest fit keeps
     (unconverged rows aside); None where no fit applied the rule."""
@@ -192,7 +177,7 @@ def side_by_side(main: dict, other: dict) -> dict:
     the difference in combined statistical errors and whether the systematic intervals meet."""
     out = {}
     for obs in ("p", "sigma"):
-        a, b = narrowest(main["leading"], obs), narrowest(other["leading"], obs)
+        a, b = headline(main["leading"], obs), headline(other["leading"], obs)
         row = {"main": _brief(a), "other": _brief(b), "diff": {}}
         if a is not None and b is not None:
             for n in SIDE_PARAMS:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..scaling.choices import headline, size_inv_z
 from ..table.load import load_table
 from . import campaign as rc
 from .numbers import DEFAULT_BOOTSTRAP, scaling_numbers, table_sha256
@@ -22,7 +23,7 @@ def campaign_numbers(table, table_arg, nums, *, compare=(), fss=None, facts=None
     others = [str(c) for c in compare] + ([str(fss)] if fss is not None else [])
     loaded = {t: load_table(t) for t in others}  # each file read once
     df = rc.union([table, *loaded.values()])
-    inv_z, how = rc.size_inv_z(rc.narrowest(nums["leading"], "p"))
+    inv_z, how = size_inv_z(headline(nums["leading"], "p"))
     c = {"tables": [table_arg, *others], "realisations": rc.realisation_numbers(df),
          "finite_size": rc.size_numbers(df, inv_z, how, rc.ref_size(table)),
          "facts": rc.facts_numbers(facts),

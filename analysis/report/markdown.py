@@ -14,6 +14,7 @@ from pathlib import Path
 
 from .. import paper
 from ..laws.hardcore import I_MAX
+from ..scaling.choices import headline
 from .campaign_markdown import render_campaign
 from .cells import (
     LABELS,
@@ -299,21 +300,6 @@ def _fss_markdown(f: dict) -> list[str]:
 # ----------------------------------------------------------------------------- the README's table
 
 
-def _narrowest(rows, obs):
-    """The acceptable fit of the smallest rate_max; for the corrections form, one whose correction
-    is determined: omega/z resolved and the form needed (a correction indistinguishable from zero,
-    or negative, or one the leading form does without, is the leading fit again)."""
-    ok = [
-        r
-        for r in rows
-        if r["observable"] == obs
-        and r["acceptable"]
-        and r.get("correction_determined", True)
-        and (r.get("omega_z") or {"value": 1})["value"] > 0
-    ]
-    return min(ok, key=lambda r: r["rate_max"]) if ok else None
-
-
 def render_summary(n: dict) -> str:
     """The README's Results table: the narrowest acceptable windows against the paper."""
     names = CORR_PARAMS
@@ -323,7 +309,7 @@ def render_summary(n: dict) -> str:
     ]
     for model, rows in (("leading", n["leading"]), ("corrections", n.get("corrections", []))):
         for obs in ("p", "sigma"):
-            r = _narrowest(rows, obs)
+            r = headline(rows, obs, model)
             if r is None:
                 why = "no acceptable window" + (
                     " determines omega/z (resolved > 0 and needed beside the leading form)"

@@ -28,14 +28,21 @@ import pandas as pd
 from .. import agreement, paper
 from ..errors import AnalysisError
 from ..laws.hardcore import I_MAX, hardcore_analysis, hardcore_points
-from ..scaling.choices import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+from ..scaling.choices import (
+    X_MAX,
+    figure_fits,
+    headline,
+    marked,
+    parse_phi_window,
+    rate_max_grid,
+    scaling_phi_J,
+)
 from ..scaling.fit import fit_scaling
 from ..scaling.result import MIN_RATES, P_ACCEPT, realisation_status
 from ..scaling.scan import THRESHOLD_SIGMA, scan, verdicts
 from ..scaling.systematics import with_systematics
 from ..table.load import load_table, seed_means
 
-X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
 DEFAULT_BOOTSTRAP = 100
 LEAD_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y")
 CORR_PARAMS = LEAD_PARAMS + ("omega_z", "omega_nu")
@@ -72,12 +79,6 @@ def _num(v):
 
 def table_sha256(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def rate_max_grid(table, min_rates: int = MIN_RATES) -> list[float]:
-    """Every rate of the table, largest first, that leaves >= ``min_rates`` rates below it."""
-    rates = np.unique(load_table(table)["rate"].to_numpy(float))[::-1]
-    return [float(r) for r in rates[: max(0, rates.size - min_rates + 1)]]
 
 
 #: the windows the campaign reports are to reach (issue 31: 1e-4 down in quarter decades)
@@ -335,42 +336,20 @@ def hardcore_numbers(table, table_arg) -> dict:
     return out, res
 
 
-def _narrowest_acceptable(fits, obs, determined=False):
-    """The acceptable fit of ``obs`` with the smallest rate_max (for the corrections form, one
-    that determines omega/z), as the README's Results table picks it; None if there is none."""
-    ok = [f for f in fits if f.observable == obs and f.acceptable and f.rate_max is not None
-          and (not determined or f.correction_determined)]  # fmt: skip
-    return min(ok, key=lambda f: f.rate_max) if ok else None
+def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=()):
+    """:func:`.figures.catalogue.make_all` with the fits :mod:`.scaling.choices` picks: Fig. 5
+    from the headline leading fit of each observable (the one the README's Results table quotes;
+    where none is acceptable, the narrowest window with enough points, as
+    ``bagnold-analysis figures``), the headline leading fit of p marked on every figure, and the
+    bootstrap intervals of ``lead_fits`` on the scan figures. Returns the file names drawn and
+    the paper's figures not drawn, with why."""
+    from ..figures.catalogue import make_all  # matplotlib-heavy: only where figures are drawn
 
-
-def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=(), corr_fits=()):
-    """make_all with the collapse (Fig. 5) of the narrowest acceptable window of each observable,
-    the fit the README's Results table quotes (where none is acceptable, the narrowest window
-    with enough points, as ``bagnold-analysis figures``), its phi_J marked on every figure, and
-    the bootstrap intervals of ``lead_fits`` and ``corr_fits`` on the scan figures. Returns the
-    file names drawn and the paper's figures not drawn, with why."""
-    from ..figures.rheology import make_all  # matplotlib-heavy: only where figures are drawn
-
-    leading, corr, selection = {}, {}, []
-    for obs in ("p", "sigma"):
-        f = _narrowest_acceptable(lead_fits, obs)
-        if f is None:
-            broad = fit_scaling(table, obs, "leading", **lead_kw)
-            rm = collapse_rate_max(table, broad, obs) if broad.converged else None
-            f = broad if rm is None else fit_scaling(
-                table, obs, "leading", rate_max=rm, **{**lead_kw, "x_max": COLLAPSE_X_MAX})  # fmt: skip
-            selection.append(f"{obs}: no acceptable window; the narrowest with enough points")
-        else:
-            selection.append("the narrowest acceptable window of the report (the README's Results "
-                             "table quotes it)")  # fmt: skip
-        leading[obs] = f
-        c = _narrowest_acceptable(corr_fits, obs, determined=True)
-        if c is not None:
-            corr[obs] = c
+    leading, selection = figure_fits(table, lead_fits, phi_window=(lead_kw["phi_min"],
+                                     lead_kw["phi_max"]), x_max=lead_kw["x_max"])  # fmt: skip
     skipped: dict = {}
-    paths = make_all(table, out, leading=leading, corrections=corr, scan=scan_res, hardcore=hc,
-                     bootstrap_fits=tuple(lead_fits) + tuple(corr_fits),
-                     collapse_selection="; ".join(dict.fromkeys(selection)),
+    paths = make_all(table, out, leading=leading, marked=marked(leading), scan=scan_res,
+                     hardcore=hc, bootstrap_fits=tuple(lead_fits), collapse_selection=selection,
                      skipped=skipped)  # fmt: skip
     not_drawn = dict(NOT_DRAWN)
     if hc is None:
@@ -391,8 +370,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
     sc, lead_fits, corr_fits = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
                                                workers=workers, corrections=corrections,
                                                systematics=systematics)  # fmt: skip
-    # the narrowest acceptable leading window of p: the phi_J the README's table quotes
-    ref = next((f for f in reversed(lead_fits[: len(sc["rate_max_grid"])]) if f.acceptable), None)
+    ref = headline(lead_fits, "p")  # the phi_J the README's table quotes
     phi_J_ref = ref.value("phi_J") if ref is not None else float(np.median(table["phi"]))
     hc, hc_res = hardcore_numbers(table, table_arg)
     nums = {
@@ -417,7 +395,8 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
         lead_kw = dict(x_max=X_MAX, phi_min=sc["phi_window"][0], phi_max=sc["phi_window"][1],
                        drop_invalid=True)  # fmt: skip
         names, not_drawn = draw_figures(table, out, lead_kw, hc_res,
-                                        scan_res if with_scan else None, lead_fits, corr_fits)  # fmt: skip
+                                        scan_res if with_scan else None,
+                                        lead_fits + corr_fits)  # fmt: skip
         if fss is not None and nums["fss"]["rows"]:
             from ..figures.rheology import fig_finite_size  # matplotlib-heavy (see draw_figures)
 

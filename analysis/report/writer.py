@@ -12,7 +12,7 @@ One call (:func:`write_report`) reads a state-point table and writes, into ``out
 * with ``compare`` (other campaigns' tables) or ``facts`` (a JSON file of the campaign's facts),
   the campaign part (:mod:`.report.campaign`) and its figure.
 
-Every text file is written whole or not at all (:func:`write_text_atomic`). The command line
+Every text file is written whole or not at all (:func:`.files.write_text_atomic`). The command line
 (its options) is :mod:`.cli`'s.
 """
 
@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import json
 import os
-import secrets
-import stat
 from pathlib import Path
 
 from ..errors import AnalysisError
+from ..files import write_text_atomic
 from .campaign_numbers import campaign_numbers
 from .markdown import render_markdown, render_summary
 from .numbers import DEFAULT_BOOTSTRAP, compute_numbers
@@ -33,29 +32,6 @@ BEGIN = "<!-- numbers:begin -->"
 END = "<!-- numbers:end -->"
 README_BEGIN = "<!-- results:begin -->"  # the README's Results table (render_summary)
 README_END = "<!-- results:end -->"
-
-
-def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` whole or not at all: into a temp file in the same
-    folder, fsynced, then renamed over ``path`` (``os.replace``), so that neither a reader nor a
-    crash ever sees part of it. An existing file keeps its permissions (a new one gets open()'s,
-    0o666 less the umask) and a symlink stays one (its target is replaced); a failure removes
-    the temp file."""
-    target = Path(os.path.realpath(path))
-    tmp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            if target.exists():
-                os.fchmod(fh.fileno(), stat.S_IMODE(target.stat().st_mode))
-            fh.write(text.encode("utf-8"))
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return Path(path)
 
 
 def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
