@@ -30,8 +30,10 @@ import subprocess
 import sys
 import threading
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 
-from ..model import ParameterError
+from .. import store
+from ..model import ParameterError, Params
 from ..options import RANKS_MAX
 from . import schedule
 from .protocol import run_chain, run_one
@@ -93,10 +95,11 @@ def run_assigned(
         slots = max(1, min(sched.cores, sum(1 for ch in jobs if ch)))
 
         def wait_any(hs):
-            return cf.wait(hs, return_when=cf.FIRST_COMPLETED).done
+            return {h for h in hs if h.fut in cf.wait([h.fut for h in hs],
+                                                      return_when=cf.FIRST_COMPLETED).done}  # fmt: skip
 
-        with spawned_pool(slots) as ex:
-            gen = schedule.drive(d, lambda j, r: ex.submit(run_one, *args(j, r)), wait_any)
+        with renewing_pool(slots, out) as pool:
+            gen = schedule.drive(d, lambda j, r: pool.submit(args(j, r)), wait_any)
             return list(poll(gen, mon))
     from distributed import wait
 
@@ -198,14 +201,120 @@ def spawned_pool(workers: int):
     ex.shutdown(wait=True)
 
 
+class _Renewing:
+    """A pool of spawned processes for single runs (run_one) that a dead worker does not end: a
+    broken pool is replaced by a new one, the run whose lock names the dead worker is its
+    failure (_dead_runs), and a run the break cut off is run again in the new pool."""
+
+    def __init__(self, slots: int, out: str):
+        self.slots, self.out = slots, out
+        self.ex = self._new()
+        self.dead: dict[int, dict[int, int | None]] = {}  # id(executor) -> its dead workers
+
+    def _new(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(max_workers=self.slots, mp_context=mp.get_context("spawn"))
+
+    def renew(self, ex: ProcessPoolExecutor) -> dict[int, int | None]:
+        """The dead workers (pid -> exit code) of the broken ``ex``, replaced if it is current."""
+        if ex is self.ex:
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=True)  # joined: their exit codes known
+            self.dead[id(ex)] = {p.pid: p.exitcode for p in procs
+                                 if p.exitcode not in (0, -signal.SIGTERM)}  # fmt: skip
+            self.ex = self._new()
+        return self.dead.get(id(ex), {})
+
+    def submit(self, args: tuple) -> _Run:
+        try:
+            return _Run(self, self.ex, self.ex.submit(run_one, *args), args)
+        except BrokenProcessPool:
+            self.renew(self.ex)
+            return _Run(self, self.ex, self.ex.submit(run_one, *args), args)
+
+
+class _Run:
+    """A handle of schedule.drive: one run on a _Renewing pool; its result a status record."""
+
+    def __init__(self, pool: _Renewing, ex, fut, args: tuple):
+        self.pool, self.ex, self.fut, self.args = pool, ex, fut, args
+
+    def result(self) -> dict:
+        while True:
+            try:
+                return self.fut.result()
+            except BrokenProcessPool:
+                dead = self.pool.renew(self.ex)
+                failed = _dead_runs([[(self.args[0], self.args[1])]], self.pool.out, dead)
+                if failed:
+                    return failed[0]
+                self.ex = self.pool.ex  # cut off by another's death: run it again, to the end
+                self.fut = self.ex.submit(run_one, *self.args)
+
+
+@contextlib.contextmanager
+def renewing_pool(slots: int, out: str):
+    """A _Renewing pool, stopped like spawned_pool's on an exception out of the block."""
+    pool = _Renewing(slots, out)
+    try:
+        yield pool
+    except BaseException:
+        procs = list(getattr(pool.ex, "_processes", {}).values())
+        pool.ex.shutdown(wait=False, cancel_futures=True)
+        for pr in procs:
+            pr.terminate()
+        raise
+    pool.ex.shutdown(wait=True)
+
+
 def on_pool(chains, args, workers: int, mon) -> list[dict]:
-    """The chains on a local pool of spawned processes, one LAMMPS each."""
+    """The chains on a local pool of spawned processes, one LAMMPS each. A worker that dies (a
+    SIGKILL, the OOM killer) breaks the pool: its run is recorded as failed (:func:`_dead_runs`),
+    and the other chains the break cut off go on in a new pool, from their checkpoints."""
     records: list[dict] = []
-    with spawned_pool(workers) as ex:
-        futs = [ex.submit(run_chain, ch, *args) for ch in chains]
-        for f in poll(as_completed(futs), mon):
-            records += f.result()
+    todo = list(chains)
+    while todo:
+        broken, procs = [], []
+        with spawned_pool(workers) as ex:
+            futs = {ex.submit(run_chain, ch, *args): ch for ch in todo}
+            for f in poll(as_completed(futs), mon):
+                try:
+                    records += f.result()
+                except BrokenProcessPool:
+                    procs = procs or list(getattr(ex, "_processes", {}).values())
+                    broken.append(futs[f])
+        # the pool is shut down: its processes joined, their exit codes known
+        dead = {p.pid: p.exitcode for p in procs if p.exitcode not in (0, -signal.SIGTERM)}
+        failed = _dead_runs(broken, args[0], dead)
+        records += failed
+        names = {r["name"] for r in failed}
+        todo = [ch for ch in broken if not names & {Params.from_dict(d).name for d, _ in ch}]
+        if broken and not failed:  # a break no run's lock accounts for: never loop on it
+            raise BrokenProcessPool(f"a pool worker died (exit codes {dead}) holding no run")
     return records
+
+
+def _dead_runs(chains, out: str, dead: dict[int, int | None]) -> list[dict]:
+    """The runs of ``chains`` whose lock names a worker in ``dead`` (pid -> exit code), each
+    recorded as failed in the store (its checkpoints kept: --retry-failed resumes it)."""
+    camp = store.Campaign(out)
+    recs = []
+    for ch in chains:
+        for params, _ in ch:
+            name = Params.from_dict(params).name
+            lock = camp.work(name) / "lock.json"
+            try:
+                pid = json.loads(lock.read_text()).get("pid")
+            except (OSError, ValueError):
+                continue
+            if pid not in dead:
+                continue
+            code = dead[pid]
+            how = f"signal {signal.Signals(-code).name}" if code and code < 0 else f"exit {code}"
+            reason = f"its worker process (pid {pid}) died ({how}) in the middle of the run"
+            camp.record_failure(name, reason, "worker-died", None, "")
+            camp.release_lock(name)  # the kernel let its flock go; the record goes with it
+            recs.append({"name": name, "state": "failed", "reason": reason})
+    return recs
 
 
 def local_cluster(n_workers: int):
