@@ -40,7 +40,7 @@ from .scaling.fit import F2_PRIOR, fit_scaling
 from .scaling.scan import DEFAULT_X_MAX, scan
 from .scaling.systematics import with_systematics
 from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
-from .table.load import load_table
+from .table.load import load_table, read_table
 from .table.row_rules import REALISATION_MODES, RowRules
 
 #: what --help says first: for a user, in plain text
@@ -241,7 +241,7 @@ def _main_figures(a) -> int:
     except AnalysisError as exc:  # said in make_all's one line with the other figures not drawn
         also = {"fig14-16 (hard-core laws)": str(exc)}
     paths = make_all(table, a.out, leading=leading, marked=marked(leading), scan=sc, hardcore=hc,
-                     collapse_selection=selection, also=also)  # fmt: skip
+                     laws_phi_J=pj, collapse_selection=selection, also=also)  # fmt: skip
     _emit({"figures": [str(p) for p in paths]}, a.json, "\n".join(str(p) for p in paths))
     return 0
 
@@ -434,6 +434,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if getattr(args, "realisation_from", None) is not None:  # read once, here at the edge
+            args.realisation_from = read_table(args.realisation_from)
         return args.func(args)
     except AnalysisError as exc:
         print(f"bagnold-analysis: error: {exc}", file=sys.stderr)

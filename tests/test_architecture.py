@@ -28,7 +28,7 @@ LAYERS = (
     # the table, the scaling fits beside the laws, the figures beside the validation, the report,
     # the command line (and the package's lazy face)
     ("bagnold_analysis.paper", "bagnold_analysis.errors", "bagnold_analysis.lsq",
-     "bagnold_analysis.agreement", "bagnold_analysis.files"),
+     "bagnold_analysis.agreement", "bagnold_analysis.files", "bagnold_analysis.finite"),
     ("bagnold_analysis.table",),
     ("bagnold_analysis.scaling", "bagnold_analysis.laws"),
     ("bagnold_analysis.validation", "bagnold_analysis.figures"),
@@ -254,3 +254,88 @@ def test_every_package_folder_ships_in_the_wheel():
             found.add(".".join([pkg, *init.parent.relative_to(root).parts]))
     assert found - listed == set(), f"package folders missing from pyproject.toml: {found - listed}"
     assert listed - found == set(), f"listed packages without a folder: {listed - found}"
+
+
+#: the modules of the report's markdown: each renders the numbers record it is given
+MARKDOWN = ("bagnold_analysis.report.markdown", "bagnold_analysis.report.campaign_markdown",
+            "bagnold_analysis.report.cells")  # fmt: skip
+#: what the markdown may take from outside itself besides constants: rules over records and the
+#: formatters of their values (text from a record's numbers, never from a table or a fit)
+RECORD_RULES = {"bagnold_analysis.scaling.choices": {"headline"},
+                "bagnold_analysis.report.numbers": {"rate_arg"},
+                "bagnold_analysis.table.row_rules": {"describe_excluded", "describe_rates"}}  # fmt: skip
+
+
+def test_the_report_markdown_is_a_function_of_the_numbers_record_alone():
+    """The markdown imports no table, fit or law: from outside the markdown and the paper it
+    takes constants (capitalised names) and the rules that read records (the headline), so
+    that REPORT.md's block is what its numbers.json says and nothing else."""
+    wrong = []
+    for name in MARKDOWN:
+        for target, names, _top, _node in _imports(name, MODULES[name]):
+            if target in MARKDOWN or target == "bagnold_analysis.paper" or not names:
+                if not names and target not in MARKDOWN:
+                    wrong.append(f"{name} imports {target}")
+                continue
+            ok = RECORD_RULES.get(target, set())
+            wrong += [f"{name} imports {target}.{n}" for n in names
+                      if not n[:1].isupper() and n not in ok and f"{target}.{n}" not in MODULES]  # fmt: skip
+    assert not wrong, wrong
+
+
+#: who writes in the analysis package: the one writer of text files, the one of PNGs, and their
+#: callers at the edge (the command line, the report's writer, the figures' catalogue)
+WRITES = {"bagnold_analysis.files": {"open", "fdopen", "replace", "unlink"},
+          "bagnold_analysis.figures.common": {"savefig"}}  # fmt: skip
+WRITERS = {"bagnold_analysis.cli", "bagnold_analysis.report.writer",
+           "bagnold_analysis.figures.catalogue"}  # fmt: skip
+WRITING = {"write_text", "write_bytes", "to_csv", "to_json", "savefig", "dump", "fdopen",
+           "replace", "rename", "unlink"}  # fmt: skip
+
+
+def _writes(path: Path) -> set[str]:
+    """The writing calls of a module: the methods of WRITING (to_csv with a path, replace of
+    os), and open() in a mode that writes."""
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        n = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
+        if n == "open":
+            mode = node.args[1] if len(node.args) > 1 else next(
+                (k.value for k in node.keywords if k.arg == "mode"), None)  # fmt: skip
+            flags = isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name)  # os.open
+            if flags or (isinstance(mode, ast.Constant) and set(str(mode.value)) & set("wax+")):
+                out.add("open")
+        elif n in WRITING:
+            if n == "to_csv" and not node.args:
+                continue  # to a string
+            if n == "replace" and not (isinstance(f, ast.Attribute)
+                                       and getattr(f.value, "id", None) == "os"):  # fmt: skip
+                continue  # str.replace
+            if n == "dump" and any(getattr(a, "attr", None) == "stdout" for a in node.args):
+                continue  # an answer on stdout
+            out.add(n)
+    return out
+
+
+def test_one_module_writes_the_analysis_files():
+    """Text files are written by files.write_text_atomic only (whole or not at all), PNGs by
+    figures.common.save only; in the report only the writer writes (or removes a stale
+    figure) and draws, so that the numbers are computed without a side effect."""
+    wrong = []
+    for name, path in MODULES.items():
+        if not name.startswith("bagnold_analysis"):
+            continue
+        extra = _writes(path) - WRITES.get(name, set())
+        if name == "bagnold_analysis.report.writer":
+            extra -= {"unlink"}
+        wrong += [f"{name} calls {w}" for w in sorted(extra)]
+        for target, _names, _top, _node in _imports(name, path):
+            if target == "bagnold_analysis.files" and name not in WRITERS:
+                wrong.append(f"{name} imports {target}")
+            if (_in(name, "bagnold_analysis.report") and name != "bagnold_analysis.report.writer"
+                    and _in(target, "bagnold_analysis.figures")):  # fmt: skip
+                wrong.append(f"{name} draws ({target})")
+    assert not wrong, wrong

@@ -106,23 +106,39 @@ def test_an_undetermined_law_is_not_drawn(tmp_path):
 
 
 def test_figures_and_the_report_draw_the_same_collapse_and_mark_the_same_phi_J(tmp_path):
-    """One owner of the choice (scaling.choices): ``bagnold-analysis figures`` on the shipped
-    table draws Fig. 5 from the report's headline windows and marks the report's phi_J, and
-    both say so in figures.json."""
+    """One owner of each choice (scaling.choices): ``bagnold-analysis figures`` on the shipped
+    table draws Fig. 5 from the report's headline windows, marks the report's phi_J (the
+    README's headline, the leading fit of p at rate_max 1.78e-5) and gives the laws the
+    report's phi_J; both say so in figures.json, naming for each figure the fit it drew. (The
+    command drew p at 3.16e-5 and marked its phi_J 0.84296, the report the corrections fit's.)"""
     from bagnold_analysis.cli import main
-    from bagnold_analysis.report.numbers import compute_numbers
+    from bagnold_analysis.report.numbers import numbers_and_fits
+    from bagnold_analysis.report.writer import draw_figures
+    from bagnold_analysis.table.load import read_table
 
     table = str(Path(__file__).resolve().parents[1] / "data" / "vot2016-n4096" / "table.csv")
-    compute_numbers(table, bootstrap=0, out=tmp_path / "report", with_scan=False,
-                    systematics=False, corrections=False)  # fmt: skip
+    loaded = read_table(table)
+    nums, fits = numbers_and_fits(loaded, bootstrap=0, with_scan=False, systematics=False,
+                                  corrections=False)  # fmt: skip
+    draw_figures(loaded.table, tmp_path / "report", nums, fits)
     assert main(["figures", table, "--out", str(tmp_path / "figures"), "--no-scan"]) == 0
     rep, fig = (
         json.loads((tmp_path / d / "figures.json").read_text()) for d in ("report", "figures")
     )
-    assert fig["marked"] == rep["marked"] and rep["marked"]["observable"] == "p"
-    collapse = "fig05_collapse_leading.png"
-    assert fig["figures"][collapse] == rep["figures"][collapse]
+    assert fig == rep
     shipped = json.loads((Path(table).parent / "numbers.json").read_text())
     p = min((r for r in shipped["leading"] if r["observable"] == "p" and r["acceptable"]),
             key=lambda r: r["rate_max"])  # fmt: skip
-    assert rep["marked"]["rate_max"] == p["rate_max"]  # the README's headline
+    want = {"observable": "p", "model": "leading", "rate_max": p["rate_max"], "x_max": 0.4,
+            "phi_J": pytest.approx(p["phi_J"]["value"], rel=1e-9), "acceptable": True}  # fmt: skip
+    assert rep["marked"] == want and p["rate_max"] == 1.78e-5  # the README's headline
+    for name in ("fig01_state_points.png", "fig02_raw_p_sigma.png", "fig03_bagnold.png",
+                 "fig08_O_over_rate_q.png", "fig13_mu_vs_phi.png"):  # fmt: skip
+        assert rep["figures"][name] == {"marks": want}, name
+    collapse = rep["figures"]["fig05_collapse_leading.png"]["fits"]
+    assert [f["observable"] for f in collapse] == ["p", "sigma"] and collapse[0] == want
+    for f in collapse:
+        assert set(f) >= {"observable", "model", "rate_max", "x_max", "phi_J"}
+    laws = [v for k, v in rep["figures"].items() if "law" in v]
+    pj = pytest.approx(shipped["hardcore"]["phi_J_scaling"], rel=1e-9)
+    assert laws and all(v["phi_J_scaling"] == pj for v in laws)

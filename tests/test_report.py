@@ -23,7 +23,7 @@ from bagnold_analysis.report import markdown as report_markdown
 from bagnold_analysis.report import numbers as report_numbers
 from bagnold_analysis.report import writer as report
 from bagnold_analysis.scaling.choices import headline, size_inv_z
-from bagnold_analysis.table.load import load_table
+from bagnold_analysis.table.load import load_table, read_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "data" / "vot2016-n1024"
@@ -95,7 +95,8 @@ def test_shipped_finite_size_table_is_its_stores_table():
 def test_finite_size_numbers_are_what_the_analysis_prints(numbers, variant):
     assert numbers["fss"]["table"] == FSS_ARG
     assert numbers["fss"]["table_sha256"] == report_numbers.table_sha256(FSS_TABLE)
-    fresh = report_numbers.fss_numbers(shipped_table(TABLE, variant), FSS_TABLE, FSS_ARG)
+    fresh = report_numbers.fss_numbers(shipped_table(TABLE, variant), read_table(FSS_TABLE),
+                                       FSS_ARG)  # fmt: skip
     assert fresh["n_compared"] == numbers["fss"]["n_compared"]
     assert fresh["n_beyond_2sigma"] == numbers["fss"]["n_beyond_2sigma"]
     assert len(fresh["rows"]) == len(numbers["fss"]["rows"]) > 0

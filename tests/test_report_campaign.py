@@ -22,6 +22,7 @@ from bagnold_analysis.report.campaign_numbers import campaign_numbers
 from bagnold_analysis.scaling.choices import headline
 from bagnold_analysis.scaling.fit import fit_scaling
 from bagnold_analysis.table.finite_size import study
+from bagnold_analysis.table.load import read_table
 from bagnold_analysis.table.realisations import measure
 from bagnold_analysis.validation.synthetic import (
     LEADING_TRUTH,
@@ -158,13 +159,14 @@ def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
     main, small = sizes
     main.to_csv(tmp_path / "main.csv", index=False)
     small.to_csv(tmp_path / "small.csv", index=False)
+    loaded = read_table(tmp_path / "main.csv")
     nums = report_numbers.compute_numbers(
-        tmp_path / "main.csv", table_arg="main.csv", bootstrap=0, seed=1, workers=1,
+        loaded, table_arg="main.csv", bootstrap=0, seed=1, workers=1,
         corrections=False, with_scan=False, systematics=False,
     )  # fmt: skip
-    nums["campaign"] = campaign_numbers(tmp_path / "main.csv", "main.csv", nums, bootstrap=0,
-                                        compare=(str(tmp_path / "small.csv"),), workers=1,
-                                        systematics=False)  # fmt: skip
+    nums["campaign"] = campaign_numbers(loaded, "main.csv", nums, bootstrap=0,
+                                        compare=(read_table(str(tmp_path / "small.csv")),),
+                                        workers=1, systematics=False)  # fmt: skip
     json.dumps(nums, allow_nan=False)
     comp = nums["campaign"]["compare"][0]
     lo, hi = comp["phi_window"]
@@ -234,7 +236,7 @@ def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path)
     comp = pd.DataFrame([{"N": 16384, "phi": 0.843, "rate": 1e-5, "seed": 1, "p": 3.4e-4,
                           "p_err": 2e-5, "sigma": 3.4e-5, "sigma_err": 2e-6}])  # fmt: skip
     comp.to_csv(tmp_path / "fss.csv", index=False)
-    f = report_numbers.fss_numbers(main, tmp_path / "fss.csv")
+    f = report_numbers.fss_numbers(main, read_table(tmp_path / "fss.csv"))
     (row,) = f["rows"]
     d = row["p"]
     assert (row["N"], row["N_fss"], d["main_seeds"], d["fss_seeds"]) == (4096, 16384, 3, 1)
@@ -244,3 +246,30 @@ def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path)
     assert float(s["mean"].iloc[0]) == d["main"] and int(s["count"].iloc[0]) == 3
     text = "\n".join(report_markdown._fss_markdown(f))
     assert "0.00033 ± 5.8e-06 (3 seeds)" in text and "mean over the seeds" in text
+
+
+def test_one_report_run_parses_each_table_once(sizes, tmp_path, monkeypatch):
+    """The table is read at the edge (the report's writer), once per file, and the sha256 in
+    numbers.json is of the bytes it parsed: a run with --fss and --compare parses three files
+    three times (it parsed them six times, the companion three)."""
+    import hashlib
+
+    from bagnold_analysis.report import writer
+
+    main, small = sizes
+    paths = {"main": tmp_path / "main.csv", "fss": tmp_path / "fss.csv",
+             "small": tmp_path / "small.csv"}  # fmt: skip
+    main[main["N"] != 16384].to_csv(paths["main"], index=False)
+    main[main["N"] == 16384].to_csv(paths["fss"], index=False)
+    small.to_csv(paths["small"], index=False)
+    parses = []
+    read_csv = pd.read_csv
+    monkeypatch.setattr(pd, "read_csv", lambda *a, **k: parses.append(a) or read_csv(*a, **k))
+    monkeypatch.setattr(report_numbers, "with_systematics", lambda f, table: f)  # fast
+    nums = writer.write_report(paths["main"], tmp_path / "out", bootstrap=0, workers=1,
+                               fss=paths["fss"], compare=(paths["small"],))  # fmt: skip
+    assert len(parses) == 3
+    digest = {k: hashlib.sha256(p.read_bytes()).hexdigest() for k, p in paths.items()}
+    assert nums["table_sha256"] == digest["main"] and nums["fss"]["table_sha256"] == digest["fss"]
+    assert nums["campaign"]["compare"][0]["table_sha256"] == digest["small"]
+    assert nums["campaign"]["tables"] == [str(paths[k]) for k in ("main", "small", "fss")]

@@ -11,9 +11,8 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from ..files import write_text_atomic
+from ..finite import finite as _num
 from ..scaling.result import FitResult
 from .common import SHIPPED_FIGURES, FigureSkipped, Marked
 from .rheology import fig_collapse, fig_law, fig_mu, fig_rate_dependence, fig_raw, fig_sampling
@@ -28,10 +27,6 @@ LAWS = {"fig14_mu_vs_rate.png": "friction_rate", "fig15_dilatancy.png": "dilatan
         "fig16_friction_phi.png": "friction_phi"}  # fmt: skip
 
 
-def _num(v):
-    return None if v is None or not np.isfinite(v) else float(v)
-
-
 def fit_entry(f: FitResult) -> dict:
     """What ``figures.json`` says of one fit: enough to find it again."""
     return {"observable": f.observable, "model": f.model, "rate_max": _num(f.rate_max),
@@ -40,8 +35,10 @@ def fit_entry(f: FitResult) -> dict:
 
 
 def catalogue(names: list[str], leading: dict, marked: FitResult | None, scan,
-              hardcore: dict | None) -> dict:  # fmt: skip
-    """``figures.json``: for each figure drawn, the fit(s) it drew or marks."""
+              hardcore: dict | None, laws_phi_J: float | None = None) -> dict:  # fmt: skip
+    """``figures.json``: for each figure drawn, the fit(s) it drew or marks (:func:`fit_entry`);
+    for the laws' figures the law and the phi_J the laws used (``laws_phi_J``), for the scans'
+    the windows they drew."""
     figs: dict[str, dict] = {}
     for name in names:
         if name in MARKING:
@@ -50,10 +47,16 @@ def catalogue(names: list[str], leading: dict, marked: FitResult | None, scan,
             figs[name] = {"fits": [fit_entry(f) for f in leading.values() if f is not None]}
         elif name in LAWS and hardcore:
             law = hardcore[LAWS[name]]
-            figs[name] = {"law": LAWS[name], "n_points": int(law.n_points)}
+            figs[name] = {"law": LAWS[name], "phi_J_scaling": _num(laws_phi_J),
+                          "n_points": int(law.n_points)}  # fmt: skip
         elif scan is not None and "_scan_" in name:
             model = "corrections" if "corrections" in name else "leading"
-            figs[name] = {"scan": model, "n_fits": sum(f.model == model for f in scan.fits)}
+            fits = [f for f in scan.fits if f.model == model]
+            figs[name] = {"scan": model, "n_fits": len(fits),
+                          "observables": sorted({f.observable for f in fits}),
+                          "rate_max": sorted({_num(f.rate_max) for f in fits
+                                              if f.rate_max is not None}, reverse=True),
+                          "x_max": sorted({_num(f.x_max) for f in fits if f.x_max is not None})}  # fmt: skip
     return {"marked": fit_entry(marked) if marked is not None else None, "figures": figs}
 
 
@@ -73,13 +76,15 @@ def _scan_figures(out, scan, bootstrap_fits) -> list:
 
 
 def make_all(table, out: str | os.PathLike, *, leading: dict, marked: FitResult | None, scan,
-             hardcore: dict | None, bootstrap_fits=(), collapse_selection: str | None = None,
-             skipped: dict | None = None, also: dict | None = None) -> list[Path]:  # fmt: skip
+             hardcore: dict | None, laws_phi_J: float | None = None, bootstrap_fits=(),
+             collapse_selection: str | None = None, skipped: dict | None = None,
+             also: dict | None = None) -> list[Path]:  # fmt: skip
     """Write every figure that has something to show into ``out``, and beside them
     ``figures.json`` (:func:`catalogue`: which fit each figure drew); returns the figures' paths.
 
     ``leading`` are the collapse's fits (Fig. 5), ``marked`` the fit whose phi_J every figure
-    marks (both chosen by :mod:`.scaling.choices`, never here), ``bootstrap_fits`` the report's
+    marks (both chosen by :mod:`.scaling.choices`, never here), ``laws_phi_J`` the phi_J the
+    hard-core laws used (:func:`.scaling.choices.scaling_phi_J`), ``bootstrap_fits`` the report's
     bootstrapped fits whose intervals the scan figures draw. A figure that cannot be drawn goes
     into ``skipped`` (file name -> why); without ``skipped`` one line on stderr says which and
     why (``also``: more figures the caller could not even start, name -> why), and where the
@@ -110,7 +115,7 @@ def make_all(table, out: str | os.PathLike, *, leading: dict, marked: FitResult 
             why[name] = str(exc)
     why.update(also or {})
     record = catalogue([p.name for p in paths], leading, marked if mk is not None else None, scan,
-                       hardcore)  # fmt: skip
+                       hardcore, laws_phi_J)  # fmt: skip
     write_text_atomic(out / CATALOGUE, json.dumps(record, indent=1, allow_nan=False) + "\n")
     if skipped is not None:
         skipped.update(why)

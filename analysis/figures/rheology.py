@@ -21,6 +21,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 
 from .. import paper  # noqa: E402
 from ..laws.hardcore import LawFit  # noqa: E402
+from ..scaling.choices import X_MAX  # noqa: E402
 from ..scaling.result import FitResult  # noqa: E402
 from ..table.load import seed_means  # noqa: E402
 from .common import (  # noqa: E402
@@ -175,7 +176,7 @@ def _collapse_panel(ax, f: FitResult, table, obs: str, span: float) -> None:
 def _collapse_span(f: FitResult, table) -> float:
     """Half the x range of a panel: its window's points and x_max, at most 3 x_max (beyond
     that the points are counted, not drawn); one range for both panels."""
-    xm = f.x_max or 0.4
+    xm = f.x_max or X_MAX
     g = fit_window(table, f)
     x = np.abs((g["phi"] - f.value("phi_J")) / g["rate"] ** f.value("inv_znu")).to_numpy()
     return float(min(3 * xm, max(1.15 * xm, 1.1 * (x.max() if x.size else 0))))

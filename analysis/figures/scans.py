@@ -20,6 +20,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
 from .. import paper  # noqa: E402
+from ..scaling.choices import X_MAX  # noqa: E402
 from ..scaling.scan import ScanResult  # noqa: E402
 from .common import GREY, FigureSkipped, band, note, plain_log_ticks, rate_axis, save  # noqa: E402
 
@@ -133,7 +134,7 @@ def _legend_handles(xms, star: bool, has_boot) -> list:
     h.append(Line2D([], [], marker="o", ls="none", mfc="none", color=GREY, ms=4, label=REJECTED))
     if has_boot:
         h.append(Line2D([], [], marker="D", color="k", ms=4, lw=1.2,
-                        label="$x_{max}$ = 0.4: 68 % bootstrap interval, as REPORT.md's tables "
+                        label=f"$x_{{max}}$ = {X_MAX:g}: 68 % bootstrap interval, as REPORT.md's tables "
                               "(open grey: a rejected fit's value)"))  # fmt: skip
     h.append(Patch(color="tab:red", alpha=0.3, label="paper, Table I (corrections fit), +- error"))
     if star:

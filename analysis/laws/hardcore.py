@@ -22,6 +22,7 @@ import pandas as pd
 
 from .. import lsq, paper
 from ..errors import AnalysisError
+from ..finite import finite as _num
 from ..table.load import load_table
 
 TOL_SIGMA = 2.0
@@ -63,11 +64,6 @@ class LawFit:
         out.update(chi2_dof=_num(self.chi2_dof), n_points=self.n_points,
                    converged=bool(self.converged), message=self.message, rule=self.rule)  # fmt: skip
         return out
-
-
-def _num(v):
-    v = float(v)
-    return v if np.isfinite(v) else None
 
 
 def hardcore_points(

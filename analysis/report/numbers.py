@@ -1,6 +1,7 @@
 """The numbers of ``bagnold-analysis report``: everything its ``numbers.json`` holds.
 
-:func:`compute_numbers` reads a state-point table and gives:
+:func:`compute_numbers` takes a loaded state-point table (:class:`.table.load.TableFile`) and
+gives:
 
 * the leading fit, Eq. (11)/(35), of p and sigma for each rate_max of the table
   (``rate_max_grid``) at |x| <= 0.4 with parametric-bootstrap 68 % intervals and the drift verdict
@@ -9,8 +10,10 @@
   I reached; the hard-core laws of Sec. V D exactly as ``bagnold-analysis hardcore`` gives them;
   the window scan's summary (Figs. 4, 6, 7, 9-12, covariance errors); the sha256 of the table;
   and, with each number, the command that reproduces it;
-* with a folder ``out``, the figures of :func:`.figures.rheology.make_all` drawn there, and a list of the
-  paper's figures not drawn, and why; with ``fss``, the finite-size check (Fig. 17).
+* with ``fss``, the finite-size check (Fig. 17).
+
+It writes nothing: :mod:`.report.writer` draws the figures from the fits it also returns
+(:func:`numbers_and_fits`) and adds the list of the paper's figures not drawn, and why.
 
 Deterministic: every fit is seeded (bootstrap replica i of a fit is the same for any number of
 worker processes, :mod:`.scaling.bootstrap`), so the same table, ``--bootstrap`` and ``--seed`` give the
@@ -20,6 +23,7 @@ same numbers. The paper's values they are compared with are :mod:`.paper`'s.
 from __future__ import annotations
 
 import hashlib
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,21 +31,14 @@ import pandas as pd
 
 from .. import agreement, paper
 from ..errors import AnalysisError
+from ..finite import finite as _num
 from ..laws.hardcore import I_MAX, hardcore_analysis, hardcore_points
-from ..scaling.choices import (
-    X_MAX,
-    figure_fits,
-    headline,
-    marked,
-    parse_phi_window,
-    rate_max_grid,
-    scaling_phi_J,
-)
+from ..scaling.choices import X_MAX, headline, parse_phi_window, rate_max_grid, scaling_phi_J
 from ..scaling.fit import fit_scaling
 from ..scaling.result import MIN_RATES, P_ACCEPT, realisation_status
-from ..scaling.scan import THRESHOLD_SIGMA, scan, verdicts
+from ..scaling.scan import THRESHOLD_SIGMA, ScanResult, scan, verdicts
 from ..scaling.systematics import with_systematics
-from ..table.load import load_table, seed_means
+from ..table.load import TableFile, load_table, seed_means
 
 DEFAULT_BOOTSTRAP = 100
 LEAD_PARAMS = ("phi_J", "q", "inv_znu", "beta", "y")
@@ -70,14 +67,10 @@ NOT_DRAWN = {
 # ----------------------------------------------------------------------------- helpers
 
 
-def _num(v):
-    if v is None:
-        return None
-    v = float(v)
-    return v if np.isfinite(v) else None
-
-
 def table_sha256(path) -> str:
+    """The sha256 of a file, as numbers.json records its table's: for a reader checking that
+    numbers.json was made from the table beside it (the report takes it from the bytes it read,
+    :class:`.table.load.TableFile`)."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
@@ -336,37 +329,35 @@ def hardcore_numbers(table, table_arg) -> dict:
     return out, res
 
 
-def draw_figures(table, out, lead_kw, hc, scan_res, lead_fits=()):
-    """:func:`.figures.catalogue.make_all` with the fits :mod:`.scaling.choices` picks: Fig. 5
-    from the headline leading fit of each observable (the one the README's Results table quotes;
-    where none is acceptable, the narrowest window with enough points, as
-    ``bagnold-analysis figures``), the headline leading fit of p marked on every figure, and the
-    bootstrap intervals of ``lead_fits`` on the scan figures. Returns the file names drawn and
-    the paper's figures not drawn, with why."""
-    from ..figures.catalogue import make_all  # matplotlib-heavy: only where figures are drawn
+@dataclass(frozen=True)
+class ReportFits:
+    """The fits behind the numbers that the report's figures draw (:mod:`.report.writer` draws
+    them): the bootstrapped leading and corrections fits of every window, the hard-core laws
+    (None: not determined), the window scan (None: not run)."""
 
-    leading, selection = figure_fits(table, lead_fits, phi_window=(lead_kw["phi_min"],
-                                     lead_kw["phi_max"]), x_max=lead_kw["x_max"])  # fmt: skip
-    skipped: dict = {}
-    paths = make_all(table, out, leading=leading, marked=marked(leading), scan=scan_res,
-                     hardcore=hc, bootstrap_fits=tuple(lead_fits), collapse_selection=selection,
-                     skipped=skipped)  # fmt: skip
-    not_drawn = dict(NOT_DRAWN)
-    if hc is None:
-        not_drawn["Figs. 14-16"] = "no point of the table is in the hard-core limit"
-    for name, why in skipped.items():
-        not_drawn[FIGURE_LABELS.get(name, name)] = why
-    return [Path(p).name for p in paths], not_drawn
+    lead_fits: list
+    corr_fits: list
+    hardcore: dict | None
+    scan: ScanResult | None
 
 
-def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
-                    workers=None, corrections=True, with_scan=True, out=None,
-                    fss=None, systematics=True) -> dict:  # fmt: skip
-    """Every number of the report (module doc); with ``out``, the figures too; with ``fss``, the
-    finite-size check against that companion table (Fig. 17); ``systematics``: each fit's
+def compute_numbers(table: TableFile, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
+                    workers=None, corrections=True, with_scan=True, fss: TableFile | None = None,
+                    systematics=True) -> dict:  # fmt: skip
+    """Every number of the report (module doc) of the loaded ``table``; with ``fss`` (loaded),
+    the finite-size check against that companion table (Fig. 17); ``systematics``: each fit's
     systematic interval (off: faster, for tests)."""
-    table = load_table(table_path)
-    table_arg = table_arg or str(table_path)
+    return numbers_and_fits(table, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
+                            workers=workers, corrections=corrections, with_scan=with_scan,
+                            fss=fss, systematics=systematics)[0]  # fmt: skip
+
+
+def numbers_and_fits(table: TableFile, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, seed=0,
+                     workers=None, corrections=True, with_scan=True,
+                     fss: TableFile | None = None, systematics=True) -> tuple[dict, ReportFits]:  # fmt: skip
+    """:func:`compute_numbers`, and the fits the figures draw (:class:`ReportFits`)."""
+    table_arg = table_arg or table.arg
+    sha, table = table.sha256, table.table
     sc, lead_fits, corr_fits = scaling_numbers(table, table_arg, bootstrap=bootstrap, seed=seed,
                                                workers=workers, corrections=corrections,
                                                systematics=systematics)  # fmt: skip
@@ -374,7 +365,7 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
     phi_J_ref = ref.value("phi_J") if ref is not None else float(np.median(table["phi"]))
     hc, hc_res = hardcore_numbers(table, table_arg)
     nums = {
-        "table": table_arg, "table_sha256": table_sha256(table_path),
+        "table": table_arg, "table_sha256": sha,
         "n_rows": int(len(table)), "N": sorted({int(n) for n in table.get("N", [])}),
         "rates": sorted({float(r) for r in table["rate"]}, reverse=True),
         "n_phi": int(table["phi"].nunique()),
@@ -385,29 +376,14 @@ def compute_numbers(table_path, *, table_arg=None, bootstrap=DEFAULT_BOOTSTRAP, 
         # the versions and the CPU family that set these numbers' last bits (issue 40)
         "computed_with": agreement.computed_with(),
     }  # fmt: skip
+    scan_res = None
     if with_scan:
         lo, hi = sc["phi_window"]
         scan_res = scan(table, phi_min=lo, phi_max=hi, drop_invalid=True)
         nums["scan"] = scan_numbers(scan_res, table_arg)
     if fss is not None:
         nums["fss"] = fss_numbers(table, fss)
-    if out is not None:
-        lead_kw = dict(x_max=X_MAX, phi_min=sc["phi_window"][0], phi_max=sc["phi_window"][1],
-                       drop_invalid=True)  # fmt: skip
-        names, not_drawn = draw_figures(table, out, lead_kw, hc_res,
-                                        scan_res if with_scan else None,
-                                        lead_fits + corr_fits)  # fmt: skip
-        if fss is not None and nums["fss"]["rows"]:
-            from ..figures.rheology import fig_finite_size  # matplotlib-heavy (see draw_figures)
-
-            names.append(fig_finite_size(table, load_table(fss), Path(out) / FSS_FIGURE).name)
-            not_drawn.pop("Fig. 17", None)
-        elif fss is not None:
-            not_drawn["Fig. 17"] = (f"{fss} shares no state point with the table at another N "
-                                    "(the campaign part's finite-size study joins its rows)")  # fmt: skip
-        nums["figures"] = names
-        nums["not_drawn"] = not_drawn
-    return nums
+    return nums, ReportFits(lead_fits, corr_fits, hc_res, scan_res)
 
 
 def scan_numbers(scan_res, table_arg) -> dict:
@@ -431,12 +407,12 @@ def _at(d: pd.DataFrame, phi: float, rate: float) -> pd.DataFrame:
              & np.isclose(d["rate"], rate, rtol=1e-9, atol=0)]  # fmt: skip
 
 
-def fss_numbers(table, fss_path, fss_arg=None) -> dict:
-    """The finite-size check (Fig. 17): every state point of the companion table ``fss_path``
+def fss_numbers(table, fss: TableFile, fss_arg=None) -> dict:
+    """The finite-size check (Fig. 17): every state point of the companion table ``fss`` (loaded)
     (another N) that the main table also has, each side the mean over its seeds (table.seed_means,
     as the figure draws it), with z = (O_companion - O_main) / combined error for p and sigma,
     the relative difference and the seeds of each side."""
-    comp = load_table(fss_path)
+    comp = fss.table
     N_fss = int(comp["N"].iloc[0])
     main = table[table["N"] != N_fss] if "N" in table.columns else table  # same N: no check
     N = int(main["N"].mode().iloc[0]) if "N" in main.columns and len(main) else None
@@ -456,9 +432,9 @@ def fss_numbers(table, fss_path, fss_arg=None) -> dict:
                       "main_seeds": int(m["count"].iloc[0]), "fss_seeds": int(c["count"].iloc[0])}  # fmt: skip
         else:
             rows.append(row)
-    arg = fss_arg or str(fss_path)
+    arg = fss_arg or fss.arg
     low = min((r["rate"] for r in rows), default=None)
     zs = [abs(r[o]["z"]) for r in rows for o in ("p", "sigma")]
-    return {"table": arg, "table_sha256": table_sha256(fss_path), "rows": rows,
+    return {"table": arg, "table_sha256": fss.sha256, "rows": rows,
             "lowest_rate": low, "max_abs_z": max(zs) if zs else None,
             "n_beyond_2sigma": int(sum(z > 2 for z in zs)), "n_compared": len(zs)}  # fmt: skip

@@ -24,9 +24,19 @@ from pathlib import Path
 
 from ..errors import AnalysisError
 from ..files import write_text_atomic
+from ..scaling.choices import X_MAX, figure_fits, marked
+from ..table.load import TableFile, read_table
+from .campaign import SIZE_FIGURE
 from .campaign_numbers import campaign_numbers
 from .markdown import render_markdown, render_summary
-from .numbers import DEFAULT_BOOTSTRAP, compute_numbers
+from .numbers import (
+    DEFAULT_BOOTSTRAP,
+    FIGURE_LABELS,
+    FSS_FIGURE,
+    NOT_DRAWN,
+    ReportFits,
+    numbers_and_fits,
+)
 
 BEGIN = "<!-- numbers:begin -->"
 END = "<!-- numbers:end -->"
@@ -61,17 +71,23 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
                  facts=None) -> dict:  # fmt: skip
     """Write figures, numbers.json, numbers.md and refresh REPORT.md's block (module doc);
     ``report`` is that REPORT.md (default: ``out/REPORT.md``, if it exists); the numbers are
-    returned, with ``report_updated``."""
+    returned, with ``report_updated``. Each table file (``table_path``, ``fss``, every
+    ``compare``) is read once, here (:func:`.table.load.read_table`)."""
     if bootstrap and bootstrap < 2:
         raise AnalysisError(f"--bootstrap needs at least 2 replicas, got {bootstrap}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    nums = compute_numbers(table_path, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
-                           workers=workers, out=out, fss=fss)  # fmt: skip
+    main = read_table(table_path)
+    fss_t = read_table(fss) if fss is not None else None
+    compared = [read_table(c) for c in compare]
+    nums, fits = numbers_and_fits(main, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
+                                  workers=workers, fss=fss_t)  # fmt: skip
+    nums["figures"], nums["not_drawn"] = draw_figures(main.table, out, nums, fits, fss_t)
     if compare or facts is not None:
-        nums["campaign"] = campaign_numbers(table_path, nums["table"], nums, compare=compare,
-                                            fss=fss, facts=facts, bootstrap=bootstrap, seed=seed,
-                                            workers=workers, out=out)  # fmt: skip
+        nums["campaign"] = campaign_numbers(main, nums["table"], nums, compare=compared,
+                                            fss=fss_t, facts=facts, bootstrap=bootstrap,
+                                            seed=seed, workers=workers)  # fmt: skip
+        _campaign_figure(nums["campaign"], out)
         if nums["campaign"].get("figure"):
             nums["figures"].append(nums["campaign"]["figure"])
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
@@ -88,3 +104,49 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
     if readme is not None:
         _replace_block_in(Path(readme), render_summary(nums), README_BEGIN, README_END)
     return nums
+
+
+def draw_figures(table, out, nums: dict, fits: ReportFits, fss: TableFile | None = None):
+    """The report's figures, into ``out``, by :func:`.figures.catalogue.make_all` (with its
+    figures.json) from the fits :mod:`.scaling.choices` picks (:func:`figure_fits`): Fig. 5 from
+    the headline leading fit of each observable (the one the README's Results table quotes;
+    where none is acceptable, the narrowest window with enough points, as
+    ``bagnold-analysis figures``), the headline leading fit of p marked on every figure, the
+    bootstrap intervals of the report's fits on the scan figures; with ``fss`` and rows in
+    common, Fig. 17. Returns the file names drawn and the paper's figures not drawn, with why."""
+    from ..figures.catalogue import make_all  # matplotlib-heavy: only where figures are drawn
+
+    leading, selection = figure_fits(table, fits.lead_fits, phi_window=tuple(nums["phi_window"]),
+                                     x_max=X_MAX)  # fmt: skip
+    skipped: dict = {}
+    paths = make_all(table, out, leading=leading, marked=marked(leading), scan=fits.scan,
+                     hardcore=fits.hardcore, laws_phi_J=nums["hardcore"].get("phi_J_scaling"),
+                     bootstrap_fits=tuple(fits.lead_fits) + tuple(fits.corr_fits),
+                     collapse_selection=selection, skipped=skipped)  # fmt: skip
+    not_drawn = dict(NOT_DRAWN)
+    if fits.hardcore is None:
+        not_drawn["Figs. 14-16"] = "no point of the table is in the hard-core limit"
+    for name, why in skipped.items():
+        not_drawn[FIGURE_LABELS.get(name, name)] = why
+    names = [Path(p).name for p in paths]
+    if fss is not None and nums["fss"]["rows"]:
+        from ..figures.rheology import fig_finite_size  # matplotlib-heavy (see above)
+
+        names.append(fig_finite_size(table, fss.table, Path(out) / FSS_FIGURE).name)
+        not_drawn.pop("Fig. 17", None)
+    elif fss is not None:
+        not_drawn["Fig. 17"] = (f"{fss.arg} shares no state point with the table at another N "
+                                "(the campaign part's finite-size study joins its rows)")  # fmt: skip
+    return names, not_drawn
+
+
+def _campaign_figure(c: dict, out: Path) -> None:
+    """The campaign part's figure (:data:`.report.campaign.SIZE_FIGURE`), its name (or why not)
+    recorded in ``c``."""
+    from ..figures.campaign import fig_size_ratio  # matplotlib-heavy (see draw_figures)
+    from ..figures.common import FigureSkipped  # matplotlib too
+
+    try:
+        c["figure"] = fig_size_ratio(c["finite_size"], out / SIZE_FIGURE).name
+    except FigureSkipped as exc:
+        c["figure"], c["figure_skipped"] = None, str(exc)

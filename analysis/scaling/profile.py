@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..finite import finite as _num
 from .result import DERIVED, OMEGA_Z_OPEN, with_derived
 from .selection import fit_with_selection
 
@@ -139,8 +140,3 @@ def omega_profile(fit) -> Profile | None:
     delta = chi2 - chi2.min()  # the walk may find a lower valley than the best fit's
     samples = np.array([with_derived(r[2], fit.names) for r in rows])  # as the replicas'
     return Profile(fit.names + DERIVED, omega, delta, samples)
-
-
-def _num(v):
-    v = float(v)
-    return v if np.isfinite(v) else None

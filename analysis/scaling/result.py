@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import stats
 
+from ..finite import finite as _num
 from ..table.load import ObservableData
 from ..table.row_rules import describe_excluded, describe_rates
 from .exponents import derived_exponents, derived_with_gradients
@@ -433,11 +434,3 @@ def _finite(f, *vals) -> float:
     """f (min or max) over the finite ones of vals, NaN if none is."""
     vals = [v for v in vals if np.isfinite(v)]
     return f(vals) if vals else np.nan
-
-
-def _num(v):
-    """float, or None for None/NaN/inf (JSON has no NaN)."""
-    if v is None:
-        return None
-    v = float(v)
-    return v if np.isfinite(v) else None

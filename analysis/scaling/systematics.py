@@ -23,6 +23,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from ..finite import finite as _num
 from ..table.row_rules import RowRules
 from .choices import PHI_ABOVE, PHI_BELOW
 from .fit import FitResult, fit_scaling
@@ -124,10 +125,3 @@ def with_systematics(fit: FitResult, table, *, full: bool = False, rows: RowRule
            "n_variants": len(variants), "n_acceptable": len(used) - 1,
            "variants": [_row(c, f) for c, f in variants], "params": params}  # fmt: skip
     return replace(fit, systematics=rec)
-
-
-def _num(v):
-    if v is None:
-        return None
-    v = float(v)
-    return v if np.isfinite(v) else None

@@ -38,6 +38,7 @@ from scipy import stats
 
 from .. import paper
 from ..errors import AnalysisError
+from ..finite import finite as _num
 from .load import load_table
 
 AREA_PER_DISK = np.pi / 8.0 * (1.0 + 1.4**2)  #: d_s^2, the 1:1.4 mixture's mean disk area
@@ -288,11 +289,6 @@ def safe_table(Ns, rates, phi: float, A: float, inv_z: float, c: float) -> list[
             out.append({"N": n, "rate": r, "L": L, "xi": xi, "l_over_xi": L / xi,
                         "safe": bool(L / xi >= c)})  # fmt: skip
     return out
-
-
-def _num(v):
-    v = float(v)
-    return v if np.isfinite(v) else None
 
 
 #: the system sizes the command's verdict lists besides the table's own: N = 256 x 4^k

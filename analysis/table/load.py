@@ -9,8 +9,10 @@ k_e/d_s^2. ``p`` and ``sigma`` are the elastic pressure and shear stress of Eq. 
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -80,19 +82,48 @@ def load_table(source: str | os.PathLike | pd.DataFrame) -> pd.DataFrame:
     return df.sort_values(order, kind="stable").reset_index(drop=True)
 
 
+@dataclass(frozen=True)
+class TableFile:
+    """A table file read once, at the edge (the command line, the report's writer): the path as
+    given (``arg``, quoted in every command), the table parsed and validated from its bytes
+    (:func:`load_table`) and the sha256 of those same bytes. Below the edge every function takes
+    the loaded table."""
+
+    arg: str
+    table: pd.DataFrame = field(repr=False)
+    sha256: str
+
+
+def read_table(path: str | os.PathLike) -> TableFile:
+    """The table file ``path`` read once: its bytes hashed and parsed (:class:`TableFile`)."""
+    data = _read_bytes(path)
+    return TableFile(os.fspath(path), load_table(_parse_csv(data, path)),
+                     hashlib.sha256(data).hexdigest())  # fmt: skip
+
+
 def _read_csv(source) -> pd.DataFrame:
     """The CSV file ``source``; a missing file, a directory or an unreadable file refused by name."""
+    return _parse_csv(_read_bytes(source), source)
+
+
+def _read_bytes(source) -> bytes:
     path = os.fspath(source)
     if os.path.isdir(path):
         raise AnalysisError(f"table {path!r} is a directory, not a CSV file: give its table.csv")
     try:
-        return pd.read_csv(path)
+        with open(path, "rb") as fh:
+            return fh.read()
     except FileNotFoundError as exc:
         raise AnalysisError(f"table file not found: {source}") from exc
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise AnalysisError(f"cannot parse table {source} as CSV: {exc}") from exc
     except OSError as exc:  # a device, a permission, a FIFO
         raise AnalysisError(f"cannot read table {source}: {exc}") from exc
+
+
+def _parse_csv(data: bytes, source) -> pd.DataFrame:
+    try:
+        return pd.read_csv(io.BytesIO(data))
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise AnalysisError(f"cannot parse table {source} as CSV: {exc}") from exc
 
 
 def _booleans(col: pd.Series) -> pd.Series:

@@ -34,6 +34,7 @@ import pandas as pd
 from scipy import stats
 
 from ..errors import AnalysisError
+from ..finite import finite as _num
 from .load import ObservableData, observable_data
 
 LEVEL = 0.6827
@@ -212,8 +213,3 @@ def _Ns(data: ObservableData) -> np.ndarray:
 
 def _same_N(a: float, b: float) -> bool:
     return (np.isnan(a) and np.isnan(b)) or a == b
-
-
-def _num(v):
-    v = float(v)
-    return v if np.isfinite(v) else None

@@ -25,7 +25,7 @@ import pandas as pd
 from .. import paper
 from ..errors import AnalysisError
 from .finite_size import A_DEFAULT, INV_Z_REF, NU, Amplitude, SizeRule, box_side, correlation_length
-from .load import load_table
+from .load import TableFile, load_table
 from .realisations import RealisationTerm, measure
 
 #: the 1/z of the finite-size rule's first pass: the paper's 1/z nu times NU
@@ -36,7 +36,8 @@ REALISATION_MODES = ("auto", "off")
 @dataclass(frozen=True)
 class RowRules:
     """The three rules of the module doc. ``realisation``: "auto" (measured from
-    ``realisation_from``, else from the fitted table), "off", or a ready
+    ``realisation_from``: a table, a path or a :class:`.table.load.TableFile`, else from the
+    fitted table), "off", or a ready
     :class:`.table.realisations.RealisationTerm`; ``realisation_assumed``: a relative scatter for the
     rows no measurement reaches."""
 
@@ -80,10 +81,11 @@ class RowRules:
         if self.realisation == "off":
             return RealisationTerm(observable, (), None, "off")
         if self.realisation_from is not None:
-            src = load_table(self.realisation_from)
-            name = (
-                self.realisation_from if isinstance(self.realisation_from, str) else "another table"
-            )
+            src = self.realisation_from
+            if isinstance(src, TableFile):  # read once at the edge (the command line)
+                name, src = src.arg, src.table
+            else:
+                name, src = (src if isinstance(src, str) else "another table"), load_table(src)
             return measure(src, observable, assumed=self.realisation_assumed, source=str(name))
         return measure(table, observable, assumed=self.realisation_assumed)
 

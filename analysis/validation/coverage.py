@@ -52,6 +52,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from ..scaling.bootstrap import UNRESOLVED_WARNING, default_workers
+from ..scaling.choices import X_MAX
 from ..scaling.fit import fit_scaling
 from ..table.finite_size import SizeRule
 from ..table.row_rules import RowRules
@@ -135,13 +136,12 @@ CAMPAIGN_RULES = {
     "neither": RowRules(size=SizeRule(c=0.0), realisation="off"),
 }
 CAMPAIGN_CHECKED = ("phi_J", "q", "inv_znu", "beta")
-CAMPAIGN_X_MAX = 0.4
 
 
 def _one_campaign(job) -> dict | None:
     rules, replica, n_boot = job
     table = realistic_table(seed=20_000 + replica)
-    fit = fit_scaling(table, "p", "leading", x_max=CAMPAIGN_X_MAX, bootstrap=n_boot,
+    fit = fit_scaling(table, "p", "leading", x_max=X_MAX, bootstrap=n_boot,
                       seed=replica, workers=1, rows=CAMPAIGN_RULES[rules])  # fmt: skip
     if not fit.converged:
         return None
