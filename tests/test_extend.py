@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import test_adaptive as adaptive  # tests/ is on the path (conftest.py)
+import test_campaign_loop as closed_loop  # tests/ is on the path (conftest.py)
 
 from bagnoldwf import samples, store
 from bagnoldwf.campaign import extend, facts, plan, sweep
@@ -22,9 +22,9 @@ from bagnoldwf.model import ParameterError, Params
 from bagnoldwf.stats import TAU_RESOLVED
 from bagnoldwf.store import pack
 
-#: test_adaptive's tiny plan at one phi: a chain of two rates, strain 2 each
-BASE = adaptive.BASE.replace("phi = [0.83, 0.85]", "phi = [0.85]")
-assert BASE != adaptive.BASE
+#: test_campaign_loop's tiny plan at one phi: a chain of two rates, strain 2 each
+BASE = closed_loop.BASE.replace("phi = [0.83, 0.85]", "phi = [0.85]")
+assert BASE != closed_loop.BASE
 #: a target no 2-strain run of 32 disks reaches: every row gets a part
 TARGET = 0.02
 

@@ -1,4 +1,4 @@
-"""``correction_needed``: a resolved omega/z that the leading form does without (analysis.result).
+"""``correction_needed``: a resolved omega/z that the leading form does without (scaling.result).
 
 With a weak correction in a narrow window the iterated |x| selection can settle on a branch with a
 small 1/z nu, more points and a small omega/z that the bootstrap resolves (coverage.WEAK,

@@ -1,4 +1,5 @@
-"""Paper-following default windows (issue 13, item 4): the phi window and the Fig. 5 collapse."""
+"""scaling.choices: the paper-following default windows (issue 13, item 4), the phi window and the
+Fig. 5 collapse, and the headline rule (issue 38), one rule for records and fits alike."""
 
 import numpy as np
 import pytest
@@ -49,3 +50,27 @@ def test_collapse_uses_the_narrowest_window_with_enough_points(table):
     assert inner.sum() < MIN_POINTS_PER_PARAM * broad.n_free or (
         table["rate"][inner].nunique() < COLLAPSE_MIN_RATES
     )
+
+
+def test_the_headline_is_one_rule_for_records_and_fits():
+    """The narrowest acceptable window, for the corrections form one whose correction is
+    determined: on the shipped N = 4096 records the README's rows (p at 1.78e-5, sigma at
+    3.16e-5; corrections p at 1e-3, sigma at 5.62e-4), and on FitResults the same choice."""
+    import json
+    from pathlib import Path
+
+    from bagnold_analysis.scaling.choices import headline, rate_max_grid
+
+    shipped = Path(__file__).resolve().parents[1] / "data" / "vot2016-n4096"
+    nums = json.loads((shipped / "numbers.json").read_text())
+    got = {(m, o): headline(nums[m], o, m)["rate_max"] for m in ("leading", "corrections")
+           for o in ("p", "sigma")}  # fmt: skip
+    assert got == {("leading", "p"): 1.78e-5, ("leading", "sigma"): 3.16e-5,
+                   ("corrections", "p"): 1e-3, ("corrections", "sigma"): 5.62e-4}  # fmt: skip
+    table = synthetic_table(seed=5)
+    fits = [
+        fit_scaling(table, "p", "leading", rate_max=rm, x_max=0.4) for rm in rate_max_grid(table)
+    ]
+    ok = [f for f in fits if f.acceptable]
+    assert ok and headline(fits, "p") is min(ok, key=lambda f: f.rate_max)
+    assert headline(fits, "sigma") is None and headline(fits, "p", "corrections") is None
