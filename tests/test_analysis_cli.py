@@ -192,3 +192,20 @@ def test_a_value_that_would_overflow_the_fit_is_refused_by_name(tmp_path, capsys
     rc = main(["fit", str(path), "--observable", observable, "--rate-max", "1e-4", "--json",
                "--drop-invalid"])  # fmt: skip
     assert rc in (0, 1) and json.loads(capsys.readouterr().out)["n_points"] > 0
+
+
+def test_scan_reads_its_tables_once(csv, tmp_path, capsys, monkeypatch):
+    """--realisation-from is read once, at the edge, not by every window's fit (it was 40 times
+    on the shipped tables): two files, two parses, the source named by its path."""
+    import pandas as pd
+
+    other = tmp_path / "other.csv"
+    synthetic_table(seed=32).drop(columns=["mu", "mu_err"]).to_csv(other, index=False)
+    parses = []
+    read_csv = pd.read_csv
+    monkeypatch.setattr(pd, "read_csv", lambda *a, **k: parses.append(a) or read_csv(*a, **k))
+    rc = main(["scan", csv, "--observable", "p", "--model", "leading", "--rate-max", "1e-4,1e-5",
+               "--x-max", "0.2,0.4", "--realisation-from", str(other), "--json"])  # fmt: skip
+    assert rc == 0 and len(parses) == 2
+    assert all(e["rows"]["realisation"]["source"] == str(other)
+               for e in json.loads(capsys.readouterr().out))  # fmt: skip
