@@ -6,8 +6,8 @@ import pytest
 from bagnold_analysis import fit_scaling
 from bagnold_analysis.paper import PHI_WINDOW
 from bagnold_analysis.scaling.choices import (
-    COLLAPSE_MIN_RATES,
     MIN_POINTS_PER_PARAM,
+    MIN_RATES,
     PHI_ABOVE,
     PHI_BELOW,
     collapse_rate_max,
@@ -44,11 +44,11 @@ def test_collapse_uses_the_narrowest_window_with_enough_points(table):
     x = (table["phi"] - broad.value("phi_J")) / table["rate"] ** broad.value("inv_znu")
     inside = (np.abs(x) <= 0.4) & (table["rate"] <= rm)
     assert inside.sum() >= MIN_POINTS_PER_PARAM * broad.n_free
-    assert table["rate"][inside].nunique() >= COLLAPSE_MIN_RATES
+    assert table["rate"][inside].nunique() >= MIN_RATES
     smaller = rates[rates < rm].max()  # the next narrower window does not qualify
     inner = (np.abs(x) <= 0.4) & (table["rate"] <= smaller)
     assert inner.sum() < MIN_POINTS_PER_PARAM * broad.n_free or (
-        table["rate"][inner].nunique() < COLLAPSE_MIN_RATES
+        table["rate"][inner].nunique() < MIN_RATES
     )
 
 

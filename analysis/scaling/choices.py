@@ -1,7 +1,10 @@
-"""The analysis choices, each made once here and used alike by the report, the figures, the CLI
-and the closed loop's planner: the windows that follow the paper (Sec. V A, Figs. 4, 5), each
-overridable, the headline rule, the fits the figures draw and mark, the phi_J the laws use and the
-1/z of the finite-size study.
+"""The analysis choices, each made once here and used alike by the report, the figures and the
+CLI: the windows that follow the paper (Sec. V A, Figs. 4, 5), each overridable, the headline
+rule, the fits the figures draw and mark, the phi_J the laws use and the 1/z of the finite-size
+study. (The closed loop's planner, ``bagnoldwf.campaign.planfit``, takes the minimum number of
+rates and what is acceptable from :mod:`.scaling.result`, as these do; it places its points with
+its own x_max, a setting of the loop, and fits its store's table by its own rule: the narrowest
+acceptable window whose phi_J error fits the window it is to place.)
 
 * x_max: |x| <= :data:`X_MAX` = 0.4 (the paper's working window) for every fit that does not
   say otherwise; the window grid is :func:`rate_max_grid` (every rate_max that leaves at least
@@ -20,9 +23,8 @@ overridable, the headline rule, the fits the figures draw and mark, the phi_J th
 * collapse window (Fig. 5): the paper draws the collapse from its narrowest good window,
   rate_max = 5e-6 and x_max = 0.4; ``collapse_rate_max`` takes the smallest rate_max of the table
   that still leaves ``MIN_POINTS_PER_PARAM`` points per parameter of the leading fit in the
-  window and at least ``COLLAPSE_MIN_RATES`` distinct rates (one more than an acceptable fit's
-  ``MIN_RATES``: a collapse of three rates shows little); it is Fig. 5's window only where no
-  window is acceptable.
+  window and at least ``MIN_RATES`` distinct rates (the number an acceptable fit needs); it is
+  Fig. 5's window only where no window is acceptable.
 """
 
 from __future__ import annotations
@@ -42,8 +44,6 @@ PHI_ABOVE = paper.PHI_WINDOW[1] - paper.PHI_J  # 0.00265
 #: the one x_max of the fits (the paper's working window, Sec. V A), Fig. 5's too
 X_MAX = paper.X_MAX
 MIN_POINTS_PER_PARAM = 5
-COLLAPSE_MIN_RATES = 4
-__all__ = ["MIN_RATES", "X_MAX"]  # MIN_RATES: result's, the one number of rates a fit needs
 
 
 def phi_window_around(phi_J: float, table) -> tuple[float, float]:
@@ -96,7 +96,7 @@ def collapse_rate_max(table, fit, observable: str = "p", x_max: float = X_MAX):
     best = None
     for rm in np.unique(data.rate)[::-1]:
         inside = sel & (data.rate <= rm * (1 + 1e-9))
-        if inside.sum() >= need and np.unique(data.rate[inside]).size >= COLLAPSE_MIN_RATES:
+        if inside.sum() >= need and np.unique(data.rate[inside]).size >= MIN_RATES:
             best = float(rm)
     return best
 
@@ -147,7 +147,9 @@ def headline(fits, observable: str, model: str = "leading"):
     return min(good, key=lambda f: _get(f, "rate_max")) if good else None
 
 
-HEADLINE_SELECTION = "the narrowest acceptable window (the headline: the README's Results table)"
+HEADLINE_SELECTION = (
+    "the narrowest acceptable window of the report (the README's Results table quotes it)"
+)
 FALLBACK_SELECTION = "no acceptable window; the narrowest with enough points"
 
 
@@ -175,7 +177,7 @@ def figure_fits(table, fits=(), *, phi_window, x_max: float | None = X_MAX,
             if rm is None and broad.converged:
                 rm = collapse_rate_max(table, broad, obs, x_max if x_max is not None else X_MAX)
             f = broad if rm is None else fit_scaling(table, obs, "leading", rate_max=rm, **kw)
-            how.append(FALLBACK_SELECTION if collapse_rate_max_ is None else
+            how.append(f"{obs}: {FALLBACK_SELECTION}" if collapse_rate_max_ is None else
                        f"the window rate_max <= {collapse_rate_max_:g} asked for")  # fmt: skip
         else:
             how.append(HEADLINE_SELECTION)
