@@ -23,6 +23,7 @@ _PUBLIC = {
     "AnalysisError": "errors",
     "derived_exponents": "scaling.exponents",
     "exponents_from_beta_y": "scaling.exponents",
+    "FitOptions": "scaling.options",
     "FitResult": "scaling.result",
     "fit_scaling": "scaling.fit",
     "fit_dilatancy": "laws.hardcore",
@@ -44,6 +45,7 @@ def __getattr__(name: str):
 __all__ = [
     "AnalysisError",
     "bootstrap_fit",
+    "FitOptions",
     "FitResult",
     "ScanResult",
     "derived_exponents",

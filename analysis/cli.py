@@ -36,7 +36,7 @@ from .scaling.choices import (
     size_inv_z,
 )
 from .scaling.exponents import exponents_from_beta_y
-from .scaling.fit import F2_PRIOR, fit_scaling
+from .scaling.fit import F2_PRIOR, FitOptions, fit_scaling
 from .scaling.scan import DEFAULT_X_MAX, scan
 from .scaling.systematics import with_systematics
 from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
@@ -101,13 +101,18 @@ def _rows(a) -> RowRules:
                     realisation_assumed=a.realisation_scatter)  # fmt: skip
 
 
+def _options(a) -> FitOptions:
+    """The options every fit of ``fit`` and ``scan`` shares, from their command line: one object."""
+    return FitOptions(bootstrap=a.bootstrap, seed=a.seed, workers=a.workers, f2_prior=a.f2_prior,
+                      rows=_rows(a), progress=Progress(quiet=a.quiet))  # fmt: skip
+
+
 def _main_fit(a) -> int:
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
-    progress, rows = Progress(quiet=a.quiet), _rows(a)
+    opts = _options(a)
     kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, order=a.order, order2=a.order2,
-              drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
-              f2_prior=a.f2_prior, rows=rows, progress=progress)  # fmt: skip
+              drop_invalid=a.drop_invalid, options=opts)  # fmt: skip
     source = None
     if a.omega_z_from_rate_max is not None:  # omega/z from a broader window, then this one
         if a.model != "corrections":
@@ -117,7 +122,8 @@ def _main_fit(a) -> int:
     r = fit_scaling(table, a.observable, a.model, rate_max=a.rate_max, start=_pairs(a.start),
                     fixed=_pairs(a.fix), omega_z_from=source, **kw)  # fmt: skip
     if a.systematics != "off":
-        r = with_systematics(r, table, full=a.systematics == "all", rows=rows, progress=progress)
+        r = with_systematics(r, table, full=a.systematics == "all", rows=opts.rows,
+                             progress=opts.progress)  # fmt: skip
     d = r.to_dict()
     _emit(d, a.json, fit_text(d))
     return 0 if r.converged else 1
@@ -130,8 +136,7 @@ def _main_scan(a) -> int:
         table, observables=a.observable.split(","), models=a.model.split(","),
         rate_max=a.rate_max, x_max=a.x_max, phi_min=lo, phi_max=hi,
         order=a.order, order2=a.order2, drop_invalid=a.drop_invalid, threshold=a.threshold,
-        fixed=_pairs(a.fix), bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
-        f2_prior=a.f2_prior, rows=_rows(a), progress=Progress(quiet=a.quiet),
+        fixed=_pairs(a.fix), options=_options(a),
     )  # fmt: skip
     if a.out:
         out = Path(a.out)

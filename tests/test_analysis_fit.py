@@ -176,3 +176,24 @@ def test_a_corrections_start_whose_linear_refit_fails_is_a_failed_fit_not_a_cras
     monkeypatch.setattr(F, "_linear_log_fit", broken)
     res = fit_scaling(table, "p", "corrections", rate_max=1e-4, leading=lead)
     assert not res.converged and "linear refit" in res.message
+
+
+def test_the_shared_options_are_one_object_for_fit_and_scan():
+    """FitOptions: the bootstrap, its seed and workers, the f2 prior, the row rules and the
+    progress, one object that fit_scaling and scan take alike (the command line builds one)."""
+    from bagnold_analysis import FitOptions, scan
+    from bagnold_analysis.table.row_rules import RowRules
+
+    table = synthetic_table(seed=7)
+    opts = FitOptions(
+        bootstrap=4, seed=3, workers=1, f2_prior=1.0, rows=RowRules(realisation="off")
+    )
+    kw = dict(bootstrap=4, seed=3, workers=1, f2_prior=1.0, rows=RowRules(realisation="off"))
+    a = fit_scaling(table, "p", "corrections", rate_max=1e-4, x_max=0.4, options=opts)
+    b = fit_scaling(table, "p", "corrections", rate_max=1e-4, x_max=0.4, **kw)
+    assert a.to_dict() == b.to_dict() and a.errors == "bootstrap"
+    s = scan(table, observables=("p",), models=("leading",), rate_max=(1e-4,), x_max=(0.4,),
+             options=opts)  # fmt: skip
+    t = scan(table, observables=("p",), models=("leading",), rate_max=(1e-4,), x_max=(0.4,), **kw)
+    assert [f.to_dict() for f in s.fits] == [f.to_dict() for f in t.fits]
+    assert s.fits[0].errors == "bootstrap"

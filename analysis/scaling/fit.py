@@ -27,6 +27,7 @@ from ..table.row_rules import RowRules, obs_window, under_size_rule
 from .bootstrap import bootstrap_fit
 from .borrowed_omega import borrowed_omega_z, omega_z_samples, with_borrowed_errors
 from .models import make_model
+from .options import F2_PRIOR, FitOptions
 from .result import (
     MIN_RATES,
     P_ACCEPT,
@@ -38,19 +39,10 @@ from .result import (
 )
 from .selection import Trial, fit_with_selection, select, trial_rank, window_mask
 
-__all__ = ["FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
+__all__ = ["FitOptions", "FitResult", "fit_scaling", "grid_starts", "select", "window_mask"]
 
 _OMEGA_STARTS = (0.25, 0.5, 1.0)
 RIVAL_LN_OMEGA = 0.2  #: minima further apart than this in ln omega/z are distinct (see _rivals)
-#: width W of the Gaussian prior b_n x_max^n ~ N(0, W^2), n >= 1, on the exponent of f2 in
-#: Eq. (36) (corrections form; x_max 1 where the window has none). Without it the exponential f2
-#: admits minima with b_0 -> 0 or < 0 and |b_n| ~ 10-1000 that localise f2 on a few points.
-#: Measured on synthetic tables with a weak correction (coverage.WEAK, rate_max 1e-5, x_max 0.3,
-#: omega/z held at its true value, 40 tables): the pull (phi_J - truth)/error had mean -1.47 and
-#: sd 2.55 without the prior, -0.01 and 1.12 with W = 1. W = 2 lets f2 vary by e^2 per term
-#: across the window, more than any scaling function of the paper; the fit's chi^2, dof and
-#: p-value count the data only.
-F2_PRIOR = 2.0
 _CORE = ("phi_J", "q", "inv_znu")
 
 
@@ -181,6 +173,7 @@ def fit_scaling(
     f2_prior: float | None = F2_PRIOR,
     rows: RowRules | None = None,
     progress=None,
+    options: FitOptions | None = None,
 ) -> FitResult:
     """Fit ``observable`` (p or sigma) to Eq. (11)/(35), (18)/(36) or (47) in one data window.
 
@@ -188,17 +181,16 @@ def fit_scaling(
     starting values by parameter name (partial allowed: phi_J, q, inv_znu, omega_z, ...) and
     ``fixed`` holds parameters at given values (e.g. q and inv_znu of a theory, App. B).
     ``leading`` may pass an existing leading fit of the same window to start the corrections fit.
-    ``bootstrap`` > 0 replaces the covariance errors by those of that many parametric bootstrap
-    replicas (:mod:`.scaling.bootstrap`; ``seed``, ``workers`` processes, default all cores;
-    ``progress(done, total, label)`` hears of them).
+    ``bootstrap``, ``seed``, ``workers``, ``f2_prior``, ``rows``, ``progress``: :class:`FitOptions`,
+    also given as one object (``options``, which then replaces them).
     ``omega_z_from`` (corrections form): a converged corrections fit of a broader window whose
     omega/z this fit holds, with its distribution: each bootstrap replica takes one of that fit's
     bootstrap values of omega/z (or a Gaussian draw from its covariance error), so that the
     uncertainty of omega/z enters every interval (:func:`omega_z_note` says so on the result).
-    ``f2_prior`` (corrections form): the width of the prior on f2's exponent (:data:`F2_PRIOR`;
-    None or 0: none, the plain least squares of the paper). ``rows``: :mod:`.table.row_rules`, module doc.
     Invalid input raises :class:`AnalysisError`; numerical failure gives ``converged=False``.
     """
+    bootstrap, seed, workers, f2_prior, rows, progress = FitOptions.resolve(
+        options, bootstrap, seed, workers, f2_prior, rows, progress)  # fmt: skip
     table = load_table(table)
     _check_args(observable, rate_max, x_max, phi_min, phi_max, n_starts, bootstrap)
     rules = _same_rows_as(leading, RowRules() if rows is None else rows)

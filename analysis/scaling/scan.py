@@ -28,7 +28,7 @@ from ..errors import AnalysisError
 from ..table.load import load_table
 from ..table.row_rules import RowRules
 from .bootstrap import bootstrap_fit
-from .fit import F2_PRIOR, FitResult, fit_scaling
+from .fit import F2_PRIOR, FitOptions, FitResult, fit_scaling
 from .result import realisation_status
 
 DEFAULT_X_MAX = (0.15, 0.2, 0.3, 0.4)
@@ -254,6 +254,7 @@ def scan(
     f2_prior: float | None = F2_PRIOR,
     rows: RowRules | None = None,
     progress=None,
+    options: FitOptions | None = None,
 ) -> ScanResult:
     """Fit every (observable, model, rate_max, x_max) and state drift and agreement verdicts.
 
@@ -263,8 +264,12 @@ def scan(
     ``bootstrap`` > 0 gives every fit bootstrap errors (seed ``seed`` + the fit's index), so the
     drift and agreement verdicts rest on them (and say which errors they used, with the
     realisation term's status). ``f2_prior``, ``rows``: as for :func:`.scaling.fit.fit_scaling`.
-    ``progress(done, total, label)``: after each window's fits and each fit's bootstrap.
+    ``progress(done, total, label)``: after each window's fits and each fit's bootstrap. These and
+    ``bootstrap``, ``seed``, ``workers`` are :class:`.scaling.fit.FitOptions`, also given as one
+    object (``options``, which then replaces them).
     """
+    bootstrap, seed, workers, f2_prior, rows, progress = FitOptions.resolve(
+        options, bootstrap, seed, workers, f2_prior, rows, progress)  # fmt: skip
     table = load_table(table)
     for m in models:
         if m not in ("leading", "corrections", "log"):
