@@ -303,6 +303,8 @@ def _writes(path: Path) -> set[str]:
         f = node.func
         n = f.attr if isinstance(f, ast.Attribute) else f.id if isinstance(f, ast.Name) else ""
         if n == "open":
+            if node.args and getattr(node.args[0], "attr", None) == "devnull":
+                continue  # stdout onto /dev/null (a reader that left): no file written
             mode = node.args[1] if len(node.args) > 1 else next(
                 (k.value for k in node.keywords if k.arg == "mode"), None)  # fmt: skip
             flags = isinstance(f, ast.Attribute) and isinstance(f.value, ast.Name)  # os.open
