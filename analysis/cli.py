@@ -235,7 +235,7 @@ def _main_figures(a) -> int:
     lo, hi = _phi_window(a, table)
     leading, selection = figure_fits(table, phi_window=(lo, hi), x_max=a.x_max,
                                      drop_invalid=a.drop_invalid, rate_max=a.rate_max,
-                                     collapse_rate_max_=a.collapse_rate_max)  # fmt: skip
+                                     collapse_window=a.collapse_rate_max)  # fmt: skip
     sc = None
     if not a.no_scan:
         sc = scan(table, rate_max=a.scan_rate_max, x_max=a.scan_x_max, phi_min=lo, phi_max=hi,

@@ -1,6 +1,8 @@
 """``bagnold-analysis report``: a shipped campaign's figures and every number its REPORT.md quotes.
 
-One call (:func:`write_report`) reads a state-point table and writes, into ``out``:
+One call (:func:`write_report`) reads each table file once (:func:`.table.load.read_table`: the
+table and the sha256 of the same bytes; every function below it takes the loaded table) and
+writes, into ``out``; it is the report's one module that writes:
 
 * ``numbers.json``: every number of the report (:func:`.report.numbers.compute_numbers`), each
   with the command that reproduces it;
@@ -8,7 +10,9 @@ One call (:func:`write_report`) reads a state-point table and writes, into ``out
   which also replaces the text between :data:`BEGIN` and :data:`END` in ``REPORT.md`` if that
   file exists, and, with ``readme``, the README's Results table between :data:`README_BEGIN` and
   :data:`README_END` (:func:`.report.markdown.render_summary`);
-* the figures of :func:`.figures.rheology.make_all` and a list of the paper's figures not drawn, and why;
+* the figures (:func:`draw_figures`: :func:`.figures.catalogue.make_all` with the fits that
+  :mod:`.scaling.choices` picks, and ``figures.json`` beside them) and a list of the paper's
+  figures not drawn, and why;
 * with ``compare`` (other campaigns' tables) or ``facts`` (a JSON file of the campaign's facts),
   the campaign part (:mod:`.report.campaign`) and its figure.
 

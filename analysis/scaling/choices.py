@@ -155,30 +155,31 @@ FALLBACK_SELECTION = "no acceptable window; the narrowest with enough points"
 
 def figure_fits(table, fits=(), *, phi_window, x_max: float | None = X_MAX,
                 drop_invalid: bool = True, rate_max: float | None = None,
-                collapse_rate_max_: float | None = None) -> tuple[dict, str]:  # fmt: skip
+                collapse_window: float | None = None) -> tuple[dict, str]:  # fmt: skip
     """The leading fits of p and sigma that Fig. 5 draws and whose p marks phi_J on every
     figure, and how they were chosen: the :func:`headline` of ``fits`` (the report's
     bootstrapped fits) or, without them, of leading fits over :func:`rate_max_grid` fitted here
     (covariance errors: the same windows, the same values); only windows up to ``rate_max``.
-    Where no window is acceptable (or ``collapse_rate_max_`` is given), the narrowest window with
-    enough points (:func:`collapse_rate_max`)."""
+    Where no window is acceptable, the narrowest window with enough points
+    (:func:`collapse_rate_max`); with ``collapse_window``, that rate_max, asked for (its fit of p
+    is then the one the figures mark)."""
     lo, hi = phi_window
     kw = dict(x_max=x_max, phi_min=lo, phi_max=hi, drop_invalid=drop_invalid)
     grid = [r for r in rate_max_grid(table) if rate_max is None or r <= rate_max * (1 + 1e-9)]
     out, how = {}, []
     for obs in ("p", "sigma"):
         mine = [f for f in fits if f.observable == obs and f.model == "leading"]
-        if not fits and collapse_rate_max_ is None:
+        if not fits and collapse_window is None:
             mine = [fit_scaling(table, obs, "leading", rate_max=rm, **kw) for rm in grid]
         f = headline([f for f in mine if f.rate_max in grid], obs)
-        if f is None or collapse_rate_max_ is not None:
+        if f is None or collapse_window is not None:
             broad = fit_scaling(table, obs, "leading", rate_max=rate_max, **kw)
-            rm = collapse_rate_max_
+            rm = collapse_window
             if rm is None and broad.converged:
                 rm = collapse_rate_max(table, broad, obs, x_max if x_max is not None else X_MAX)
             f = broad if rm is None else fit_scaling(table, obs, "leading", rate_max=rm, **kw)
-            how.append(f"{obs}: {FALLBACK_SELECTION}" if collapse_rate_max_ is None else
-                       f"the window rate_max <= {collapse_rate_max_:g} asked for")  # fmt: skip
+            how.append(f"{obs}: {FALLBACK_SELECTION}" if collapse_window is None else
+                       f"the window rate_max <= {collapse_window:g} asked for")  # fmt: skip
         else:
             how.append(HEADLINE_SELECTION)
         out[obs] = f
