@@ -88,14 +88,14 @@ def _emit(obj, as_json: bool, text: str):
 
 
 def _phi_window(a, table) -> tuple:
-    """--phi-min/--phi-max if given, else --phi-window (default: the paper's, see windows.py)."""
+    """--phi-min/--phi-max if given, else --phi-window (default: the paper's, see scaling/choices.py)."""
     if a.phi_min is not None or a.phi_max is not None:
         return a.phi_min, a.phi_max
     return parse_phi_window(a.phi_window, table)
 
 
 def _rows(a) -> RowRules:
-    """The row rules of the command line (rows.py)."""
+    """The row rules of the command line (table/row_rules.py)."""
     size = SizeRule(c=a.min_l_over_xi, A=a.xi_amplitude, inv_z=a.inv_z)
     return RowRules(include_unconverged=a.include_unconverged, size=size,
                     realisation=a.realisation, realisation_from=a.realisation_from,
@@ -282,7 +282,7 @@ def _common(sp) -> None:
 
 
 def _row_args(sp) -> None:
-    """Which rows enter the fits and with which errors (rows.py)."""
+    """Which rows enter the fits and with which errors (table/row_rules.py)."""
     g = sp.add_argument_group("rows")
     g.add_argument("--include-unconverged", action="store_true",
                    help="keep the rows with errors_converged = False (default: left out)")  # fmt: skip
