@@ -19,21 +19,30 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import paper
 from .console import Progress, finite_size_text, fit_text
 from .errors import AnalysisError
-from .exponents import exponents_from_beta_y
-from .finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
-from .fit import F2_PRIOR, fit_scaling
-from .hardcore import I_MAX, hardcore_analysis
-from .report import README_BEGIN, README_END, write_report, write_text_atomic
-from .report_markdown import render_markdown
-from .report_numbers import DEFAULT_BOOTSTRAP
-from .rows import REALISATION_MODES, RowRules
-from .scan import DEFAULT_X_MAX, scan
-from .systematics import with_systematics
-from .table import load_table
-from .windows import COLLAPSE_X_MAX, collapse_rate_max, parse_phi_window, scaling_phi_J
+from .files import write_text_atomic
+from .laws.hardcore import I_MAX, hardcore_analysis
+from .report.markdown import render_markdown
+from .report.numbers import DEFAULT_BOOTSTRAP
+from .report.writer import README_BEGIN, README_END, write_report
+from .scaling.choices import (
+    X_MAX,
+    figure_fits,
+    headline,
+    marked,
+    parse_phi_window,
+    rate_max_grid,
+    scaling_phi_J,
+    size_inv_z,
+)
+from .scaling.exponents import exponents_from_beta_y
+from .scaling.fit import F2_PRIOR, FitOptions, fit_scaling
+from .scaling.scan import DEFAULT_X_MAX, scan
+from .scaling.systematics import with_systematics
+from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
+from .table.load import load_table, read_table
+from .table.row_rules import REALISATION_MODES, RowRules
 
 #: what --help says first: for a user, in plain text
 DESCRIPTION = (
@@ -43,7 +52,6 @@ DESCRIPTION = (
     "(figures), and a campaign's whole report: figures, numbers.json and REPORT.md (report). "
     "`bagnold-analysis COMMAND --help` describes each command."
 )
-DEFAULT_FIT_X_MAX = paper.X_MAX  # the paper's working window (Sec. V A)
 
 
 def _float_or_none(s: str):
@@ -80,27 +88,32 @@ def _emit(obj, as_json: bool, text: str):
 
 
 def _phi_window(a, table) -> tuple:
-    """--phi-min/--phi-max if given, else --phi-window (default: the paper's, see windows.py)."""
+    """--phi-min/--phi-max if given, else --phi-window (default: the paper's, see scaling/choices.py)."""
     if a.phi_min is not None or a.phi_max is not None:
         return a.phi_min, a.phi_max
     return parse_phi_window(a.phi_window, table)
 
 
 def _rows(a) -> RowRules:
-    """The row rules of the command line (rows.py)."""
+    """The row rules of the command line (table/row_rules.py)."""
     size = SizeRule(c=a.min_l_over_xi, A=a.xi_amplitude, inv_z=a.inv_z)
     return RowRules(include_unconverged=a.include_unconverged, size=size,
                     realisation=a.realisation, realisation_from=a.realisation_from,
                     realisation_assumed=a.realisation_scatter)  # fmt: skip
 
 
+def _options(a) -> FitOptions:
+    """The options every fit of ``fit`` and ``scan`` shares, from their command line: one object."""
+    return FitOptions(bootstrap=a.bootstrap, seed=a.seed, workers=a.workers, f2_prior=a.f2_prior,
+                      rows=_rows(a), progress=Progress(quiet=a.quiet))  # fmt: skip
+
+
 def _main_fit(a) -> int:
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
-    progress, rows = Progress(quiet=a.quiet), _rows(a)
+    opts = _options(a)
     kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, order=a.order, order2=a.order2,
-              drop_invalid=a.drop_invalid, bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
-              f2_prior=a.f2_prior, rows=rows, progress=progress)  # fmt: skip
+              drop_invalid=a.drop_invalid, options=opts)  # fmt: skip
     source = None
     if a.omega_z_from_rate_max is not None:  # omega/z from a broader window, then this one
         if a.model != "corrections":
@@ -110,7 +123,8 @@ def _main_fit(a) -> int:
     r = fit_scaling(table, a.observable, a.model, rate_max=a.rate_max, start=_pairs(a.start),
                     fixed=_pairs(a.fix), omega_z_from=source, **kw)  # fmt: skip
     if a.systematics != "off":
-        r = with_systematics(r, table, full=a.systematics == "all", rows=rows, progress=progress)
+        r = with_systematics(r, table, full=a.systematics == "all", rows=opts.rows,
+                             progress=opts.progress)  # fmt: skip
     d = r.to_dict()
     _emit(d, a.json, fit_text(d))
     return 0 if r.converged else 1
@@ -123,15 +137,14 @@ def _main_scan(a) -> int:
         table, observables=a.observable.split(","), models=a.model.split(","),
         rate_max=a.rate_max, x_max=a.x_max, phi_min=lo, phi_max=hi,
         order=a.order, order2=a.order2, drop_invalid=a.drop_invalid, threshold=a.threshold,
-        fixed=_pairs(a.fix), bootstrap=a.bootstrap, seed=a.seed, workers=a.workers,
-        f2_prior=a.f2_prior, rows=_rows(a), progress=Progress(quiet=a.quiet),
+        fixed=_pairs(a.fix), options=_options(a),
     )  # fmt: skip
     if a.out:
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
         write_text_atomic(out / "scan.csv", res.to_frame().to_csv(index=False))
         write_text_atomic(out / "verdict.json", json.dumps(res.verdict, indent=1, allow_nan=False))
-        from .figures import (  # matplotlib-heavy: only where plots are asked for
+        from .figures.rheology import (  # matplotlib-heavy: only where plots are asked for
             FigureSkipped,
             fig_scan,
         )
@@ -162,17 +175,15 @@ def _main_scan(a) -> int:
 
 
 def _finite_size_inv_z(table, a) -> tuple[float, str]:
-    """1/z of the finite-size study: given, else the leading fit of p (all rates, |x| <= 0.4,
-    the default phi window and rows) times nu, else the paper's 1/z nu times nu."""
+    """1/z of the finite-size study: given, else :func:`.scaling.choices.size_inv_z` of the
+    headline leading fit of p (the report's rule: its windows, |x| <= 0.4, the default phi window,
+    covariance errors)."""
     if a.inv_z is not None:
         return a.inv_z, "given"
     lo, hi = parse_phi_window("auto", table)
-    f = fit_scaling(table, "p", "leading", x_max=DEFAULT_FIT_X_MAX, phi_min=lo, phi_max=hi,
-                    drop_invalid=True, rows=_rows(a))  # fmt: skip
-    if f.acceptable and f.error("inv_znu") < f.value("inv_znu"):
-        s = f.value("inv_znu")
-        return s * NU, f"the leading fit of p (all rates): 1/z nu = {s:.3g} times nu = {NU:g}"
-    return INV_Z_REF, f"the paper's 1/z nu times nu = {NU:g} (the leading fit of p: {f.message})"
+    fits = [fit_scaling(table, "p", "leading", rate_max=rm, x_max=X_MAX, phi_min=lo, phi_max=hi,
+                        drop_invalid=True, rows=_rows(a)) for rm in rate_max_grid(table)]  # fmt: skip
+    return size_inv_z(headline(fits, "p"))
 
 
 def _main_finite_size(a) -> int:
@@ -203,7 +214,7 @@ def _main_hardcore(a) -> int:
     table = load_table(a.table)
     pj = None
     if a.phi_J is None:  # the scaling fit's phi_J picks phi for Eq. (38), as in the paper
-        pj, _ = scaling_phi_J(table, DEFAULT_FIT_X_MAX)
+        pj, _ = scaling_phi_J(table, X_MAX)
     res = hardcore_analysis(table, phi_mu=a.phi_mu, phi_J=a.phi_J, phi_J_scaling=pj,
                             tol_sigma=a.tol_sigma, I_max=a.I_max)  # fmt: skip
     d = {k: v.to_dict() for k, v in res.items()}
@@ -217,42 +228,26 @@ def _main_hardcore(a) -> int:
     return 0
 
 
-def _scaling_fits(table, a, lo, hi) -> tuple[dict, dict]:
-    """Corrections fits in the requested window; leading fits for the Fig. 5 collapse from the
-    narrowest window with enough points (windows.collapse_rate_max), as the paper's Fig. 5."""
-    leading, corr = {}, {}
-    for obs in ("p", "sigma"):
-        kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, drop_invalid=a.drop_invalid)
-        broad = fit_scaling(table, obs, "leading", rate_max=a.rate_max, **kw)
-        corr[obs] = fit_scaling(table, obs, "corrections", leading=broad, rate_max=a.rate_max, **kw)
-        rm = a.collapse_rate_max
-        if rm is None and broad.converged:
-            rm = collapse_rate_max(table, broad, obs)
-        kw["x_max"] = COLLAPSE_X_MAX if a.x_max is not None else None
-        leading[obs] = (
-            broad if rm is None else fit_scaling(table, obs, "leading", rate_max=rm, **kw)
-        )
-    return leading, corr
-
-
 def _main_figures(a) -> int:
-    from .figures import make_all  # matplotlib-heavy: imported here to keep start-up fast
+    from .figures.catalogue import make_all  # matplotlib-heavy: imported here for a fast start-up
 
     table = load_table(a.table)
     lo, hi = _phi_window(a, table)
-    leading, corr = _scaling_fits(table, a, lo, hi)
+    leading, selection = figure_fits(table, phi_window=(lo, hi), x_max=a.x_max,
+                                     drop_invalid=a.drop_invalid, rate_max=a.rate_max,
+                                     collapse_window=a.collapse_rate_max)  # fmt: skip
     sc = None
     if not a.no_scan:
         sc = scan(table, rate_max=a.scan_rate_max, x_max=a.scan_x_max, phi_min=lo, phi_max=hi,
                   drop_invalid=a.drop_invalid)  # fmt: skip
-    pj = corr["p"].value("phi_J") if corr["p"].converged else None
+    pj, _ = scaling_phi_J(table, X_MAX)  # the phi_J the laws use, as the report's
     hc, also = None, {}
     try:
         hc = hardcore_analysis(table, phi_J_scaling=pj)
     except AnalysisError as exc:  # said in make_all's one line with the other figures not drawn
         also = {"fig14-16 (hard-core laws)": str(exc)}
-    paths = make_all(table, a.out, leading=leading, corrections=corr, scan=sc, hardcore=hc,
-                     also=also)  # fmt: skip
+    paths = make_all(table, a.out, leading=leading, marked=marked(leading), scan=sc, hardcore=hc,
+                     laws_phi_J=pj, collapse_selection=selection, also=also)  # fmt: skip
     _emit({"figures": [str(p) for p in paths]}, a.json, "\n".join(str(p) for p in paths))
     return 0
 
@@ -287,7 +282,7 @@ def _common(sp) -> None:
 
 
 def _row_args(sp) -> None:
-    """Which rows enter the fits and with which errors (rows.py)."""
+    """Which rows enter the fits and with which errors (table/row_rules.py)."""
     g = sp.add_argument_group("rows")
     g.add_argument("--include-unconverged", action="store_true",
                    help="keep the rows with errors_converged = False (default: left out)")  # fmt: skip
@@ -317,8 +312,8 @@ def _add_fit(sub) -> None:
     f.add_argument("--model", choices=("leading", "corrections", "log"), default="leading",
                    help="Eq. (11) leading form, Eq. (18) with corrections, or App. B's log form")  # fmt: skip
     f.add_argument("--rate-max", type=_float_or_none, default=None, help="default: all rates")
-    f.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
-                   help=f"|x| cut (default {DEFAULT_FIT_X_MAX}; 'none' for no cut)")  # fmt: skip
+    f.add_argument("--x-max", type=_float_or_none, default=X_MAX,
+                   help=f"|x| cut (default {X_MAX}; 'none' for no cut)")  # fmt: skip
     f.add_argument("--start", help="starting values, e.g. phi_J=0.843,inv_znu=0.3")
     f.add_argument("--systematics", choices=("one", "all", "off"), default="one",
                    help="the systematic interval: x_max, phi window and order of f1 varied one "
@@ -375,14 +370,14 @@ def _add_figures(sub) -> None:
         "--rate-max",
         type=_float_or_none,
         default=None,
-        help="the fits' largest rate (default: all rates)",
+        help="the largest window the headline is chosen from (default: all)",
     )
-    g.add_argument("--x-max", type=_float_or_none, default=DEFAULT_FIT_X_MAX,
+    g.add_argument("--x-max", type=_float_or_none, default=X_MAX,
                    help="the fits' |x| cut")  # fmt: skip
     _phi_args(g)
     g.add_argument("--collapse-rate-max", type=float,
-                   help="rate_max of the Fig. 5 collapse (default: narrowest window with enough "
-                        "points, as the paper's 5e-6)")  # fmt: skip
+                   help="rate_max of the Fig. 5 collapse (default: the report's headline, the "
+                        "narrowest acceptable window, else the narrowest with enough points)")  # fmt: skip
     g.add_argument(
         "--scan-rate-max",
         type=_floats,
@@ -445,6 +440,8 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     try:
+        if getattr(args, "realisation_from", None) is not None:  # read once, here at the edge
+            args.realisation_from = read_table(args.realisation_from)
         return args.func(args)
     except AnalysisError as exc:
         print(f"bagnold-analysis: error: {exc}", file=sys.stderr)

@@ -164,7 +164,7 @@ def test_refuses_a_rate_not_below_the_store():
 
 
 def test_fit_from_table_recovers_a_synthetic_truth():
-    from bagnold_analysis.synthetic import Sampling, TruthParameters, synthetic_table
+    from bagnold_analysis.validation.synthetic import Sampling, TruthParameters, synthetic_table
 
     truth = TruthParameters()
     t = synthetic_table(truth, Sampling(), seed=3)
@@ -221,7 +221,7 @@ def test_a_fit_whose_phi_J_error_exceeds_the_window_is_refused_by_name():
 
 
 def test_N_is_the_smallest_with_L_over_xi_at_the_new_rate():
-    from bagnold_analysis.finite_size import box_side, correlation_length, default_amplitude
+    from bagnold_analysis.table.finite_size import box_side, correlation_length, default_amplitude
 
     st, rate = P.Settings(seed_points=0), 1e-5
     prop = P.propose(table(), FIT, rate, Params(N=256), cost, st)
@@ -252,7 +252,7 @@ def test_the_loop_plan_runs_the_chosen_N(tmp_path):
 
 
 def test_settings_default_rule_is_the_analysis_rule():
-    from bagnold_analysis.finite_size import MIN_L_OVER_XI
+    from bagnold_analysis.table.finite_size import MIN_L_OVER_XI
 
     assert P.Settings().min_l_over_xi == MIN_L_OVER_XI
 
@@ -358,7 +358,7 @@ def test_the_window_holds_the_systematic_interval_of_phi_J():
 def _grid(rates, N=256, seed=1):
     """A coarse first grid, 7 phi (0.830 to 0.855 and phi_J) x len(rates), from the
     leading-form truth (no correction to scaling)."""
-    from bagnold_analysis.synthetic import LEADING_TRUTH, Sampling, realistic_table
+    from bagnold_analysis.validation.synthetic import LEADING_TRUTH, Sampling, realistic_table
 
     s = Sampling(rates=rates, phi_min=0.83, phi_max=0.855, coarse_step=0.005, fine_step=0.005,
                  fine_halfwidth=0.0, rel_err_fast=0.01, rel_err_slow=0.02)  # fmt: skip

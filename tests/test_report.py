@@ -18,8 +18,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from bagnold_analysis import AnalysisError, agreement, report, report_markdown, report_numbers
-from bagnold_analysis.table import load_table
+from bagnold_analysis import AnalysisError, agreement
+from bagnold_analysis.report import markdown as report_markdown
+from bagnold_analysis.report import numbers as report_numbers
+from bagnold_analysis.report import writer as report
+from bagnold_analysis.scaling.choices import headline, size_inv_z
+from bagnold_analysis.table.load import load_table, read_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CAMPAIGN = ROOT / "data" / "vot2016-n1024"
@@ -91,7 +95,8 @@ def test_shipped_finite_size_table_is_its_stores_table():
 def test_finite_size_numbers_are_what_the_analysis_prints(numbers, variant):
     assert numbers["fss"]["table"] == FSS_ARG
     assert numbers["fss"]["table_sha256"] == report_numbers.table_sha256(FSS_TABLE)
-    fresh = report_numbers.fss_numbers(shipped_table(TABLE, variant), FSS_TABLE, FSS_ARG)
+    fresh = report_numbers.fss_numbers(shipped_table(TABLE, variant), read_table(FSS_TABLE),
+                                       FSS_ARG)  # fmt: skip
     assert fresh["n_compared"] == numbers["fss"]["n_compared"]
     assert fresh["n_beyond_2sigma"] == numbers["fss"]["n_beyond_2sigma"]
     assert len(fresh["rows"]) == len(numbers["fss"]["rows"]) > 0
@@ -145,8 +150,8 @@ def test_central_values_are_what_the_analysis_prints(numbers, variant):
 def test_systematic_intervals_are_what_the_analysis_prints(numbers, variant):
     """The systematic interval of every acceptable leading window (covariance fits of the
     analysis choices: deterministic) is what with_systematics gives from the table."""
-    from bagnold_analysis.fit import fit_scaling
-    from bagnold_analysis.systematics import with_systematics
+    from bagnold_analysis.scaling.fit import fit_scaling
+    from bagnold_analysis.scaling.systematics import with_systematics
 
     table = shipped_table(TABLE, variant)
     lo, hi = numbers["phi_window"]
@@ -384,14 +389,14 @@ def test_4096_central_values_are_what_the_analysis_prints(numbers_4096, variant)
 
 
 def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_4096, variant):
-    from bagnold_analysis import report_campaign as rc
+    from bagnold_analysis.report import campaign as rc
 
     c = numbers_4096["campaign"]
     main = shipped_table(N4096 / "table.csv", variant)
     df = rc.union([main, shipped_table(TABLE, variant), shipped_table(N4096_FSS, variant)])
     real = json.loads(json.dumps(rc.realisation_numbers(df)))
     _agree(real, c["realisations"], numbers_4096, "realisations")
-    inv_z, how = rc.size_inv_z(rc.narrowest(numbers_4096["leading"], "p"))
+    inv_z, how = size_inv_z(headline(numbers_4096["leading"], "p"))
     fs = json.loads(json.dumps(rc.size_numbers(df, inv_z, how, rc.ref_size(main))))
     _agree(fs, c["finite_size"], numbers_4096, "finite_size")
 

@@ -11,17 +11,25 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from bagnold_analysis import report_campaign as rc
-from bagnold_analysis import report_markdown, report_numbers
 from bagnold_analysis.cli import _parser
 from bagnold_analysis.errors import AnalysisError
-from bagnold_analysis.figures_campaign import fig_size_ratio, size_ratio_points
-from bagnold_analysis.figures_common import FigureSkipped
-from bagnold_analysis.finite_size import study
-from bagnold_analysis.fit import fit_scaling
-from bagnold_analysis.realisations import measure
-from bagnold_analysis.report_campaign_numbers import campaign_numbers
-from bagnold_analysis.synthetic import LEADING_TRUTH, FiniteSize, Sampling, realistic_table
+from bagnold_analysis.figures.campaign import fig_size_ratio, size_ratio_points
+from bagnold_analysis.figures.common import FigureSkipped
+from bagnold_analysis.report import campaign as rc
+from bagnold_analysis.report import markdown as report_markdown
+from bagnold_analysis.report import numbers as report_numbers
+from bagnold_analysis.report.campaign_numbers import campaign_numbers
+from bagnold_analysis.scaling.choices import headline
+from bagnold_analysis.scaling.fit import fit_scaling
+from bagnold_analysis.table.finite_size import study
+from bagnold_analysis.table.load import read_table
+from bagnold_analysis.table.realisations import measure
+from bagnold_analysis.validation.synthetic import (
+    LEADING_TRUTH,
+    FiniteSize,
+    Sampling,
+    realistic_table,
+)
 
 SMALL = Sampling(rates=(1e-3, 3e-4, 1e-4, 3e-5), phi_min=0.836, phi_max=0.848, coarse_step=0.002,
                  fine_step=0.001, fine_halfwidth=0.002, rel_err_fast=0.01, rel_err_slow=0.02)  # fmt: skip
@@ -61,7 +69,7 @@ def test_realisation_scatter_is_what_measure_prints_and_where_unmeasured():
     assert abs(cell["s"] - 0.10) < 3 * 0.5 * (cell["s_hi"] - cell["s_lo"])
     assert r["per_observable"]["p"]["unmeasured"] == [{"N": 4096.0, "rates": [3e-5]}]
     assert r["n_state_points_two_seeds"] == 12
-    from bagnold_analysis.report_campaign_markdown import _realisation_section
+    from bagnold_analysis.report.campaign_markdown import _realisation_section
 
     text = "\n".join(_realisation_section(r))
     assert f"{100 * cell['s']:.0f} % [{100 * cell['s_lo']:.0f}, {100 * cell['s_hi']:.0f}]" in text
@@ -110,7 +118,7 @@ def test_no_pairs_no_figure_and_said_why(sizes, tmp_path):
     res = rc.size_numbers(main[main.N == 4096], 0.35, "given", 4096.0)
     with pytest.raises(FigureSkipped, match="no state point"):
         fig_size_ratio(res, tmp_path / "x.png")
-    from bagnold_analysis.report_campaign_markdown import _pairs_table
+    from bagnold_analysis.report.campaign_markdown import _pairs_table
 
     assert _pairs_table(res) == ["No two sizes ran at equal (phi, rate)."]
 
@@ -121,7 +129,7 @@ def test_facts_file_flat_or_refused_by_name(tmp_path):
     f = rc.facts_numbers(good, "facts.json")
     assert f["given"] == {"campaign_cpu_hours": 12.5, "loop_runs": 31}
     assert f["unknown"] == {"extra": "x"}
-    from bagnold_analysis.report_campaign_markdown import _facts_section
+    from bagnold_analysis.report.campaign_markdown import _facts_section
 
     text = "\n".join(_facts_section(f))
     assert "| CPU of the campaign, all runs (`campaign_cpu_hours`) | 12.5 CPU-hours |" in text
@@ -151,13 +159,14 @@ def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
     main, small = sizes
     main.to_csv(tmp_path / "main.csv", index=False)
     small.to_csv(tmp_path / "small.csv", index=False)
+    loaded = read_table(tmp_path / "main.csv")
     nums = report_numbers.compute_numbers(
-        tmp_path / "main.csv", table_arg="main.csv", bootstrap=0, seed=1, workers=1,
+        loaded, table_arg="main.csv", bootstrap=0, seed=1, workers=1,
         corrections=False, with_scan=False, systematics=False,
     )  # fmt: skip
-    nums["campaign"] = campaign_numbers(tmp_path / "main.csv", "main.csv", nums, bootstrap=0,
-                                        compare=(str(tmp_path / "small.csv"),), workers=1,
-                                        systematics=False)  # fmt: skip
+    nums["campaign"] = campaign_numbers(loaded, "main.csv", nums, bootstrap=0,
+                                        compare=(read_table(str(tmp_path / "small.csv")),),
+                                        workers=1, systematics=False)  # fmt: skip
     json.dumps(nums, allow_nan=False)
     comp = nums["campaign"]["compare"][0]
     lo, hi = comp["phi_window"]
@@ -169,7 +178,7 @@ def test_campaign_report_numbers_are_what_the_analysis_prints(sizes, tmp_path):
             assert r["phi_J"]["value"] == pytest.approx(f.value("phi_J"), rel=1e-6)
             assert r["left_out"]["finite_size"]["n"] == f.rows["finite_size"]["n"]
     for obs, row in comp["side_by_side"].items():
-        a, b = rc.narrowest(nums["leading"], obs), rc.narrowest(comp["leading"], obs)
+        a, b = headline(nums["leading"], obs), headline(comp["leading"], obs)
         for n, d in row["diff"].items():
             z = abs(a[n]["value"] - b[n]["value"]) / np.hypot(a[n]["err"], b[n]["err"])
             assert d["z"] == pytest.approx(z, rel=1e-12), (obs, n)
@@ -193,7 +202,7 @@ def test_every_fact_key_is_documented():
 def test_side_by_side_systematic_intervals_meet_when_they_overlap():
     """The N = 4096 report said p's phi_J bands "do not meet" for [0.84152, 0.84193] against
     [0.84071, 0.84207]: it intersected each band with its statistical interval first."""
-    from bagnold_analysis import report_campaign as rc
+    from bagnold_analysis.report import campaign as rc
 
     def record(value, stat, syst, other_syst=(0.0, 1.0)):
         cell = {"value": value, "err": 0.0005, "lo": stat[0], "hi": stat[1],
@@ -216,7 +225,7 @@ def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path)
     """Fig. 17's table and its figure rest on one value per state point and size: the mean over
     the seeds (table.seed_means), not the first seed; the seeds are named; a row of the
     companion's own N in the main table is no finite-size check."""
-    from bagnold_analysis.table import seed_means
+    from bagnold_analysis.table.load import seed_means
 
     main = pd.DataFrame(
         [{"N": 4096, "phi": 0.843, "rate": 1e-5, "seed": k, "p": v, "p_err": 1e-5,
@@ -227,7 +236,7 @@ def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path)
     comp = pd.DataFrame([{"N": 16384, "phi": 0.843, "rate": 1e-5, "seed": 1, "p": 3.4e-4,
                           "p_err": 2e-5, "sigma": 3.4e-5, "sigma_err": 2e-6}])  # fmt: skip
     comp.to_csv(tmp_path / "fss.csv", index=False)
-    f = report_numbers.fss_numbers(main, tmp_path / "fss.csv")
+    f = report_numbers.fss_numbers(main, read_table(tmp_path / "fss.csv"))
     (row,) = f["rows"]
     d = row["p"]
     assert (row["N"], row["N_fss"], d["main_seeds"], d["fss_seeds"]) == (4096, 16384, 3, 1)
@@ -237,3 +246,30 @@ def test_the_finite_size_check_compares_seed_means_as_its_figure_draws(tmp_path)
     assert float(s["mean"].iloc[0]) == d["main"] and int(s["count"].iloc[0]) == 3
     text = "\n".join(report_markdown._fss_markdown(f))
     assert "0.00033 ± 5.8e-06 (3 seeds)" in text and "mean over the seeds" in text
+
+
+def test_one_report_run_parses_each_table_once(sizes, tmp_path, monkeypatch):
+    """The table is read at the edge (the report's writer), once per file, and the sha256 in
+    numbers.json is of the bytes it parsed: a run with --fss and --compare parses three files
+    three times (it parsed them six times, the companion three)."""
+    import hashlib
+
+    from bagnold_analysis.report import writer
+
+    main, small = sizes
+    paths = {"main": tmp_path / "main.csv", "fss": tmp_path / "fss.csv",
+             "small": tmp_path / "small.csv"}  # fmt: skip
+    main[main["N"] != 16384].to_csv(paths["main"], index=False)
+    main[main["N"] == 16384].to_csv(paths["fss"], index=False)
+    small.to_csv(paths["small"], index=False)
+    parses = []
+    read_csv = pd.read_csv
+    monkeypatch.setattr(pd, "read_csv", lambda *a, **k: parses.append(a) or read_csv(*a, **k))
+    monkeypatch.setattr(report_numbers, "with_systematics", lambda f, table: f)  # fast
+    nums = writer.write_report(paths["main"], tmp_path / "out", bootstrap=0, workers=1,
+                               fss=paths["fss"], compare=(paths["small"],))  # fmt: skip
+    assert len(parses) == 3
+    digest = {k: hashlib.sha256(p.read_bytes()).hexdigest() for k, p in paths.items()}
+    assert nums["table_sha256"] == digest["main"] and nums["fss"]["table_sha256"] == digest["fss"]
+    assert nums["campaign"]["compare"][0]["table_sha256"] == digest["small"]
+    assert nums["campaign"]["tables"] == [str(paths[k]) for k in ("main", "small", "fss")]
