@@ -269,13 +269,18 @@ def differences(fresh, shipped) -> list[str]:
     the bootstrap intervals of corrections fits whose omega/z is not resolved moved by up to an
     error, the z's built from bootstrap errors by up to 0.3, and one of the scan's 48 covariance
     fits converged on one CPU only. Across families those intervals are not compared (their
-    central values are), a z agrees to 0.5 and a scan count to one window."""
+    central values are) and a scan count agrees to one window.
+
+    A z built from bootstrap errors (a verdict's max_z, a side-by-side comparison's z) agrees to
+    0.5 on any CPU: two regenerations of the N = 4096 report on one machine gave 17 of them apart
+    by up to 0.16 (the corrections fits of sigma, whose replicas spread along a flat valley),
+    with every central value within 1e-4."""
     same_family = _same_family(shipped.get("computed_with"))
     if not same_family:
         fresh, shipped = _cross_family(fresh), _cross_family(shipped)
-    absolute = {"weight": 0.1, "z_vs_table_I": 0.5}
+    absolute = {"weight": 0.1, "z_vs_table_I": 0.5, "z": 0.5, "max_z": 0.5}
     if not same_family:
-        absolute |= {"z": 0.5, "max_z": 0.5, "n_converged": 1, "n_acceptable": 1}
+        absolute |= {"n_converged": 1, "n_acceptable": 1}
     return agreement.differences(fresh, shipped, rel=1e-4, band=0.5, absolute=absolute,
                                  skip=("message", "why", "computed_with"))  # fmt: skip
 
