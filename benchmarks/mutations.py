@@ -160,6 +160,34 @@ MUTATIONS = (
         "fix external's setup call at the first step of a run command (after a flip or a "
         "checkpoint) taken as a sample: a step counted twice, with full-step velocities kicked again",
     ),
+    Mutation(
+        "bootstrap-keeps-fitted-scatter",
+        "analysis/scaling/bootstrap.py",
+        "    if term.measured:\n        s_star = term.draw(rng)\n",
+        "    if False:\n        s_star = term.draw(rng)\n",
+        ("tests/test_analysis_bootstrap.py",),
+        "the bootstrap's replicas keep the fitted realisation scatter of each cell instead of "
+        "redrawing it from its confidence distribution (issue 39, item 5): intervals too narrow "
+        "by the term's own uncertainty",
+    ),
+    Mutation(
+        "needed-gain-halved",
+        "analysis/scaling/result.py",
+        "NEEDED_GAIN = 1.0\n",
+        "NEEDED_GAIN = 0.5\n",
+        ("tests/test_analysis_result.py",),
+        "the gain a corrections fit needs over the leading form halved (issue 39, item 5): the "
+        "weak branches that resolve a wrong omega/z (gains up to 0.9) called needed",
+    ),
+    Mutation(
+        "size-rule-second-pass-replaces",
+        "analysis/table/row_rules.py",
+        "both = keep & rule.mask(table, amp.A, inv_z)",
+        "both = rule.mask(table, amp.A, inv_z)",
+        ("tests/test_analysis_finite_size.py",),
+        "the finite-size rule's second pass (the fit's own 1/z) replacing the first instead of "
+        "narrowing it (issue 39, item 5): rows the paper's 1/z calls unsafe come back",
+    ),
 )
 
 
@@ -197,7 +225,14 @@ def _pytest(copy: Path, tests, env: dict, timeout: float) -> tuple[int, str]:
 
 
 def _env(copy: Path, tmp: Path, m: Mutation | None = None) -> dict:
-    env = {**os.environ, "PYTHONPATH": str(copy), "BAGNOLDWF_COSTMODEL": str(tmp / "none.json")}
+    # the folder analysis/ is the import package bagnold_analysis (pyproject's package-dir): a
+    # link of that name puts the copy's before the installed one, as the copy's bagnoldwf is
+    names = tmp / "import"
+    names.mkdir(exist_ok=True)
+    if not (names / "bagnold_analysis").is_symlink():
+        os.symlink(copy / "analysis", names / "bagnold_analysis")
+    path = f"{names}{os.pathsep}{copy}"
+    env = {**os.environ, "PYTHONPATH": path, "BAGNOLDWF_COSTMODEL": str(tmp / "none.json")}
     if m is not None and m.plugin:
         env["BAGNOLDWF_CACHE_DIR"] = str(tmp / f"cache-{m.name}")
     return env

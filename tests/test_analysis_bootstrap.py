@@ -128,3 +128,33 @@ def test_omega_z_from_refuses_what_it_cannot_mean(boot):
     lead = fit_scaling(t, "p", "leading", rate_max=1e-4)
     with pytest.raises(AnalysisError, match="converged corrections fit"):
         fit_scaling(t, "p", "corrections", omega_z_from=lead)
+
+
+def test_each_replica_redraws_the_realisation_scatter_from_its_confidence_distribution():
+    """Known truth (issue 39, item 5): a replica draws each cell's relative scatter s* from the
+    cell's confidence distribution before the offsets, so over the replicas the scatter each one
+    carries has the cell's own 68 % interval [s_lo, s_hi]. A replica that kept the fitted s would
+    carry s in every replica (a spread of a few % from the offsets' sampling alone)."""
+    import pandas as pd
+    from bagnold_analysis.scaling.bootstrap import _draw
+    from bagnold_analysis.table.load import ObservableData
+    from bagnold_analysis.table.realisations import measure
+
+    rng = np.random.default_rng(7)  # one cell: 5 state points x 2 seeds, 8 % scatter, dof 5
+    mu = np.repeat(np.linspace(1.0, 2.0, 5), 2)
+    cells = pd.DataFrame({"N": 1024.0, "phi": np.repeat(np.linspace(0.84, 0.844, 5), 2),
+                          "rate": 1e-5, "p": mu * (1 + 0.08 * rng.standard_normal(10)),
+                          "p_err": 1e-4 * mu})  # fmt: skip
+    term = measure(cells, "p")
+    (cell,) = term.cells
+    assert cell.dof == 5 and 0 < cell.lo < cell.s < cell.hi
+    n = 800  # rows of that cell in one replica: its s* is read off them to ~2.5 %
+    ones = np.ones(n)
+    data = ObservableData("p", 0.842 * ones, 1e-5 * ones, ones, np.hypot(1e-4, cell.s) * ones,
+                          0, N=1024.0 * ones, noise=1e-4 * ones, rel=cell.s * ones,
+                          cell=np.zeros(n, int))  # fmt: skip
+    draws = np.random.default_rng(11)
+    carried = [np.sqrt(max(np.mean((_draw(data, term, draws) - 1.0) ** 2) - 1e-8, 0.0))
+               for _ in range(600)]  # fmt: skip
+    lo, hi = np.quantile(carried, [0.1587, 0.8413])
+    assert lo == pytest.approx(cell.lo, rel=0.2) and hi == pytest.approx(cell.hi, rel=0.2)

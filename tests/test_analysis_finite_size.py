@@ -105,3 +105,33 @@ def test_unconverged_rows_are_left_out_by_default_and_counted(biased):
                        rows=RowRules(size=fs.SizeRule(c=0.0), realisation="off",
                                      include_unconverged=True))  # fmt: skip
     assert kept.rows["unconverged"]["n"] == 0 and kept.chi2 > f.chi2 + 50
+
+
+@pytest.mark.parametrize("inv_znu", [0.2, 0.45])
+def test_the_second_pass_narrows_the_first_and_never_brings_rows_back(inv_znu):
+    """Rule 2 of row_rules (issue 39, item 5): with the fit's own 1/z the cut is recomputed and
+    the rows kept are those both passes keep. A fit's 1/z nu below the paper's (0.2) makes the
+    second cut alone keep rows the first left out; they must stay out. Above it (0.45) the
+    second pass cuts more, and those rows go too."""
+    import pandas as pd
+    from bagnold_analysis.table.row_rules import under_size_rule
+
+    rates = np.geomspace(1e-3, 1e-7, 13)
+    table = pd.DataFrame({"N": 1024.0, "phi": 0.842, "rate": rates})
+    rule = fs.SizeRule(A=0.3)
+
+    class Fit:  # the fit's own 1/z nu, determined (error below value)
+        converged = True
+
+        def value(self, name):
+            return inv_znu
+
+        def error(self, name):
+            return 0.01
+
+    first = rule.mask(table, 0.3, fs.INV_Z_REF)
+    second = rule.mask(table, 0.3, inv_znu * fs.NU)
+    assert 0 < first.sum() < len(table) and first.sum() != second.sum()  # the passes differ
+    _, kept, rec = under_size_rule(table, rule, np.ones(len(table), bool), lambda t: Fit(), "p")
+    np.testing.assert_array_equal(np.sort(kept["rate"]), np.sort(rates[first & second]))
+    assert rec["n"] == len(table) - (first & second).sum()

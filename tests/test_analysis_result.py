@@ -72,3 +72,25 @@ def test_leading_form_has_no_such_status():
     f = fit_scaling(t, "p", "leading", rate_max=RATE_MAX, x_max=X_MAX)
     assert f.correction_gain is None and f.correction_needed is None
     assert f.correction_determined is None and not f.spans_leading
+
+
+@pytest.mark.parametrize("gain", [0.6, 0.9, 1.1, 1.5])
+def test_needed_means_a_gain_above_one_scatter_of_chi2_dof(gain):
+    """The threshold itself (issue 39, item 5): the suite's real fits have gains of -0.05 and 3.58,
+    far from it on both sides, so a threshold of 0.5 or 2 would pass them. The measured weak
+    branches that resolve a wrong omega/z reach gains of 0.9 (NEEDED_GAIN's comment): a gain of
+    0.6 or 0.9 is not needed, 1.1 or 1.5 is."""
+    from bagnold_analysis.scaling.result import FitResult
+
+    def fit(model, names, chi2, n_free, leading=None):
+        k = len(names)
+        return FitResult("p", model, names, np.full(k, 0.5), np.zeros(k), np.zeros((k, k)),
+                         chi2, 100, n_free, True, "converged", leading=leading)  # fmt: skip
+
+    names = ("phi_J", "q", "inv_znu")
+    lead = fit("leading", names, 1.2 * 95, 5)
+    dof = 100 - 7
+    chi2 = (lead.chi2_dof - gain * np.sqrt(2.0 / dof)) * dof
+    corr = fit("corrections", names + ("omega_z",), chi2, 7, leading=lead)
+    assert corr.correction_gain == pytest.approx(gain)
+    assert corr.correction_needed is (gain > 1.0)
