@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import sys
 
+from .scaling.profile import OMEGA_Z_LINEAR, OMEGA_Z_MAX
+
 
 class Progress:
     """Progress of long work on ``stream``: a bar redrawn in place where it is a terminal, whole
@@ -124,9 +126,16 @@ def _correction_lines(d: dict) -> list[str]:
     gain_text = ("the leading fit to compare with did not converge" if gain is None else
                  f"chi2_dof {gain:.2f} sqrt(2/dof) below the leading fit's, threshold "
                  f"{d['needed_gain']:g}")  # fmt: skip
-    return [f"  correction resolved: {_yes(d['correction_resolved'])} (omega/z beyond "
-            f"{d['resolved_sigma']:g} errors of 0)",
-            f"  correction needed: {_yes(d['correction_needed'])} ({gain_text})"]  # fmt: skip
+    prof = d.get("profile")
+    by = ("" if prof is None else
+          f": {_yes(d.get('resolved_by_errors'))}; its chi2 profile rises by {prof['level']:g} "
+          f"on both sides inside [{OMEGA_Z_LINEAR:g}, {OMEGA_Z_MAX:g}]: "
+          f"{_yes(prof['verdict'] == 'determined')}")  # fmt: skip
+    lines = [f"  correction resolved: {_yes(d['correction_resolved'])} (omega/z beyond "
+             f"{d['resolved_sigma']:g} errors of 0{by})"]  # fmt: skip
+    if prof is not None:
+        lines.append(f"  omega/z by its profile: {prof['text']}")
+    return lines + [f"  correction needed: {_yes(d['correction_needed'])} ({gain_text})"]
 
 
 def finite_size_text(res: dict) -> str:

@@ -57,12 +57,14 @@ def test_bootstrap_interval_is_joined_with_the_profile(weak):
     assert weak.leading is not None and not weak.spans_leading  # covariance errors: untouched
 
 
-def test_a_resolved_correction_keeps_its_own_intervals(strong):
+def test_a_resolved_correction_joins_its_profile_but_not_the_leading_fit(strong):
     b = bootstrap_fit(strong, N_BOOT, seed=2, workers=1)
     assert b.correction_resolved and not b.spans_leading
-    # resolved: the intervals are the bootstrap's own, the profile only describes omega/z
+    assert b.omega_z_verdict["verdict"] == "determined"
+    # resolved: the bootstrap's interval joined with the profile's span (issue 39), no more
     for k in ("phi_J", "q", "omega_z", "beta"):
-        assert b.interval(k) == b.boot.interval(k), k
+        (blo, bhi), (plo, phi) = b.boot.interval(k), b.profile.span(k)
+        assert b.interval(k) == (min(blo, plo), max(bhi, phi)), k
     plo, phi = b.profile.span("phi_J")
     blo, bhi = b.boot.interval("phi_J")
     assert (phi - plo) < 1.5 * (bhi - blo)  # near-Gaussian: the walk moves phi_J by <= rho sigma
@@ -74,3 +76,104 @@ def test_no_profile_where_omega_z_is_not_free():
     assert omega_profile(held) is None
     lead = fit_scaling(synthetic_table(seed=41), "p", "leading", rate_max=1e-4, x_max=0.4)
     assert omega_profile(lead) is None
+
+
+# ----------------------------------------------------------------------------- issue 39: the verdict
+
+
+def _profile(omega, delta):
+    from bagnold_analysis.scaling.profile import Profile
+
+    omega = np.asarray(omega, float)
+    return Profile(("omega_z",), omega, np.asarray(delta, float), omega[:, None])
+
+
+@pytest.mark.parametrize(
+    ("delta", "verdict", "bound"),
+    [
+        ([1.5, 0.4, 0.0, 0.5, 2.0], "determined", None),
+        (
+            [1.5, 0.4, 0.0, 0.5, 0.8],
+            "bounded below",
+            0.1 + (0.2 - 0.1) * (1 - 1.5**0.5) / (0.4**0.5 - 1.5**0.5),
+        ),
+        (
+            [0.9, 0.4, 0.0, 0.5, 2.0],
+            "bounded above",
+            0.4 + 0.3 * (1 - 0.5**0.5) / (2**0.5 - 0.5**0.5),
+        ),
+        ([0.9, 0.4, 0.0, 0.5, 0.8], "not determined", None),
+        ([3.0, 0.4, 0.0, 0.5, 2.0], "determined", None),
+    ],
+)
+def test_the_verdict_asks_for_a_rise_of_one_on_both_sides(delta, verdict, bound):
+    v = _profile([0.1, 0.2, 0.3, 0.4, 0.7], delta).verdict()
+    assert v["verdict"] == verdict and v["text"].startswith(verdict)
+    assert v["bound"] == (None if bound is None else pytest.approx(bound))
+
+
+def test_a_rise_below_the_physical_range_is_the_prior_s_not_the_data_s():
+    """Below OMEGA_Z_LINEAR only the f2 prior raises chi^2 (the correction merges with the
+    leading amplitude through diverging coefficients): the low end is the last point above it."""
+    from bagnold_analysis.scaling.profile import OMEGA_Z_LINEAR
+
+    w = [0.5 * OMEGA_Z_LINEAR, 0.03, 0.1, 0.3, 1.0]
+    assert _profile(w, [2.0, 0.6, 0.3, 0.0, 1.5]).verdict()["verdict"] == "bounded above"
+    assert _profile(w, [2.0, 1.2, 0.3, 0.0, 1.5]).verdict()["verdict"] == "determined"
+
+
+def test_no_correction_and_few_rates_is_not_called_determined():
+    """Known truth: a table without any correction to scaling (f2 = 0) over 4 rates in one
+    decade, where omega/z has nothing to be: the profile stays flat towards omega/z -> 0 and the
+    verdict is not "determined" (measured over seeds 4-11: 6 of 8 "bounded above", 2
+    "determined": the Delta chi^2 = 1 rule is a 68 % statement on each side). A bootstrap
+    fit with such a profile is not resolved, whatever its replicas say."""
+    from bagnold_analysis.validation.synthetic import LEADING_TRUTH, Sampling
+
+    sampling = Sampling(rates=(1e-4, 5e-5, 2e-5, 1e-5))
+    verdicts = []
+    for seed in range(4, 12):
+        f = fit_scaling(synthetic_table(LEADING_TRUTH, sampling, seed=seed), "p", "corrections",
+                        x_max=0.4)  # fmt: skip
+        assert f.converged, seed
+        verdicts.append(omega_profile(f).verdict()["verdict"])
+    assert verdicts.count("determined") <= 2, verdicts
+    assert set(verdicts) <= {"determined", "bounded above", "bounded below", "not determined"}
+
+
+@pytest.mark.parametrize("seed", [41, 42, 43])
+def test_a_strong_correction_over_many_rates_is_determined(seed):
+    """Known truth: omega/z = 0.45 with a strong f2 over rates 1e-4 ... 2e-8: determined, the
+    interval about the fit's own omega/z."""
+    f = fit_scaling(synthetic_table(seed=seed), "p", "corrections", rate_max=1e-4, x_max=0.4)
+    v = omega_profile(f).verdict()
+    lo, hi = omega_profile(f).omega_z_interval()
+    assert v["verdict"] == "determined" and v["bound"] is None
+    assert lo < f.value("omega_z") < hi and 0.3 < lo < hi < 0.7
+
+
+def test_a_flat_valley_unresolves_a_bootstrap_fit():
+    """Where the bootstrap resolves omega/z but the profile does not close, the fit is not
+    resolved, not determined, says why, and its intervals span the profile and the leading fit."""
+    import dataclasses
+
+    from bagnold_analysis.scaling.bootstrap import _with_bootstrap_message
+
+    f = fit_scaling(synthetic_table(seed=41), "p", "corrections", rate_max=1e-4, x_max=0.4)
+    b = bootstrap_fit(f, N_BOOT, seed=2, workers=1)
+    assert b.resolved_by_errors and b.correction_resolved and b.correction_determined
+    o = np.argsort(b.profile.omega_z)
+    flat = b.profile.delta_chi2.copy()
+    flat[o[-1]] = min(flat[o[-1]], 0.5)  # the high end no longer rises by 1
+    prof = dataclasses.replace(b.profile, delta_chi2=flat)
+    open_ = _with_bootstrap_message(dataclasses.replace(b, profile=prof, warnings=()), f)
+    assert open_.resolved_by_errors and open_.correction_resolved is False
+    assert open_.correction_determined is False and open_.spans_leading
+    assert open_.omega_z_verdict["verdict"] == "bounded below"
+    assert "bounded below by" in open_.message and "not determined in this window" in open_.message
+    d = open_.to_dict()
+    assert d["omega_z_verdict"] == "bounded below" and d["profile"]["verdict"] == "bounded below"
+    for k in ("phi_J", "beta"):
+        lo, hi = open_.interval(k)
+        assert lo <= min(open_.leading.interval(k)[0], prof.span(k)[0]), k
+        assert hi >= max(open_.leading.interval(k)[1], prof.span(k)[1]), k

@@ -50,15 +50,17 @@ def test_weak_branch_is_resolved_but_not_needed(weak):
     )
 
 
-def test_unneeded_bootstrap_fit_warns_and_keeps_its_intervals(weak):
+def test_unneeded_bootstrap_fit_warns_and_does_not_join_the_leading_fit(weak):
     b = bootstrap_fit(weak, 30, seed=0, workers=1)  # as coverage.py fits table 0
     assert b.correction_resolved and b.correction_determined is False
     assert UNNEEDED_WARNING in b.warnings and UNRESOLVED_WARNING not in b.warnings
     assert "quote the leading fit" in b.message
-    # joining the leading fit for unneeded fits over-covered (0.77-0.91): the bootstrap's own
+    # joining the leading fit for unneeded fits over-covered (0.77-0.91): the bootstrap's own,
+    # joined with the omega/z profile's span only (issue 39)
     assert not b.spans_leading
     for k in ("phi_J", "q", "inv_znu", "beta", "omega_z"):
-        assert b.interval(k) == b.boot.interval(k), k
+        (blo, bhi), (plo, phi) = b.boot.interval(k), b.profile.span(k)
+        assert b.interval(k) == (min(blo, plo), max(bhi, phi)), k
 
 
 def test_strong_correction_is_needed():

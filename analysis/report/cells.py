@@ -48,6 +48,8 @@ def status(r) -> str:
         s = "rejected: 1/znu <= 0"
     if r.get("omega_z") and r["omega_z"]["value"] is not None and r["omega_z"]["value"] <= 0:
         s += "; omega/z <= 0 (no decaying correction)"
+    elif r.get("correction_resolved") is False and r.get("resolved_by_errors"):
+        s += f"; omega/z {r['omega_z_verdict']['verdict']} by its chi2 profile"
     elif r.get("correction_resolved") is False:
         s += "; omega/z not resolved"
     elif r.get("correction_needed") is False:

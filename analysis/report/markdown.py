@@ -178,16 +178,19 @@ def _leading_section(n: dict) -> list[str]:
 
 
 def corrections_summary(rows: list[dict]) -> str:
-    """Where the data determine the correction to scaling (acceptable, omega/z resolved > 0 and
-    needed beside the leading form), else why not, counted over the windows."""
+    """Where the data determine the correction to scaling (acceptable, omega/z resolved > 0 by
+    its errors and by its chi2 profile, and needed beside the leading form), with what the
+    profile says of omega/z, else why not, counted over the windows."""
     det = [r for r in rows if r["acceptable"] and r.get("correction_determined")
            and (r.get("omega_z") or {}).get("value") is not None and r["omega_z"]["value"] > 0]  # fmt: skip
     if det:
         return ("The data determine omega/z in: "
-                + ", ".join(f"{r['observable']} at rate_max {rate_arg(r['rate_max'])}" for r in det)
-                + ".")  # fmt: skip
+                + ", ".join(f"{r['observable']} at rate_max {rate_arg(r['rate_max'])}"
+                            + _profile_note(r) for r in det)
+                + "." + _open_profiles(rows))  # fmt: skip
     why = {"not converged (too few points or no minimum)": 0, "rejected by chi2 or the selection": 0,
            "acceptable, omega/z not resolved": 0, "acceptable, omega/z <= 0": 0,
+           "acceptable, resolved by its errors but its chi2 profile does not close": 0,
            "acceptable, resolved but not needed beside the leading form": 0}  # fmt: skip
     for r in rows:
         w = (r.get("omega_z") or {}).get("value")
@@ -197,6 +200,8 @@ def corrections_summary(rows: list[dict]) -> str:
             why["rejected by chi2 or the selection"] += 1
         elif w is not None and w <= 0:
             why["acceptable, omega/z <= 0"] += 1
+        elif not r.get("correction_resolved") and r.get("resolved_by_errors"):
+            why["acceptable, resolved by its errors but its chi2 profile does not close"] += 1
         elif not r.get("correction_resolved"):
             why["acceptable, omega/z not resolved"] += 1
         else:
@@ -205,6 +210,25 @@ def corrections_summary(rows: list[dict]) -> str:
     return (f"The data determine omega/z in no window of the {len(rows)}, so nothing here is to "
             "be set against Table I beyond the leading-form parameters; why, per window: "
             + "; ".join(parts) + ".")  # fmt: skip
+
+
+def _profile_note(r: dict) -> str:
+    """' (omega/z profile: determined: [lo, hi])' where the record has the profile's verdict."""
+    v = r.get("omega_z_verdict")
+    return "" if not v else f" (omega/z by its chi2 profile: {v['text']})"
+
+
+def _open_profiles(rows: list[dict]) -> str:
+    """The acceptable windows whose bootstrap resolves omega/z but whose chi2 profile does not
+    close (issue 39): what the profile says of omega/z there."""
+    flat = [r for r in rows if r["acceptable"] and r.get("resolved_by_errors")
+            and r.get("omega_z_verdict") and r["omega_z_verdict"]["verdict"] != "determined"]  # fmt: skip
+    if not flat:
+        return ""
+    return (" Resolved by their bootstrap errors, but not determined by their chi2 profile "
+            "(Delta chi2 does not rise by 1 on both sides of its minimum): "
+            + "; ".join(f"{r['observable']} at rate_max {rate_arg(r['rate_max'])}, omega/z "
+                        f"{r['omega_z_verdict']['text']}" for r in flat) + ".")  # fmt: skip
 
 
 def _corrections_section(n: dict) -> list[str]:
@@ -312,7 +336,8 @@ def render_summary(n: dict) -> str:
             r = headline(rows, obs, model)
             if r is None:
                 why = "no acceptable window" + (
-                    " determines omega/z (resolved > 0 and needed beside the leading form)"
+                    " determines omega/z (its chi2 profile closed on both sides, resolved > 0 "
+                    "and needed beside the leading form)"
                     if model == "corrections"
                     else ""
                 )

@@ -118,6 +118,8 @@ def _fit_record(f, names, command) -> dict:
         rec["correction_resolved"] = f.correction_resolved
         rec["correction_needed"] = f.correction_needed
         rec["correction_determined"] = f.correction_determined
+        rec["resolved_by_errors"] = f.resolved_by_errors
+        rec["omega_z_verdict"] = f.omega_z_verdict  # the profile's (None: no profile walked)
     mm = f.multimodal() if f.converged else {}
     for n in names:  # a fit that did not converge determines nothing: no digits (issue 30)
         rec[n] = _param_record(f, n, mm.get(n))

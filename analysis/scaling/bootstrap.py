@@ -20,8 +20,9 @@ Why a bootstrap rather than a profile likelihood: the selection |x| <= x_max mov
 1/z nu, so chi^2 jumps as points enter and leave and a profile in omega/z or phi_J is ragged; the
 replicas carry that selection jitter and the non-linearity of omega nu = (omega/z)/(1/z nu) into
 the intervals, at the cost of N fits. Where omega/z is not resolved the replicas stay in the best
-fit's part of a flat valley; :func:`bootstrap_fit` then also walks the omega/z profile on the best
-fit's selection (:mod:`.scaling.profile`), and the intervals join it (:meth:`.scaling.result.FitResult.interval`).
+fit's part of a flat valley; :func:`bootstrap_fit` therefore also walks the omega/z profile on the
+best fit's selection (:mod:`.scaling.profile`), the intervals join it
+(:meth:`.scaling.result.FitResult.interval`), and its verdict decides whether omega/z is determined.
 """
 
 from __future__ import annotations
@@ -34,7 +35,14 @@ import numpy as np
 
 from ..errors import AnalysisError
 from .profile import omega_profile
-from .result import DERIVED, FitResult, unneeded_message, unresolved_message, with_derived
+from .result import (
+    DERIVED,
+    FitResult,
+    open_profile_message,
+    unneeded_message,
+    unresolved_message,
+    with_derived,
+)
 from .selection import fit_with_selection, trial_rank, window_mask
 
 LEVEL = 0.6827  # the 1-sigma content of a Gaussian
@@ -234,8 +242,14 @@ def _fixed_draws(fit: FitResult, fixed_samples: dict | None, n: int) -> dict:
 def _with_bootstrap_message(out: FitResult, fit: FitResult) -> FitResult:
     """``out`` (``fit`` with its bootstrap) with the message and warning of its correction's
     status by the bootstrap intervals."""
-    if out.correction_resolved is False:
+    v = out.omega_z_verdict
+    if out.correction_resolved is False and out.resolved_by_errors:  # resolved on a flat valley
+        msg = open_profile_message(out.value("omega_z"), out.boot.error("omega_z"), v["text"])
+        out = replace(out, message=msg, warnings=out.warnings + (UNRESOLVED_WARNING,))
+    elif out.correction_resolved is False:
         msg = unresolved_message(out.value("omega_z"), out.error("omega_z"), "bootstrap")
+        if v is not None:
+            msg += f"; the omega/z profile: {v['text']}"
         out = replace(out, message=msg, warnings=out.warnings + (UNRESOLVED_WARNING,))
     elif out.correction_determined is False:
         msg = unneeded_message(out.correction_gain, "bootstrap")

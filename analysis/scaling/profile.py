@@ -10,10 +10,25 @@ stay in its part of the valley, so their intervals are narrow where the data do 
 ``exp(STEP)`` and at each value the other free parameters are refitted (same model, window,
 f2 prior and the best fit's selection of points, held fixed so that every Delta chi^2 compares
 the same points), by continuation from the neighbour, until the penalised chi^2
-(data plus prior) is ``STOP`` above the best fit or omega/z leaves [0, ``OMEGA_Z_MAX``]. The
+(data plus prior) is ``STOP`` above the best fit or omega/z leaves [0, ``OMEGA_Z_MAX``]; then
+each point is refitted from its neighbours' parameters, upwards and downwards, keeping the lower
+chi^2 (continuation from one side can stay on a branch of higher chi^2). The
 intervals of a bootstrap fit are then the union of the bootstrap interval and the range every
 parameter and exponent takes along the profile where Delta chi^2 <= 1 (:meth:`Profile.span`,
-which interpolates to the crossing of that level between two points).
+which interpolates to the crossing of that level between two points), for every corrections
+fit with a profile, resolved or not (issue 39: a bootstrap interval of beta that missed half of
+a valley along which chi^2 moved by less than 1).
+
+The verdict on omega/z (:meth:`Profile.verdict`, issue 39) is this module's: omega/z is
+*determined* only where the profile rises by at least 1 (``LEVEL``) on both sides of its minimum
+inside the physical range [``OMEGA_Z_LINEAR``, ``OMEGA_Z_MAX``] (towards omega/z -> 0 the
+correction merges with the leading amplitude through diverging f2 coefficients: what raises
+chi^2 there is the f2 prior, not the data; on synthetic tables without any correction 5 of 12
+profiles "closed" there); where it rises on one side only it is *bounded below* (or *above*)
+by the end of its Delta chi^2 <= 1 interval, where it rises on neither side *not determined*.
+A correction the bootstrap resolves but whose profile is open is not resolved
+(:attr:`.scaling.result.FitResult.correction_resolved`), so the headline rule, the report and the
+CLI all take their "determined" from here.
 
 Why the union is honest in both regimes: for a Gaussian likelihood the profile in omega/z moves
 a parameter X by at most rho sigma_X within Delta chi^2 <= 1 (rho its correlation with omega/z),
@@ -86,10 +101,50 @@ class Profile:
             out.append("high")
         return out
 
+    def verdict(self, level: float = LEVEL) -> dict:
+        """What the profile says of omega/z (the rule of the module doc, its one owner):
+        ``determined`` where Delta chi^2 has risen by at least ``level`` at both ends of the walk
+        inside [OMEGA_Z_LINEAR, OMEGA_Z_MAX] (below OMEGA_Z_LINEAR only the f2 prior can raise
+        it: the low end is then the last point at or above OMEGA_Z_LINEAR); ``bounded below`` (by
+        the low end of the Delta chi^2 <= level interval) where it has risen at the low end only,
+        ``bounded above`` at the high end only, ``not determined`` at neither. ``text`` says it
+        in words, with the bound."""
+        o = np.argsort(self.omega_z)
+        w, d = self.omega_z[o], self.delta_chi2[o]
+        i0 = int(np.argmin(d))
+        # below OMEGA_Z_LINEAR the correction merges with the leading amplitude only through
+        # diverging f2 coefficients, which the f2 prior penalises: a rise there is the prior's
+        phys = np.flatnonzero(w[:i0] >= OMEGA_Z_LINEAR)
+        ends = [side for side, closed in (("low", phys.size > 0 and d[phys[0]] >= level),
+                                          ("high", i0 < d.size - 1 and d[-1] >= level))
+                if not closed]  # fmt: skip
+        lo, hi = self.omega_z_interval(level)
+        if not ends:
+            kind, bound, text = "determined", None, f"determined: [{lo:.3g}, {hi:.3g}]"
+        elif ends == ["high"]:
+            kind, bound = "bounded below", lo
+            text = (f"bounded below by {lo:.3g} (Delta chi2 stays below {level:g} up to "
+                    f"{hi:.3g}, where the walk ended)")  # fmt: skip
+        elif ends == ["low"]:
+            kind, bound = "bounded above", hi
+            text = (f"bounded above by {hi:.3g} (Delta chi2 stays below {level:g} down to "
+                    f"{lo:.3g}, where the walk ended)")  # fmt: skip
+        elif self.omega_z.size == 1:
+            kind, bound = "not determined", None
+            text = (f"not determined (no profile beyond the best fit's omega/z = {lo:.3g}: the "
+                    f"walk stays inside [0, {OMEGA_Z_MAX:g}])")  # fmt: skip
+        else:
+            kind, bound = "not determined", None
+            text = (f"not determined (Delta chi2 stays below {level:g} over the whole walk, "
+                    f"{lo:.3g} to {hi:.3g})")  # fmt: skip
+        return {"verdict": kind, "bound": _num(bound), "text": text}
+
     def summary(self) -> dict:
         lo, hi = self.omega_z_interval()
+        v = self.verdict()
         return {"points": int(self.omega_z.size), "omega_z_lo": _num(lo), "omega_z_hi": _num(hi),
-                "level": LEVEL, "open_ends": self.open_ends()}  # fmt: skip
+                "level": LEVEL, "open_ends": self.open_ends(), "verdict": v["verdict"],
+                "bound": v["bound"], "text": v["text"]}  # fmt: skip
 
 
 def penalised_chi2(spec, theta, chi2: float) -> float:
@@ -103,6 +158,26 @@ def _next(w: float, direction: int) -> float:
     if w < OMEGA_Z_LINEAR or (direction < 0 and w * np.exp(-STEP) < OMEGA_Z_LINEAR):
         return w + direction * OMEGA_Z_LINEAR * np.exp(-STEP)
     return w * np.exp(direction * STEP)
+
+
+def _sweep(rows: list, spec, free, data, ln_r, selected, iw: int) -> list:
+    """The lower envelope of the walk's branches: each point (ordered by omega/z) refitted from
+    its neighbour's parameters, upwards then downwards, keeping the lower chi^2. Continuation
+    from the best fit alone can stay on a branch of higher chi^2 while the walk the other way
+    finds a lower one (a profile on no correction at all jumped by 5 between two branches)."""
+    rows = list(rows)
+    for order in (range(1, len(rows)), range(len(rows) - 2, -1, -1)):
+        for i in order:
+            j = i - 1 if order.step == 1 else i + 1
+            theta = rows[j][2].copy()
+            theta[iw] = rows[i][0]
+            t = fit_with_selection(spec, theta, free, data, ln_r, selected, None, 1, _TOL,
+                                   need_cov=False)  # fmt: skip
+            if t.ok and np.all(np.isfinite(t.theta)):
+                chi2 = penalised_chi2(spec, t.theta, t.chi2)
+                if chi2 < rows[i][1] - 1e-9:
+                    rows[i] = (rows[i][0], chi2, t.theta)
+    return rows
 
 
 def omega_profile(fit) -> Profile | None:
@@ -135,6 +210,7 @@ def omega_profile(fit) -> Profile | None:
             rows.append((w, chi2, theta))
             if chi2 - best > STOP:
                 break
+    rows = _sweep(sorted(rows, key=lambda r: r[0]), spec, free, data, ln_r, fit.selected, iw)
     omega = np.array([r[0] for r in rows])
     chi2 = np.array([r[1] for r in rows])
     delta = chi2 - chi2.min()  # the walk may find a lower valley than the best fit's

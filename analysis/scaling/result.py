@@ -7,7 +7,13 @@ Status fields, each meaning one thing:
 * ``acceptable``: converged, the chi^2 p-value is at least ``P_ACCEPT``, the selection settled,
   1/z nu > 0 and, with free exponents, at least ``MIN_RATES`` rates among the points: the form
   describes the data in this window within their errors, and the exponents are its own.
-* ``correction_resolved`` (corrections form only): omega/z > ``RESOLVED_SIGMA`` times its error.
+* ``correction_resolved`` (corrections form only): omega/z > ``RESOLVED_SIGMA`` times its error
+  (``resolved_by_errors``) and, where the omega/z profile was walked (a bootstrap fit), the
+  profile's verdict is "determined" (``omega_z_verdict``, owned by
+  :meth:`.scaling.profile.Profile.verdict`: Delta chi^2 rises by >= 1 on both sides inside
+  [0, OMEGA_Z_OPEN]; else "bounded below", "bounded above" or "not determined"). A bootstrap
+  that resolves omega/z on a flat valley (issue 39: p at rate_max 1e-3 of the N = 4096 campaign,
+  omega/z 0.65 with chi^2 within 1.5 of its minimum from 0.35 to 1.3) is not enough.
 * ``correction_needed`` (corrections form with the leading fit of the same window): the
   corrections form describes the window's data better than the leading form, its chi2_dof lower
   by more than ``NEEDED_GAIN`` times the scatter of a chi2_dof, sqrt(2/dof)
@@ -16,8 +22,8 @@ Status fields, each meaning one thing:
   a branch with a smaller 1/z nu, more points and a small omega/z that its bootstrap resolves
   (omega/z ~ 0.14 +- 0.03 against a truth of 0.45, q 0.37 against 0.42), while the leading fit
   describes the same window as well (chi2_dof 1.011 against 1.015).
-* ``correction_determined``: resolved and not shown unneeded. The intervals span the valley
-  between the two forms (:meth:`FitResult.interval`) only where the correction is not resolved:
+* ``correction_determined``: resolved and not shown unneeded. The intervals span the leading
+  fit's too (:meth:`FitResult.interval`) only where the correction is not resolved:
   joining the leading fit's intervals for every unneeded fit too made them cover the truth in
   77-91 % of the weak/narrow tables (0.68 wanted; ``benchmarks/bench_analysis_coverage.py``),
   so an unneeded fit keeps its bootstrap intervals and says what they may miss
@@ -142,13 +148,29 @@ class FitResult:
         )
 
     @property
-    def correction_resolved(self) -> bool | None:
+    def resolved_by_errors(self) -> bool | None:
         """omega/z > RESOLVED_SIGMA errors above zero (None for forms without omega/z)."""
         if "omega_z" not in self.names:
             return None
         w = self.value("omega_z")  # with a bootstrap: its own interval (interval() asks this)
         e = self.boot.error("omega_z") if self.boot is not None else self.error("omega_z")
         return bool(self.converged and np.isfinite(e) and w > RESOLVED_SIGMA * e)
+
+    @property
+    def omega_z_verdict(self) -> dict | None:
+        """The omega/z profile's verdict (:meth:`.scaling.profile.Profile.verdict`: verdict,
+        bound, text), None where no profile was walked."""
+        return None if self.profile is None else self.profile.verdict()
+
+    @property
+    def correction_resolved(self) -> bool | None:
+        """Resolved by its errors and, where a profile was walked, determined by it (module doc;
+        None for forms without omega/z)."""
+        r = self.resolved_by_errors
+        v = self.omega_z_verdict
+        if r is None or v is None:
+            return r
+        return bool(r and v["verdict"] == "determined")
 
     @property
     def correction_gain(self) -> float | None:
@@ -223,21 +245,23 @@ class FitResult:
         return self.derived.get(name, (np.nan, np.nan))[1]
 
     def interval(self, name: str) -> tuple[float, float]:
-        """The 68 % interval: value +- covariance error, or the bootstrap percentiles.
+        """The 68 % interval: value +- covariance error, or the bootstrap percentiles joined
+        with the range along the omega/z profile where Delta chi^2 <= 1 (:mod:`.scaling.profile`;
+        every corrections fit with a profile, issue 39: the replicas, started at the best fit,
+        need not explore a flat valley).
 
-        Where the bootstrap does not resolve the correction to scaling (omega/z within
-        ``RESOLVED_SIGMA`` of its errors of 0), chi^2 has a flat valley along omega/z that the
-        replicas, started at the best fit, do not explore, and the data do not tell the
-        corrections form from the leading one. The interval is then joined with the range along
-        the omega/z profile where Delta chi^2 <= 1 (:mod:`.scaling.profile`), for phi_J, q, 1/z nu,
-        beta, y and a with the leading fit's interval of the same window, and for omega/z it
-        reaches up to ``OMEGA_Z_OPEN`` (the leading form is omega/z -> inf)."""
+        Where the correction to scaling is not resolved (omega/z within ``RESOLVED_SIGMA`` of its
+        errors of 0, or a profile that does not close), the data do not tell the corrections form
+        from the leading one: the interval of phi_J, q, 1/z nu, beta, y and a is also joined with
+        the leading fit's interval of the same window, and omega/z's reaches up to
+        ``OMEGA_Z_OPEN`` (the leading form is omega/z -> inf; the coverage of these intervals was
+        measured so, :mod:`.validation.coverage`)."""
         if self.boot is not None:
             lo, hi = self.boot.interval(name)
-            if self.correction_resolved is False:  # the valley the replicas may not reach
-                if self.profile is not None:
-                    plo, phi = self.profile.span(name)
-                    lo, hi = _finite(min, lo, plo), _finite(max, hi, phi)
+            if self.profile is not None:  # the valley the replicas may not reach
+                plo, phi = self.profile.span(name)
+                lo, hi = _finite(min, lo, plo), _finite(max, hi, phi)
+            if self.correction_resolved is False:
                 if self.spans_leading and name in _SHARED:
                     llo, lhi = self.leading.interval(name)
                     lo, hi = _finite(min, lo, llo), _finite(max, hi, lhi)
@@ -307,6 +331,8 @@ class FitResult:
             chi2_pvalue=_num(self.chi2_pvalue), p_accept=P_ACCEPT, n_points=self.n_points,
             converged=self.converged, acceptable=self.acceptable,
             correction_resolved=self.correction_resolved, resolved_sigma=RESOLVED_SIGMA,
+            resolved_by_errors=self.resolved_by_errors,
+            omega_z_verdict=None if self.profile is None else self.omega_z_verdict["verdict"],
             correction_needed=self.correction_needed, correction_gain=_num(self.correction_gain),
             needed_gain=NEEDED_GAIN, correction_determined=self.correction_determined,
             message=self.message, warnings=list(self.warnings), fixed=list(self.fixed),
@@ -409,6 +435,17 @@ def unneeded_message(gain: float, errors: str) -> str:
         f"as well (chi2_dof lower by only {gain:.2g} sqrt(2/dof), needed: > {NEEDED_GAIN:g}), so "
         "the fit may sit on one branch of the valley between the forms, and its intervals, which "
         "describe that branch, may miss the truth: quote the leading fit of the window beside it"
+    )
+
+
+def open_profile_message(omega_z: float, err: float, verdict: str) -> str:
+    """What a correction resolved by its bootstrap errors but not by its profile means."""
+    return (
+        f"converged, but the correction to scaling is not determined in this window: omega/z = "
+        f"{omega_z:.3g} +- {err:.2g} (bootstrap) is beyond {RESOLVED_SIGMA:g} errors of 0, yet "
+        f"the chi2 profile along omega/z does not rise by 1 on both sides: omega/z is {verdict}; "
+        "the intervals of phi_J, q, 1/z nu and the exponents therefore span the omega/z profile "
+        "and the leading fit too (FitResult.interval)"
     )
 
 
