@@ -50,15 +50,17 @@ def test_weak_branch_is_resolved_but_not_needed(weak):
     )
 
 
-def test_unneeded_bootstrap_fit_warns_and_keeps_its_intervals(weak):
+def test_unneeded_bootstrap_fit_warns_and_does_not_join_the_leading_fit(weak):
     b = bootstrap_fit(weak, 30, seed=0, workers=1)  # as coverage.py fits table 0
     assert b.correction_resolved and b.correction_determined is False
     assert UNNEEDED_WARNING in b.warnings and UNRESOLVED_WARNING not in b.warnings
     assert "quote the leading fit" in b.message
-    # joining the leading fit for unneeded fits over-covered (0.77-0.91): the bootstrap's own
+    # joining the leading fit for unneeded fits over-covered (0.77-0.91): the bootstrap's own,
+    # joined with the omega/z profile's span only (issue 39)
     assert not b.spans_leading
     for k in ("phi_J", "q", "inv_znu", "beta", "omega_z"):
-        assert b.interval(k) == b.boot.interval(k), k
+        (blo, bhi), (plo, phi) = b.boot.interval(k), b.profile.span(k)
+        assert b.interval(k) == (min(blo, plo), max(bhi, phi)), k
 
 
 def test_strong_correction_is_needed():
@@ -72,3 +74,25 @@ def test_leading_form_has_no_such_status():
     f = fit_scaling(t, "p", "leading", rate_max=RATE_MAX, x_max=X_MAX)
     assert f.correction_gain is None and f.correction_needed is None
     assert f.correction_determined is None and not f.spans_leading
+
+
+@pytest.mark.parametrize("gain", [0.6, 0.9, 1.1, 1.5])
+def test_needed_means_a_gain_above_one_scatter_of_chi2_dof(gain):
+    """The threshold itself (issue 39, item 5): the suite's real fits have gains of -0.05 and 3.58,
+    far from it on both sides, so a threshold of 0.5 or 2 would pass them. The measured weak
+    branches that resolve a wrong omega/z reach gains of 0.9 (NEEDED_GAIN's comment): a gain of
+    0.6 or 0.9 is not needed, 1.1 or 1.5 is."""
+    from bagnold_analysis.scaling.result import FitResult
+
+    def fit(model, names, chi2, n_free, leading=None):
+        k = len(names)
+        return FitResult("p", model, names, np.full(k, 0.5), np.zeros(k), np.zeros((k, k)),
+                         chi2, 100, n_free, True, "converged", leading=leading)  # fmt: skip
+
+    names = ("phi_J", "q", "inv_znu")
+    lead = fit("leading", names, 1.2 * 95, 5)
+    dof = 100 - 7
+    chi2 = (lead.chi2_dof - gain * np.sqrt(2.0 / dof)) * dof
+    corr = fit("corrections", names + ("omega_z",), chi2, 7, leading=lead)
+    assert corr.correction_gain == pytest.approx(gain)
+    assert corr.correction_needed is (gain > 1.0)
