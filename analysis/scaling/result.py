@@ -410,7 +410,7 @@ def rows_warnings(rows: dict, fit: FitResult) -> tuple:
             f"realisation term unmeasured for {n['unmeasured']} of {sum(n.values())} fitted rows "
             f"({describe_rates(r['unmeasured_at'])}): no state point of that N and rate range "
             "has two seeds, so the intervals there count the runs' own errors only (four N = 1024 "
-            "realisations spread by 15-39 % near phi_J at 1e-5, MODEL.md); give "
+            "realisations spread by 15-39 % near phi_J at 1e-5, docs/model.md); give "
             "--realisation-from TABLE or --realisation-scatter REL"
         )
     return tuple(out)
