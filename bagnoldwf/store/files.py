@@ -35,8 +35,8 @@ import hashlib
 import json
 import math
 import os
+import secrets
 import stat
-import tempfile
 from pathlib import Path
 
 import h5py
@@ -88,13 +88,16 @@ def atomic_write(
     if st is not None and not stat.S_ISREG(st.st_mode):
         raise OSError(f"{label} is {file_kind(st.st_mode)}, not a file: refused (only a new or a "
                       "regular file is written)")  # fmt: skip
+    # created 0o666 less the umask by the kernel itself (mkstemp's 0o600 would need the umask
+    # read back); an existing file's permissions are copied onto it
+    tmp = target.with_name(f".{target.name}.{secrets.token_hex(4)}.tmp")
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     except OSError as e:
         raise OSError(e.errno, f"{label}: cannot write: {e.strerror}") from e
-    tmp = Path(tmp)
     try:
-        os.fchmod(fd, stat.S_IMODE(st.st_mode) if st is not None else 0o666 & ~_umask())
+        if st is not None:
+            os.fchmod(fd, stat.S_IMODE(st.st_mode))
         os.close(fd)
         if writer is not None:
             writer(tmp)
@@ -112,19 +115,6 @@ def atomic_write(
         tmp.unlink(missing_ok=True)
         raise
     return path
-
-
-def _umask() -> int:
-    """The process's umask (Linux: read, not set; elsewhere set and restored at once)."""
-    try:
-        for line in Path("/proc/self/status").read_text().splitlines():
-            if line.startswith("Umask:"):
-                return int(line.split()[1], 8)
-    except (OSError, ValueError):
-        pass
-    old = os.umask(0o22)
-    os.umask(old)
-    return old
 
 
 def write_run(
