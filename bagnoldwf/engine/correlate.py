@@ -121,20 +121,21 @@ class Sampler:
         lo, hi, xy, _yz, _xz, _per, _chg = lmp.extract_box()
         box = (hi[0] - lo[0], hi[1] - lo[1], xy, lo[0], lo[1])
         sums = correlation.sample(x[:n, :2], v_end, box, self.plan.rate, self.plan.nbins)
-        row = self.acc.add(step, sums)
+        self._append(self.acc.add(step, sums))
+
+    def _append(self, row) -> None:
+        """Append a completed block row (None: no row completed) to the work folder's file."""
         if row is not None:
             with open(self.path, "a") as fh:
                 fh.write(correlation.format_row(row))
 
     def close(self) -> None:
-        """Append the last, partial block (a run's end is not a multiple of the block)."""
+        """Record the leg's callback CPU seconds, then append the last, partial block (a run's end
+        is not a multiple of the block), or say why the curve is dropped."""
         with open(self.wf.correlation_cost, "a") as fh:
             fh.write(f"{self.seconds!r}\n")
         if self.error is not None:
             msg = f"the sample at a step failed: {type(self.error).__name__}: {self.error}"
             Path(self.wf.correlation_failed).write_text(msg + "\n")
             return
-        row = self.acc.flush()
-        if row is not None:
-            with open(self.path, "a") as fh:
-                fh.write(correlation.format_row(row))
+        self._append(self.acc.flush())
