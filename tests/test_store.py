@@ -161,8 +161,8 @@ def test_atomic_write_refuses_what_is_not_a_regular_file_by_name(tmp_path, what)
         target = tmp_path / "full"
         try:
             os.mknod(target, stat.S_IFCHR | 0o666, os.makedev(1, 7))
-        except PermissionError:
-            pytest.skip("no permission to make a device node here")
+        except PermissionError:  # not root: /dev/full, which such a user cannot replace anyway
+            target = Path("/dev/full")
     elif what == "fifo":
         target = tmp_path / "pipe"
         os.mkfifo(target)
