@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .console import Progress, finite_size_text, fit_text
+from .console import Progress, finite_size_text, fit_text, xi_text
 from .errors import AnalysisError
 from .files import write_text_atomic
 from .laws.hardcore import I_MAX, hardcore_analysis
@@ -42,6 +42,8 @@ from .scaling.scan import DEFAULT_X_MAX, scan
 from .scaling.systematics import with_systematics
 from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
 from .table.load import load_table, read_table
+from .table.measured_xi import attach
+from .table.measured_xi import study as measured_xi_study
 from .table.row_rules import REALISATION_MODES, RowRules
 
 #: what --help says first: for a user, in plain text
@@ -108,8 +110,16 @@ def _options(a) -> FitOptions:
                       rows=_rows(a), progress=Progress(quiet=a.quiet))  # fmt: skip
 
 
+def _with_xi(table, a):
+    """The table with the measured xi of every --xi table attached at its state points (the
+    finite-size rule then judges those rows on the measured L/xi: table/measured_xi.py)."""
+    if not getattr(a, "xi", None):
+        return table
+    return attach(table, [load_table(t) for t in a.xi], a.xi)
+
+
 def _main_fit(a) -> int:
-    table = load_table(a.table)
+    table = _with_xi(load_table(a.table), a)
     lo, hi = _phi_window(a, table)
     opts = _options(a)
     kw = dict(x_max=a.x_max, phi_min=lo, phi_max=hi, order=a.order, order2=a.order2,
@@ -131,7 +141,7 @@ def _main_fit(a) -> int:
 
 
 def _main_scan(a) -> int:
-    table = load_table(a.table)
+    table = _with_xi(load_table(a.table), a)
     lo, hi = _phi_window(a, table)
     res = scan(
         table, observables=a.observable.split(","), models=a.model.split(","),
@@ -188,7 +198,7 @@ def _finite_size_inv_z(table, a) -> tuple[float, str]:
 
 def _main_finite_size(a) -> int:
     frames = [load_table(t) for t in a.tables]
-    table = load_table(pd.concat(frames, ignore_index=True))
+    table = _with_xi(load_table(pd.concat(frames, ignore_index=True)), a)
     rules = _rows(a)
     table, _ = rules.converged(table, np.ones(len(table), bool))
     inv_z, how = _finite_size_inv_z(table, a)
@@ -208,6 +218,42 @@ def _add_finite_size(sub) -> None:
     _row_args(s)
     s.add_argument("--quiet", action="store_true", help="no progress on stderr")
     s.set_defaults(func=_main_finite_size)
+
+
+def _main_xi(a) -> int:
+    frames = [load_table(t) for t in a.tables]
+    main = load_table(pd.concat(frames, ignore_index=True))
+    if a.phi_J is not None:
+        pj, inv_z, how = a.phi_J, None, "not compared (--phi-J given)"
+    else:  # the headline leading fit of p (the report's rule) of --fit-table, else the tables'
+        ft = _with_xi(load_table(a.fit_table), a) if a.fit_table else main
+        lo, hi = parse_phi_window("auto", ft)
+        fits = [fit_scaling(ft, "p", "leading", rate_max=rm, x_max=X_MAX, phi_min=lo,
+                            phi_max=hi, drop_invalid=True) for rm in rate_max_grid(ft)]  # fmt: skip
+        h = headline(fits, "p")
+        if h is None:
+            raise AnalysisError(f"no acceptable leading fit of p in {a.fit_table or 'the joined tables'} "
+                                "gives phi_J: give --phi-J or --fit-table")  # fmt: skip
+        pj = h.value("phi_J")
+        inv_z, how = size_inv_z(h)
+    res = measured_xi_study(frames, a.tables, [main], phi_J=pj, inv_z_fit=inv_z,
+                            inv_z_fit_source=how)  # fmt: skip
+    _emit(res, a.json, xi_text(res))
+    return 0
+
+
+def _add_xi(sub) -> None:
+    s = sub.add_parser("xi", help="the measured correlation length: xi per state point, its power "
+                       "law in the rate near phi_J against the fit's 1/z, its rate-independent "
+                       "values below phi_J, the N-pairs against the measured L/xi")  # fmt: skip
+    s.add_argument("tables", nargs="+", help="tables whose runs measured xi (joined for the fit "
+                   "of phi_J and for the N-pairs): e.g. a campaign's at two N")  # fmt: skip
+    s.add_argument("--fit-table", metavar="TABLE", help="the campaign table whose headline leading "
+                   "fit of p gives phi_J and the 1/z set beside xi's (default: the joined tables)")  # fmt: skip
+    s.add_argument("--phi-J", type=float, help="phi_J, instead of a fit (then no 1/z comparison)")
+    s.set_defaults(xi=None)
+    s.add_argument("--json", action="store_true", help="print one JSON document on stdout")
+    s.set_defaults(func=_main_xi)
 
 
 def _main_hardcore(a) -> int:
@@ -294,6 +340,11 @@ def _row_args(sp) -> None:
                         f"determine it, else {A_DEFAULT:g} at 1/z = {INV_Z_REF:.3g})")  # fmt: skip
     g.add_argument("--inv-z", type=float, metavar="Z",
                    help=f"1/z of xi (default: the fit's 1/z nu times nu = {NU:g})")  # fmt: skip
+    g.add_argument("--xi", metavar="TABLE", action="append",
+                   help="a table of runs that measured their velocity correlations (repeatable): "
+                        "its xi, pooled over seeds, is the measured L/xi of this table's rows at "
+                        "the same (N, phi, rate); a row's own xi comes first, the law where "
+                        "neither has one")  # fmt: skip
     g.add_argument("--realisation", choices=REALISATION_MODES, default="auto",
                    help="the realisation term: measured where state points have >= 2 seeds "
                         "(auto), or off")  # fmt: skip
@@ -395,7 +446,8 @@ def _main_report(a) -> int:
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):  # LM probes far out
         nums = write_report(a.table, a.out, bootstrap=a.bootstrap, seed=a.seed,
                             workers=a.workers, report=a.report, readme=a.readme,
-                            fss=a.fss, compare=a.compare or (), facts=a.facts)  # fmt: skip
+                            fss=a.fss, compare=a.compare or (), facts=a.facts,
+                            xi=a.xi or ())  # fmt: skip
     print(render_markdown(nums))
     note = "refreshed" if nums["report_updated"] else "absent, not written (its prose is by hand)"
     print(f"numbers.json, numbers.md and {len(nums['figures'])} figures in {a.out}; REPORT.md "
@@ -422,6 +474,10 @@ def _add_report(sub) -> None:
                    help="another campaign's table (repeatable): its leading fits on its "
                    "finite-size-safe rows side by side, and its rows in the realisation and "
                    "finite-size study over all tables (the campaign part)")  # fmt: skip
+    r.add_argument("--xi", metavar="TABLE", action="append",
+                   help="a table of runs that measured xi (repeatable): the fits judge the "
+                   "main table's rows at its state points on the measured L/xi, and the campaign "
+                   "part shows xi against the rate and phi and the N-pairs against it")  # fmt: skip
     r.add_argument("--facts", metavar="FILE",
                    help="a flat JSON object of campaign facts the analysis cannot compute (CPU, "
                    "what the closed loop placed, the paper's campaign priced; keys in "
@@ -432,7 +488,8 @@ def _add_report(sub) -> None:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="bagnold-analysis", description=DESCRIPTION)
     sub = p.add_subparsers(dest="cmd", required=True)
-    for add in (_add_fit, _add_scan, _add_finite_size, _add_hardcore, _add_figures, _add_report):
+    for add in (_add_fit, _add_scan, _add_finite_size, _add_xi, _add_hardcore, _add_figures,
+                _add_report):
         add(sub)
     return p
 

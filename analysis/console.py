@@ -153,7 +153,49 @@ def finite_size_text(res: dict) -> str:
                          f"{_f2(thr['onset'])}")  # fmt: skip
     lines.append(f"A = {res['A']:.3g}; at phi = {res['phi']:.5g} the rule is met at rates >=:")
     lines += [f"  N = {n:>7s}: {r:.3g}" for n, r in res["safe_rate"].items()]
-    lines.append("the table's (N, rate): " + ", ".join(
+    rv = res.get("rows") or {}
+    if rv.get("by_basis"):
+        lines.append("the rule row by row: " + "; ".join(
+            f"{b}: {v['safe']} of {v['rows']} rows safe" for b, v in rv["by_basis"].items()
+            if v["rows"]))  # fmt: skip
+        for r in rv["measured"]:
+            lines.append(f"  N {r['N']:g} phi {r['phi']:.5g} rate {r['rate']:8.3g} seed "
+                         f"{_g(r['seed'], 6)}: L/xi {r['l_over_xi']:.2f} ({r['basis']}; the law "
+                         f"{r['l_over_xi_law']:.2f}) {'safe' if r['safe'] else 'UNSAFE'} "
+                         f"[{r['source']}]")  # fmt: skip
+    lines.append("the table's (N, rate) by the law: " + ", ".join(
         f"{s['N']:g}@{s['rate']:.3g} {'safe' if s['safe'] else 'UNSAFE'} ({s['l_over_xi']:.2f})"
         for s in res["safe"] if s["N"] in res["table_N"]))  # fmt: skip
+    return "\n".join(lines)
+
+
+def xi_text(res: dict) -> str:
+    """``bagnold-analysis xi``: the measured state points, the power law, the plateaus, the pairs."""
+    lines = [f"{res['n_state_points']} state points with a measured xi ({res['n_capped']} with a "
+             f"curve that has no minimum inside L/2: L/xi < 2); phi_J = {res['phi_J']:.5g}"]  # fmt: skip
+    for p in res["points"]:
+        xi = "> L/2" if p["capped"] else f"{p['xi']:.3g} +- {p['xi_err']:.2g}"
+        lines.append(f"  N {p['N']:g} phi {p['phi']:.5g} rate {p['rate']:8.3g}: xi {xi} d_s "
+                     f"({p['n_seeds']} runs), L/xi {p['L_over_xi']:.2f} [{p['source']}]")  # fmt: skip
+    law = res["power_law"]
+    if law["determined"]:
+        lines.append(f"xi = A rate^(-1/z) within {law['half_width']:g} of phi_J (phi "
+                     f"{', '.join(f'{v:g}' for v in law['phi'])}; {law['n']} points, L/xi >= "
+                     f"{law['min_l_over_xi']:g}): 1/z = {law['inv_z']:.3f} +- {law['inv_z_err']:.3f}, "
+                     f"A = {law['A']:.3g}, chi2 {law['chi2']:.3g} / {law['dof']} dof")  # fmt: skip
+        if law.get("inv_z_fit") is not None:
+            lines.append(f"  the scaling fit's 1/z = {law['inv_z_fit']:.3f} ({law['inv_z_fit_source']}); "
+                         f"the nu that would make them agree: {law['nu_implied']:.3g}")  # fmt: skip
+    else:
+        lines.append(f"no power law: {law['reason']}")
+    for q in res["plateaus"]:
+        state = "rate-independent" if q["rate_independent"] else "still rate-dependent"
+        lines.append(f"  N {q['N']:g} phi {q['phi']:.5g} (phi_J - phi = {q['dphi']:.4f}): xi "
+                     f"{q['xi']:.3g} at {q['rate']:.3g}, {q['next_xi']:.3g} at {q['next_rate']:.3g}: "
+                     f"{state}")  # fmt: skip
+    for obs, prs in res["pairs"].items():
+        for r in prs:
+            lines.append(f"  {obs} N {r['N_small']:g}/{r['N_large']:g} phi {r['phi']:.5g} rate "
+                         f"{r['rate']:8.3g}: D = {r['D']:+.3f} +- {r['D_err']:.3f} (z {r['z']:+.2f}) "
+                         f"at measured L/xi {r['l_over_xi']:.2f}")  # fmt: skip
     return "\n".join(lines)

@@ -7,8 +7,12 @@ finite-size safe, and the comparison of N-pairs that measures where the rule mus
   301, 601 d_s at N = 1024 ... 262144 and phi = 0.843.
 * Correlation length: xi = A rate^(-1/z) (d_s; rate in 1/tau_e), 1/z = (1/z nu) nu with the
   fit's 1/z nu and nu = :data:`NU`.
-* Rule: a row enters a fit only if L/xi >= c (:data:`MIN_L_OVER_XI`). A comes from the table's
-  own N-pairs where they determine it (:func:`estimate_amplitude`), else :data:`A_DEFAULT`.
+* Rule: a row enters a fit only if L/xi >= c (:data:`MIN_L_OVER_XI`). L/xi is the measured one
+  where the row has it (``L_over_xi``, from its run's velocity correlations or attached from
+  another run at its state point by :func:`.table.measured_xi.attach`; a curve with no minimum
+  inside L/2 counts as L/xi = :data:`CAPPED_L_OVER_XI`, an upper bound), else the law's: A from
+  the table's own N-pairs where they determine it (:func:`estimate_amplitude`), else
+  :data:`A_DEFAULT`. :func:`row_l_over_xi` says which, per row (``basis``).
 * N-pairs: the rows of two system sizes at equal (phi, rate), D = O_small/O_large - 1. The model
   D ~ N(c_shift dg, e_D^2 + s^2 (g_small^2 + g_large^2)), g = exp(-L/xi), dg = g_small - g_large,
   holds both faces of finite size: a systematic shift (the form p_N = p_inf (1 + c e^(-L/xi))) and
@@ -65,6 +69,11 @@ MIN_L_OVER_XI = 2.5
 DETERMINED_RATIO = 3.0
 P_AGREE = 0.05  #: pairs agree when the chi2 p-value of their differences is at least this
 _A_GRID = np.geomspace(0.01, 10.0, 61)
+#: the start of bagnoldwf's xi_reason for a run whose C_x has no negative minimum inside L/2
+NO_MINIMUM = "C_x has no negative minimum"
+#: such a run's xi exceeds L/2: L/xi < 2, taken as 2 (an upper bound; unsafe under c = 2.5)
+CAPPED_L_OVER_XI = 2.0
+BASES = ("measured", "measured: no minimum inside L/2", "law")  #: row_l_over_xi's bases
 
 
 def default_amplitude(inv_z: float) -> float:
@@ -273,11 +282,32 @@ class SizeRule:
         return estimate_amplitude(pairs(table, observable), inv_z)
 
     def mask(self, table: pd.DataFrame, A: float, inv_z: float) -> np.ndarray:
-        """True for the rows the rule keeps (every row without an N column: said by caller)."""
+        """True for the rows the rule keeps: L/xi >= c, measured where a row has it, else the
+        law's (:func:`row_l_over_xi`); every row without an N column (said by the caller)."""
         if not self.active or "N" not in table.columns:
             return np.ones(len(table), bool)
-        lx = l_over_xi(table["N"], table["phi"], table["rate"], A, inv_z)
+        lx, _ = row_l_over_xi(table, A, inv_z)
         return np.asarray(lx >= self.c)
+
+
+def row_l_over_xi(table: pd.DataFrame, A: float, inv_z: float) -> tuple[np.ndarray, np.ndarray]:
+    """L/xi of each row and its basis (:data:`BASES`): "measured" where the row has a finite
+    ``L_over_xi`` (its run's, or attached), "measured: no minimum inside L/2" where its
+    ``xi_reason`` says C_x had none (L/xi = CAPPED_L_OVER_XI), else "law" (xi = A rate^(-1/z))."""
+    law = np.asarray(l_over_xi(table["N"], table["phi"], table["rate"], A, inv_z), float)
+    lx, basis = law.copy(), np.full(len(table), BASES[2], dtype=object)
+    if "L_over_xi" in table.columns:
+        meas = pd.to_numeric(table["L_over_xi"], errors="coerce").to_numpy(float)
+        reason = table.get("xi_reason", pd.Series("", index=table.index)).fillna("").astype(str)
+        capped = reason.str.startswith(NO_MINIMUM).to_numpy()
+        xi = pd.to_numeric(table.get("xi", np.nan), errors="coerce")
+        got = np.isfinite(meas) & ~capped
+        lx[got], basis[got] = meas[got], BASES[0]
+        # a capped curve: L/xi at most CAPPED_L_OVER_XI (attach scales it to the row's box)
+        cap = np.where(np.isfinite(meas) & ~np.isfinite(np.asarray(xi, float)), meas,
+                       CAPPED_L_OVER_XI)  # fmt: skip
+        lx[capped], basis[capped] = cap[capped], BASES[1]
+    return lx, basis
 
 
 def safe_table(Ns, rates, phi: float, A: float, inv_z: float, c: float) -> list[dict]:
@@ -320,5 +350,25 @@ def study(table, inv_z: float, *, observables=("p", "sigma"), rule: SizeRule | N
         phi = float(np.median(src["phi"] if len(src) else df["phi"]))
     Ns = sorted(set(N_LADDER) | {float(n) for n in df.get("N", pd.Series([], dtype=float))})
     out.update(A=A, phi=phi, safe=safe_table(Ns, df["rate"].unique(), phi, A, inv_z, rule.c),
-               safe_rate={f"{n:g}": safe_rate(n, phi, A, inv_z, rule.c) for n in Ns})  # fmt: skip
+               safe_rate={f"{n:g}": safe_rate(n, phi, A, inv_z, rule.c) for n in Ns},
+               rows=row_verdicts(df, A, inv_z, rule.c))  # fmt: skip
     return out
+
+
+def row_verdicts(table: pd.DataFrame, A: float, inv_z: float, c: float) -> dict:
+    """The rule row by row: how many rows each basis judged and called safe, and every row judged
+    on a measured L/xi (N, phi, rate, seed, L/xi, basis, safe, where its xi came from)."""
+    if "N" not in table.columns or not len(table):
+        return {"by_basis": {}, "measured": []}
+    lx, basis = row_l_over_xi(table, A, inv_z)
+    by = {b: {"rows": int((basis == b).sum()), "safe": int(((basis == b) & (lx >= c)).sum())}
+          for b in BASES}  # fmt: skip
+    src = table.get("xi_source", pd.Series("this run", index=table.index)).fillna("")
+    meas = []
+    for i in np.flatnonzero(basis != BASES[2]):
+        r = table.iloc[i]
+        meas.append({"N": float(r["N"]), "phi": float(r["phi"]), "rate": float(r["rate"]),
+                     "seed": _num(r.get("seed")), "l_over_xi": float(lx[i]), "basis": basis[i],
+                     "l_over_xi_law": float(l_over_xi(r["N"], r["phi"], r["rate"], A, inv_z)),
+                     "safe": bool(lx[i] >= c), "source": str(src.iloc[i]) or "this run"})  # fmt: skip
+    return {"by_basis": by, "measured": meas}

@@ -3,8 +3,10 @@
 1. **Unconverged errors.** Rows with ``errors_converged = False`` (the run's autocorrelation
    time was not resolved, so its error is a guess) are left out by default, and counted;
    ``include_unconverged`` keeps them.
-2. **Finite size** (:mod:`.table.finite_size`). Rows with L/xi < c are left out, xi = A rate^(-1/z).
-   1/z = (1/z nu) nu comes from the fit itself: the first pass cuts with the paper's
+2. **Finite size** (:mod:`.table.finite_size`). Rows with L/xi < c are left out: L/xi measured where a
+   row has it (its run's velocity correlations, or another run's at its state point attached by
+   :func:`.table.measured_xi.attach`), else from the law xi = A rate^(-1/z), the record counting
+   the rows of each basis. The law's 1/z = (1/z nu) nu comes from the fit itself: the first pass cuts with the paper's
    1/z nu = 0.32, the fit's own 1/z nu then recomputes the cut, and where that excludes rows the
    first pass kept, the fit is repeated without them too (the union of both cuts: the rule never
    keeps a row that either pass calls unsafe). ``SizeRule(c=0)`` keeps every row.
@@ -24,7 +26,15 @@ import pandas as pd
 
 from .. import paper
 from ..errors import AnalysisError
-from .finite_size import A_DEFAULT, INV_Z_REF, NU, Amplitude, SizeRule, box_side, correlation_length
+from .finite_size import (
+    A_DEFAULT,
+    BASES,
+    INV_Z_REF,
+    NU,
+    Amplitude,
+    SizeRule,
+    row_l_over_xi,
+)
 from .load import TableFile, load_table
 from .realisations import RealisationTerm, measure
 
@@ -148,9 +158,12 @@ def size_record(rule: SizeRule, table: pd.DataFrame, keep: np.ndarray, in_window
     out = in_window & ~keep
     rec.update(n=int(out.sum()), at=_where(table[out]))
     if len(table):
-        lx = box_side(table["N"], table["phi"]) / correlation_length(table["rate"], amp.A, inv_z)
-        kept = np.asarray(lx)[in_window & keep]
+        lx, basis = row_l_over_xi(table, amp.A, inv_z)
+        kept = lx[in_window & keep]
         rec["min_l_over_xi_kept"] = float(kept.min()) if kept.size else None
+        # per basis: the window's rows judged on a measured L/xi and on the law's, and left out
+        rec["basis"] = {b: {"in_window": int(((basis == b) & in_window).sum()),
+                            "left_out": int(((basis == b) & out).sum())} for b in BASES}  # fmt: skip
     return rec
 
 
