@@ -488,8 +488,15 @@ def _add_report(sub) -> None:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="bagnold-analysis", description=DESCRIPTION)
     sub = p.add_subparsers(dest="cmd", required=True)
-    for add in (_add_fit, _add_scan, _add_finite_size, _add_xi, _add_hardcore, _add_figures,
-                _add_report):
+    for add in (
+        _add_fit,
+        _add_scan,
+        _add_finite_size,
+        _add_xi,
+        _add_hardcore,
+        _add_figures,
+        _add_report,
+    ):
         add(sub)
     return p
 

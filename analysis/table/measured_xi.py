@@ -121,8 +121,10 @@ def attach(table: pd.DataFrame, sources=(), names=()) -> pd.DataFrame:
     if "N" not in df.columns:
         return df
     names = list(names) + [f"table {i + 1}" for i in range(len(names), len(sources))]
-    frames = [state_points([df], "this table"),
-              *(state_points([load_table(t)], str(n)) for t, n in zip(sources, names, strict=True))]
+    frames = [
+        state_points([df], "this table"),
+        *(state_points([load_table(t)], str(n)) for t, n in zip(sources, names, strict=True)),
+    ]
     pts = pd.concat([f for f in frames if not f.empty] or [frames[0]], ignore_index=True)
     for c in ("xi", "xi_lo", "xi_hi", "L_over_xi"):
         df[c] = pd.to_numeric(df[c], errors="coerce") if c in df.columns else np.nan
