@@ -174,7 +174,11 @@ def xi_text(res: dict) -> str:
     lines = [f"{res['n_state_points']} state points with a measured xi ({res['n_capped']} with a "
              f"curve that has no minimum inside L/2: L/xi < 2); phi_J = {res['phi_J']:.5g}"]  # fmt: skip
     for p in res["points"]:
-        xi = "> L/2" if p["capped"] else f"{p['xi']:.3g} +- {p['xi_err']:.2g}"
+        xi = (
+            "> L/2"
+            if p["capped"]
+            else (f"{p['xi']:.3g}" + (f" +- {p['xi_err']:.2g}" if p["xi_err"] is not None else ""))
+        )
         lines.append(f"  N {p['N']:g} phi {p['phi']:.5g} rate {p['rate']:8.3g}: xi {xi} d_s "
                      f"({p['n_seeds']} runs), L/xi {p['L_over_xi']:.2f} [{p['source']}]")  # fmt: skip
     law = res["power_law"]

@@ -66,3 +66,133 @@ def fig_size_ratio(size: dict, path) -> Path:
             f"{lx.max():.2g}. A: {size['observables']['p']['amplitude']['source']}; 1/z: "
             f"{size['inv_z_source']}.")  # fmt: skip
     return save(fig, path)
+
+
+def _phi_colors(phis) -> dict:
+    cmap = plt.get_cmap("viridis")
+    ph = sorted(set(phis))
+    return {p: cmap(i / max(1, len(ph) - 1)) for i, p in enumerate(ph)}
+
+
+def fig_xi_rate(xi: dict, path) -> Path:
+    """xi against the rate at each phi (colour) and N (marker), log axes; a curve with no
+    minimum inside L/2 as a triangle at L/2 (a lower bound); the power law near phi_J with its
+    1/z, and the scaling fit's 1/z through the same middle point. Right: the measured L/xi of
+    the main table's rows against the law's, the rule's c on both axes."""
+    pts = xi["points"]
+    if not pts:
+        raise FigureSkipped("no state point with a measured xi")
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
+    col = _phi_colors(p["phi"] for p in pts)
+    seen = set()
+    for p in pts:
+        lab = f"phi {p['phi']:.4g}, N {p['N']:g}"
+        m = _MARKERS.get(p["N"], "o")
+        if p["capped"]:
+            ax.plot(p["rate"], p["L"] / 2, "^", mfc="none", color=col[p["phi"]], ms=6)
+            continue
+        ax.errorbar(p["rate"], p["xi"], yerr=p["xi_err"], ls="none", marker=m, ms=4, capsize=2,
+                    color=col[p["phi"]], mfc=col[p["phi"]] if p["N"] >= 16384 else "none",
+                    label=None if lab in seen else lab)  # fmt: skip
+        seen.add(lab)
+    law = xi["power_law"]
+    if law["determined"]:
+        r = np.geomspace(min(law["rates"]), max(law["rates"]), 20)
+        ax.plot(r, law["A"] * r ** (-law["inv_z"]), "k-", lw=1,
+                label=f"fit 1/z = {law['inv_z']:.2f} ± {law['inv_z_err']:.2f}")  # fmt: skip
+        if law.get("inv_z_fit"):
+            mid = np.sqrt(min(law["rates"]) * max(law["rates"]))
+            x0 = law["A"] * mid ** (-law["inv_z"])
+            ax.plot(r, x0 * (r / mid) ** (-law["inv_z_fit"]), "k--", lw=0.8,
+                    label=f"scaling fit's 1/z = {law['inv_z_fit']:.2f}")  # fmt: skip
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("rate [1/tau_e]")
+    ax.set_ylabel("xi [d_s] (first minimum of C_x)")
+    ax.set_title("measured xi; filled: N >= 16384, open: smaller boxes", fontsize=9)
+    ax.legend(fontsize=6, ncol=2)
+    rows = (xi.get("rule") or {}).get("measured") or []
+    if rows:
+        c = xi["rule"]["c"]
+        bx.plot([r["l_over_xi_law"] for r in rows], [r["l_over_xi"] for r in rows], "o", ms=4,
+                mfc="none", label=f"{len(rows)} rows of the main table")  # fmt: skip
+        lim = [1, max(60, max(r["l_over_xi_law"] for r in rows) * 1.2)]
+        bx.plot(lim, lim, "k-", lw=0.6, label="measured = law")
+        bx.axhline(c, color="tab:red", ls="--", lw=0.8, label=f"rule L/xi = {c:g}")
+        bx.axvline(c, color="tab:red", ls=":", lw=0.8)
+        bx.set_xscale("log")
+        bx.set_yscale("log")
+        bx.set_xlabel(
+            f"L/xi by the law (A = {xi['rule']['A']:.3g}, 1/z = {xi['rule']['inv_z']:.3g})"
+        )
+        bx.set_ylabel("L/xi measured (largest box at the row's phi, rate)")
+        bx.legend(fontsize=7)
+    else:
+        bx.set_axis_off()
+        bx.text(0.5, 0.5, "no row of the main table has a measured xi", ha="center")
+    fig.tight_layout()
+    note = law.get("reason") or (f"1/z = {law['inv_z']:.3f} ± {law['inv_z_err']:.3f} from "
+                                 f"{law['n']} points at phi {', '.join(f'{v:g}' for v in law['phi'])}")  # fmt: skip
+    caption(
+        fig, f"xi: the first negative minimum of the velocity correlation along the flow. {note}."
+    )
+    return save(fig, path)
+
+
+def fig_xi_phi(xi: dict, path, nu: float) -> Path:
+    """xi at each phi below phi_J (by at least the plateau rule's distance) at its lowest rate
+    against phi_J - phi, log axes: filled where xi no longer depends on the rate, open (a lower
+    bound) where it still grows; a guide of slope -nu."""
+    q = xi["plateaus"]
+    if not q:
+        raise FigureSkipped(f"no phi at least {xi['plateau_min_dphi']:g} below phi_J = "
+                            f"{xi['phi_J']:.5g} has a measured xi at two rates")  # fmt: skip
+    fig, ax = plt.subplots(figsize=(5.6, 4.3))
+    for p in q:
+        ax.errorbar(p["dphi"], p["xi"], yerr=p["xi_err"], marker=_MARKERS.get(p["N"], "o"),
+                    ls="none", capsize=2, color="tab:blue",
+                    mfc="tab:blue" if p["rate_independent"] else "none")  # fmt: skip
+        ax.annotate(f"{p['rate']:.2g}", (p["dphi"], p["xi"]), fontsize=6, xytext=(3, 3),
+                    textcoords="offset points")  # fmt: skip
+    flat = [p for p in q if p["rate_independent"]] or q
+    d0 = np.exp(np.mean(np.log([p["dphi"] for p in flat])))
+    x0 = np.exp(np.mean(np.log([p["xi"] for p in flat])))
+    d = np.geomspace(min(p["dphi"] for p in q) / 1.3, max(p["dphi"] for p in q) * 1.3, 10)
+    ax.plot(d, x0 * (d / d0) ** (-nu), "k--", lw=0.8, label=f"slope -nu = -{nu:g} (a guide)")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(f"phi_J - phi (phi_J = {xi['phi_J']:.5g})")
+    ax.set_ylabel("xi [d_s] at the lowest rate (labelled)")
+    n_flat = sum(p["rate_independent"] for p in q)
+    ax.set_title(f"xi below phi_J: {n_flat} of {len(q)} phi rate-independent (filled)", fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    caption(fig, "Filled: xi at the two lowest rates agrees within 2 combined errors; open: xi "
+            "still grows as the rate falls (a lower bound on the quasistatic xi).")  # fmt: skip
+    return save(fig, path)
+
+
+def fig_pairs_measured_xi(xi: dict, path) -> Path:
+    """The N-pairs' O_small/O_large - 1 of p and sigma against the measured L/xi of the smaller
+    box, the rule's c as a vertical line."""
+    prs = xi["pairs"]
+    if not any(prs.values()):
+        raise FigureSkipped("no N-pair of the --xi tables has a measured xi in its smaller box")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.0), sharey=True)
+    c = (xi.get("rule") or {}).get("c", 2.5)
+    for ax, (o, ps) in zip(axes, prs.items(), strict=True):
+        for key in sorted({(p["N_small"], p["N_large"]) for p in ps}):
+            sub = [p for p in ps if (p["N_small"], p["N_large"]) == key]
+            ax.errorbar([p["l_over_xi"] for p in sub], [p["D"] for p in sub],
+                        yerr=[p["D_err"] for p in sub], ls="none", marker="o", ms=4, capsize=2,
+                        label=f"N {key[0]:g} / {key[1]:g} (n = {len(sub)})")  # fmt: skip
+        ax.axhline(0.0, color="k", lw=0.7)
+        ax.axvline(c, color="tab:red", lw=0.8, ls="--", label=f"rule L/xi = {c:g}")
+        ax.set_xlabel("measured L/xi of the smaller box (xi of the larger)")
+        ax.set_title(o, fontsize=9)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("O_small / O_large - 1")
+    fig.tight_layout()
+    caption(fig, "Each point: one (phi, rate) run at both N in the --xi tables, with the two "
+            "runs' own errors.")  # fmt: skip
+    return save(fig, path)

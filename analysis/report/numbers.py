@@ -168,6 +168,9 @@ def left_out(rows: dict) -> dict:
     size = {k: f.get(k) for k in ("c", "active", "A_source", "inv_z_source", "note")}
     size.update(n=int(f.get("n", 0)), at=f.get("at", []), A=_num(f.get("A")),
                 inv_z=_num(f.get("inv_z")), min_l_over_xi_kept=_num(f.get("min_l_over_xi_kept")))  # fmt: skip
+    basis = f.get("basis") or {}
+    if any(v["in_window"] for b, v in basis.items() if b != "law"):  # rows judged on a measured xi
+        size["basis"] = basis
     return {"unconverged": {"n": int(u.get("n", 0)), "at": u.get("at", []),
                             "included": bool(u.get("include_unconverged"))},
             "finite_size": size,

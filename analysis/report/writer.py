@@ -24,12 +24,15 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import AnalysisError
 from ..files import write_text_atomic
 from ..scaling.choices import X_MAX, figure_fits, marked
+from ..table.finite_size import NU
 from ..table.load import TableFile, read_table
+from ..table.measured_xi import attach
 from .campaign import SIZE_FIGURE
 from .campaign_numbers import campaign_numbers
 from .markdown import render_markdown, render_summary
@@ -41,6 +44,7 @@ from .numbers import (
     ReportFits,
     numbers_and_fits,
 )
+from .xi import XI_FIGURES, xi_numbers
 
 BEGIN = "<!-- numbers:begin -->"
 END = "<!-- numbers:end -->"
@@ -72,16 +76,23 @@ def _replace_block_in(path: Path, block: str, begin: str = BEGIN, end: str = END
 def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, workers=None,
                  report: str | os.PathLike | None = None, table_arg=None,
                  readme: str | os.PathLike | None = None, fss=None, compare=(),
-                 facts=None) -> dict:  # fmt: skip
+                 facts=None, xi=()) -> dict:  # fmt: skip
     """Write figures, numbers.json, numbers.md and refresh REPORT.md's block (module doc);
     ``report`` is that REPORT.md (default: ``out/REPORT.md``, if it exists); the numbers are
     returned, with ``report_updated``. Each table file (``table_path``, ``fss``, every
-    ``compare``) is read once, here (:func:`.table.load.read_table`)."""
+    ``compare``, every ``xi``) is read once, here (:func:`.table.load.read_table`). With ``xi``
+    (tables of runs that measured their velocity correlations), the main table's rows get the
+    measured xi at their state points before any fit (:func:`.table.measured_xi.attach`), and
+    ``nums["xi"]`` (:func:`.report.xi.xi_numbers`) with its figures."""
     if bootstrap and bootstrap < 2:
         raise AnalysisError(f"--bootstrap needs at least 2 replicas, got {bootstrap}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     main = read_table(table_path)
+    xi_t = [read_table(x) for x in xi]
+    if xi_t:  # the fits judge the rows at the measured state points on the measured L/xi
+        main = replace(main, table=attach(main.table, [t.table for t in xi_t],
+                                          [t.arg for t in xi_t]))  # fmt: skip
     fss_t = read_table(fss) if fss is not None else None
     compared = [read_table(c) for c in compare]
     nums, fits = numbers_and_fits(main, table_arg=table_arg, bootstrap=bootstrap, seed=seed,
@@ -94,6 +105,9 @@ def write_report(table_path, out, *, bootstrap=DEFAULT_BOOTSTRAP, seed=0, worker
         _campaign_figure(nums["campaign"], out)
         if nums["campaign"].get("figure"):
             nums["figures"].append(nums["campaign"]["figure"])
+    if xi_t:
+        nums["xi"] = xi_numbers(main.table, xi_t, nums)
+        nums["figures"] += _xi_figures(nums["xi"], out)
     for stale in set(out.glob("fig*.png")) - {out / f for f in nums["figures"]}:
         stale.unlink()  # a figure an earlier table drew and this one does not must not linger
     nums["readme"] = None if readme is None else Path(readme).name  # the header's command line
@@ -142,6 +156,23 @@ def draw_figures(table, out, nums: dict, fits: ReportFits, fss: TableFile | None
         not_drawn["Fig. 17"] = (f"{fss.arg} shares no state point with the table at another N "
                                 "(the campaign part's finite-size study joins its rows)")  # fmt: skip
     return names, not_drawn
+
+
+def _xi_figures(xi: dict, out: Path) -> list[str]:
+    """The measured xi's figures (:data:`.report.xi.XI_FIGURES`); why one is not drawn goes to
+    ``xi["not_drawn"]``."""
+    from ..figures.campaign import fig_pairs_measured_xi, fig_xi_phi, fig_xi_rate  # matplotlib
+    from ..figures.common import FigureSkipped  # matplotlib too
+
+    draw = (lambda p: fig_xi_rate(xi, p), lambda p: fig_xi_phi(xi, p, NU),
+            lambda p: fig_pairs_measured_xi(xi, p))  # fmt: skip
+    names, xi["not_drawn"] = [], {}
+    for name, f in zip(XI_FIGURES, draw, strict=True):
+        try:
+            names.append(f(out / name).name)
+        except FigureSkipped as exc:
+            xi["not_drawn"][name] = str(exc)
+    return names
 
 
 def _campaign_figure(c: dict, out: Path) -> None:

@@ -290,6 +290,12 @@ class SizeRule:
         return np.asarray(lx >= self.c)
 
 
+def reasons(table: pd.DataFrame) -> pd.Series:
+    """The ``xi_reason`` column as strings ("" where empty or absent)."""
+    r = table["xi_reason"] if "xi_reason" in table.columns else pd.Series("", index=table.index)
+    return r.astype(object).where(r.notna(), "").astype(str)
+
+
 def row_l_over_xi(table: pd.DataFrame, A: float, inv_z: float) -> tuple[np.ndarray, np.ndarray]:
     """L/xi of each row and its basis (:data:`BASES`): "measured" where the row has a finite
     ``L_over_xi`` (its run's, or attached), "measured: no minimum inside L/2" where its
@@ -298,8 +304,7 @@ def row_l_over_xi(table: pd.DataFrame, A: float, inv_z: float) -> tuple[np.ndarr
     lx, basis = law.copy(), np.full(len(table), BASES[2], dtype=object)
     if "L_over_xi" in table.columns:
         meas = pd.to_numeric(table["L_over_xi"], errors="coerce").to_numpy(float)
-        reason = table.get("xi_reason", pd.Series("", index=table.index)).fillna("").astype(str)
-        capped = reason.str.startswith(NO_MINIMUM).to_numpy()
+        capped = reasons(table).str.startswith(NO_MINIMUM).to_numpy()
         xi = pd.to_numeric(table.get("xi", np.nan), errors="coerce")
         got = np.isfinite(meas) & ~capped
         lx[got], basis[got] = meas[got], BASES[0]

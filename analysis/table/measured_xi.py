@@ -30,7 +30,8 @@ import numpy as np
 import pandas as pd
 
 from ..errors import AnalysisError
-from .finite_size import CAPPED_L_OVER_XI, NO_MINIMUM, NU, box_side, pairs
+from ..finite import finite
+from .finite_size import CAPPED_L_OVER_XI, NO_MINIMUM, NU, box_side, pairs, reasons
 from .load import load_table
 
 XI_COLUMNS = ("xi", "xi_lo", "xi_hi", "L_over_xi", "xi_reason")
@@ -51,9 +52,8 @@ def has_xi(df: pd.DataFrame) -> bool:
     """Whether a table carries the correlations' columns with at least one measured xi or cap."""
     if "xi" not in df.columns:
         return False
-    capped = df.get("xi_reason", pd.Series("", index=df.index)).fillna("").astype(str)
     return bool(np.isfinite(pd.to_numeric(df["xi"], errors="coerce")).any()
-                or capped.str.startswith(NO_MINIMUM).any())  # fmt: skip
+                or reasons(df).str.startswith(NO_MINIMUM).any())  # fmt: skip
 
 
 def _rounded(df: pd.DataFrame) -> pd.DataFrame:
@@ -73,8 +73,7 @@ def state_points(tables, source: str = "") -> pd.DataFrame:
                    ignore_index=True)  # fmt: skip
     for c in ("xi", "xi_lo", "xi_hi"):
         df[c] = pd.to_numeric(df.get(c, np.nan), errors="coerce")
-    reason = df.get("xi_reason", pd.Series("", index=df.index)).fillna("").astype(str)
-    df["_capped"] = reason.str.startswith(NO_MINIMUM)
+    df["_capped"] = reasons(df).str.startswith(NO_MINIMUM)
     rows = []
     for _, g in _rounded(df).groupby(["N", "_phi", "_lr"]):
         ok = g[np.isfinite(g["xi"])]
@@ -130,7 +129,7 @@ def attach(table: pd.DataFrame, sources=(), names=()) -> pd.DataFrame:
         df[c] = pd.to_numeric(df[c], errors="coerce") if c in df.columns else np.nan
     if "xi_reason" not in df.columns:
         df["xi_reason"] = "not measured"
-    df["xi_reason"] = df["xi_reason"].fillna("").astype(str)
+    df["xi_reason"] = reasons(df)
     df["xi_source"] = ""
     if pts.empty:
         return df
@@ -157,21 +156,29 @@ def attach(table: pd.DataFrame, sources=(), names=()) -> pd.DataFrame:
 
 def power_law(points: pd.DataFrame, phi_J: float, *, half_width: float = POWER_HALF_WIDTH,
               min_l_over_xi: float = POWER_MIN_L_OVER_XI) -> dict:  # fmt: skip
-    """xi = A rate^(-1/z) by weighted least squares of log xi on log rate, over the measured,
-    uncapped state points with |phi - phi_J| <= half_width and L/xi >= min_l_over_xi: 1/z and A
-    with covariance errors scaled by sqrt(chi2/dof) where that exceeds 1, the points used, and
-    "determined" (at least 3 rates spanning a decade). A dict with ``determined`` False and the
-    reason where the points do not allow it."""
+    """xi = A rate^(-1/z) by weighted least squares of log xi on log rate, in one box size: the
+    largest N whose measured, uncapped state points with |phi - phi_J| <= half_width and
+    L/xi >= min_l_over_xi reach 3 rates spanning a decade (boxes are never mixed: a smaller box's
+    xi is bent lower). 1/z and A with covariance errors scaled by sqrt(chi2/dof) where that
+    exceeds 1, the points used; ``determined`` False with the reason where no N allows it."""
     p = points[np.isfinite(points["xi"]) & ~points["capped"].astype(bool)]
     p = p[(np.abs(p["phi"] - phi_J) <= half_width + 1e-12) & (p["L_over_xi"] >= min_l_over_xi)]
-    base = {"phi_J": float(phi_J), "half_width": half_width, "min_l_over_xi": min_l_over_xi,
-            "n": int(len(p)), "phi": sorted({float(v) for v in p["phi"]}),
-            "N": sorted({float(v) for v in p["N"]})}  # fmt: skip
-    rates = np.unique(p["rate"])
-    if len(rates) < 3 or rates.max() / rates.min() < 10:
-        why = (f"{len(rates)} rate(s) of measured, uncapped xi within {half_width:g} of "
-               f"phi_J = {phi_J:.5g}; 3 spanning a decade are needed")  # fmt: skip
-        return {**base, "determined": False, "reason": why}
+    base = {"phi_J": float(phi_J), "half_width": half_width, "min_l_over_xi": min_l_over_xi}
+    tried = []
+    for N in sorted(set(p["N"]), reverse=True):
+        q = p[p["N"] == N]
+        rates = np.unique(q["rate"])
+        if len(rates) >= 3 and rates.max() / rates.min() >= 10:
+            return {**base, **_power_fit(q), "N": float(N), "tried": tried}
+        tried.append(f"N = {N:g}: {len(rates)} rate(s)"
+                     + (f" from {rates.min():.3g} to {rates.max():.3g}" if len(rates) else ""))  # fmt: skip
+    why = (f"no box size has measured, uncapped xi (L/xi >= {min_l_over_xi:g}) within "
+           f"{half_width:g} of phi_J = {phi_J:.5g} at 3 rates spanning a decade"
+           + (f" ({'; '.join(tried)})" if tried else ""))  # fmt: skip
+    return {**base, "determined": False, "reason": why, "tried": tried}
+
+
+def _power_fit(p: pd.DataFrame) -> dict:
     x, y = np.log(p["rate"].to_numpy(float)), np.log(p["xi"].to_numpy(float))
     e = (p["xi_err"] / p["xi"]).to_numpy(float)
     e = np.where(np.isfinite(e) & (e > 0), e, np.nanmedian(e[e > 0]) if np.any(e > 0) else 0.05)
@@ -183,10 +190,11 @@ def power_law(points: pd.DataFrame, phi_J: float, *, half_width: float = POWER_H
     dof = len(y) - 2
     scale = max(1.0, chi2 / dof) if dof > 0 else 1.0
     cov = cov * scale
-    return {**base, "determined": True, "inv_z": float(-b[1]), "inv_z_err": float(np.sqrt(cov[1, 1])),
+    return {"determined": True, "inv_z": float(-b[1]), "inv_z_err": float(np.sqrt(cov[1, 1])),
             "A": float(np.exp(b[0])), "lnA_err": float(np.sqrt(cov[0, 0])), "chi2": chi2,
-            "dof": int(dof), "errors_scaled_by": float(np.sqrt(scale)),
-            "rates": [float(r) for r in rates]}  # fmt: skip
+            "dof": int(dof), "errors_scaled_by": float(np.sqrt(scale)), "n": int(len(p)),
+            "phi": sorted({float(v) for v in p["phi"]}),
+            "rates": sorted(float(r) for r in p["rate"])}  # fmt: skip
 
 
 def plateaus(points: pd.DataFrame, phi_J: float, sigma: float = PLATEAU_SIGMA) -> list[dict]:
@@ -213,22 +221,24 @@ def plateaus(points: pd.DataFrame, phi_J: float, sigma: float = PLATEAU_SIGMA) -
 
 
 def pair_points(table: pd.DataFrame, points: pd.DataFrame, observable: str) -> list[dict]:
-    """The N-pairs of ``table`` (:func:`.table.finite_size.pairs`) whose smaller system has a
-    measured L/xi at its (phi, rate) in ``points``: D = O_small/O_large - 1, its error, z, and
-    that L/xi (CAPPED_L_OVER_XI and ``capped`` where its curve had no minimum)."""
+    """The N-pairs of ``table`` (:func:`.table.finite_size.pairs`) at a (phi, rate) with a measured
+    xi in ``points`` (that of its largest box, :func:`largest_box`): D = O_small/O_large - 1, its
+    error, z, and L_small/xi (CAPPED_L_OVER_XI L_small/L_box and ``capped`` where that box's curve
+    had no minimum)."""
     pr = pairs(table, observable)
     if not len(pr) or points.empty:
         return []
-    keyed = _rounded(points).set_index(["N", "_phi", "_lr"])
+    best = largest_box(points).set_index(["_phi", "_lr"])
     out = []
     for _, r in pr.iterrows():
-        k = (float(r["N_small"]), round(float(r["phi"]), 9), round(float(np.log(r["rate"])), 6))
-        if k not in keyed.index:
+        k = (round(float(r["phi"]), 9), round(float(np.log(r["rate"])), 6))
+        if k not in best.index:
             continue
-        m = keyed.loc[k]
+        m = best.loc[k]
+        lx = (CAPPED_L_OVER_XI * r["L_small"] / m["L"]) if m["capped"] else r["L_small"] / m["xi"]
         out.append({"phi": float(r["phi"]), "rate": float(r["rate"]), "N_small": float(r["N_small"]),
                     "N_large": float(r["N_large"]), "D": float(r["D"]), "D_err": float(r["D_err"]),
-                    "z": float(r["z"]), "l_over_xi": float(m["L_over_xi"]),
+                    "z": float(r["z"]), "l_over_xi": float(lx), "xi_N": float(m["N"]),
                     "capped": bool(m["capped"])})  # fmt: skip
     return out
 
@@ -248,13 +258,19 @@ def study(tables, names=(), pair_tables=(), *, phi_J: float, inv_z_fit: float | 
     pts = pd.concat([state_points([f], n) for f, n in zip(frames, names, strict=True)],
                     ignore_index=True)  # fmt: skip
     pooled = state_points(frames)
-    law = power_law(largest_box(pooled), phi_J)
+    law = power_law(pooled, phi_J)
     if law["determined"] and inv_z_fit:
         law["inv_z_fit"], law["inv_z_fit_source"] = float(inv_z_fit), inv_z_fit_source
         law["nu_implied"] = float(law["inv_z"] / (inv_z_fit / NU))
     prs = {o: [q for t in pair_tables for q in pair_points(load_table(t), pooled, o)]
            for o in ("p", "sigma")}  # fmt: skip
     return {"n_state_points": int(len(pooled)), "n_capped": int(pooled["capped"].sum()),
-            "sources": names, "points": pts.to_dict("records"), "power_law": law,
-            "plateaus": plateaus(pooled, phi_J),
+            "sources": names, "points": _records(pts), "power_law": law,
+            "plateaus": _records(pd.DataFrame(plateaus(pooled, phi_J))),
             "plateau_min_dphi": PLATEAU_MIN_DPHI, "pairs": prs, "phi_J": float(phi_J)}  # fmt: skip
+
+
+def _records(df: pd.DataFrame) -> list[dict]:
+    """Rows as JSON-able records: a NaN or infinite float is None (:func:`.finite.finite`)."""
+    return [{k: (finite(v) if isinstance(v, float) else v.item() if isinstance(v, np.generic) else v)
+             for k, v in r.items()} for r in df.to_dict("records")]  # fmt: skip
