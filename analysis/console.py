@@ -184,7 +184,7 @@ def xi_text(res: dict) -> str:
     law = res["power_law"]
     if law["determined"]:
         lines.append(f"xi = A rate^(-1/z) within {law['half_width']:g} of phi_J (phi "
-                     f"{', '.join(f'{v:g}' for v in law['phi'])}; {law['n']} points, L/xi >= "
+                     f"{', '.join(f'{v:g}' for v in law['phi'])}; {law['n']} points of N = {law['N']:g}, L/xi >= "
                      f"{law['min_l_over_xi']:g}): 1/z = {law['inv_z']:.3f} +- {law['inv_z_err']:.3f}, "
                      f"A = {law['A']:.3g}, chi2 {law['chi2']:.3g} / {law['dof']} dof")  # fmt: skip
         if law.get("inv_z_fit") is not None:

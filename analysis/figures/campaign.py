@@ -99,7 +99,7 @@ def fig_xi_rate(xi: dict, path) -> Path:
     if law["determined"]:
         r = np.geomspace(min(law["rates"]), max(law["rates"]), 20)
         ax.plot(r, law["A"] * r ** (-law["inv_z"]), "k-", lw=1,
-                label=f"fit 1/z = {law['inv_z']:.2f} ± {law['inv_z_err']:.2f}")  # fmt: skip
+                label=f"fit at N {law['N']:g}: 1/z = {law['inv_z']:.2f} ± {law['inv_z_err']:.2f}")  # fmt: skip
         if law.get("inv_z_fit"):
             mid = np.sqrt(min(law["rates"]) * max(law["rates"]))
             x0 = law["A"] * mid ** (-law["inv_z"])
@@ -132,7 +132,8 @@ def fig_xi_rate(xi: dict, path) -> Path:
         bx.text(0.5, 0.5, "no row of the main table has a measured xi", ha="center")
     fig.tight_layout()
     note = law.get("reason") or (f"1/z = {law['inv_z']:.3f} ± {law['inv_z_err']:.3f} from "
-                                 f"{law['n']} points at phi {', '.join(f'{v:g}' for v in law['phi'])}")  # fmt: skip
+                                 f"{law['n']} points of N = {law['N']:g} at phi "
+                                 f"{', '.join(f'{v:g}' for v in law['phi'])}")  # fmt: skip
     caption(
         fig, f"xi: the first negative minimum of the velocity correlation along the flow. {note}."
     )

@@ -206,7 +206,7 @@ def render_xi(x: dict) -> list[str]:
         if law.get("inv_z_fit") is not None:
             fit = (f" The scaling fit's 1/z is {law['inv_z_fit']:.3f} ({law['inv_z_fit_source']}); "
                    f"the two agree for nu = {law['nu_implied']:.3g}.")  # fmt: skip
-        L.append(f"**Power law near phi_J** ({law['n']} state points of the largest box within "
+        L.append(f"**Power law near phi_J** ({law['n']} state points of N = {law['N']:g}, the largest box reaching a decade of rates, within "
                  f"{law['half_width']:g} of phi_J = {law['phi_J']:.5g}, L/xi >= "
                  f"{law['min_l_over_xi']:g}, rates {sci(min(law['rates']))} to "
                  f"{sci(max(law['rates']))}): xi = {law['A']:.3g} rate^(-1/z) with 1/z = "
