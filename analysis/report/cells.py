@@ -54,7 +54,26 @@ def status(r) -> str:
         s += "; omega/z not resolved"
     elif r.get("correction_needed") is False:
         s += "; omega/z resolved but not needed (the leading form fits as well)"
-    return s
+    return s + jackknife_text(r)
+
+
+def jackknife_text(r) -> str:
+    """The seed jackknife of a fit record in a few words ("" where it has none)."""
+    jk = r.get("jackknife")
+    if not jk:
+        return ""
+    if jk["robust"]:
+        return f"; seed jackknife: {jk['n_replicas']} replicas, none failed"
+    moved = [k for k, ok in jk["consistent"].items() if not ok]
+    parts = []
+    if jk["n_failed"]:
+        first = next(x for x in jk["replicas"] if x["failed"])
+        parts.append(f"{jk['n_failed']} of {jk['n_replicas']} replicas failed ({first['replica']}: "
+                     f"{first['failed']})")  # fmt: skip
+    if moved:
+        parts.append(f"{', '.join(LABELS.get(k, k) for k in moved)} moved beyond "
+                     f"{jk['max_z']:g} errors in a replica")  # fmt: skip
+    return "; seed jackknife: " + "; ".join(parts)
 
 
 def chi(r) -> str:
@@ -90,7 +109,9 @@ def fmt_bands(d: dict | None) -> str:
     """A parameter with its three intervals: the statistical one (:func:`fmt_interval`), or,
     where the value lies outside it, "multimodal" with the modes of its replicas; the interval
     without the realisation term where that term is active ("w/o real."); the systematic
-    interval over the analysis choices ("syst"; "syst -" where no other choice is acceptable)."""
+    interval over the analysis choices ("syst"; "syst -" where no other choice is acceptable);
+    the seed jackknife's spread ("seeds": the fit with each seed alone and left out, its
+    replicas that did not fail, the fit's own value included)."""
     if not d or d.get("value") is None:
         return "-"
     dec = _decimals(d)
@@ -100,6 +121,9 @@ def fmt_bands(d: dict | None) -> str:
                f"modes {modes}")  # fmt: skip
     else:
         out = fmt_interval(d)
+    sd = d.get("seeds")
+    if sd and sd["n"]:
+        out += f"; seeds {_span(sd['lo'], sd['hi'], dec)}"
     w = d.get("without")
     if w:
         out += f"; w/o real. {_span(w['lo'], w['hi'], dec)}"

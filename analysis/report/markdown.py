@@ -22,6 +22,7 @@ from .cells import (
     floor_sentence,
     fmt_bands,
     fmt_interval,
+    jackknife_text,
     left_out_text,
     pv,
     realisation_text,
@@ -48,6 +49,10 @@ def bands_legend(n: dict) -> str:
             "realisation term where it is measured; 'w/o real.': the same "
             "fit's interval with the runs' own errors alone (shown only where the realisation "
             "term is measured for some rows; where it is unmeasured the two are the same); "
+            "'seeds': the range of the value over the seed jackknife (the fit repeated with each "
+            "seed alone and each left out at the state points of two or more seeds, covariance "
+            "fits, the realisation term and finite-size cut held; the replicas that failed left "
+            "out of the range and counted in the jackknife table); "
             "'syst': the range of the value over the acceptable variants of the analysis choices "
             "(x_max 0.3/0.4/0.5, the phi window's offsets x0.75/x1.5, the order of f1 -1/+1, one "
             "at a time, covariance fits; 'syst -': no variant acceptable); 'multimodal': the "
@@ -116,6 +121,31 @@ def render_markdown(n: dict) -> str:
     return "\n".join(L) + "\n"
 
 
+def headline_note(rows: list[dict], model: str) -> str:
+    """Which window the headline rule picked for p and sigma, and the narrower acceptable
+    windows it passed over because their seed jackknife failed."""
+    out = []
+    for obs in ("p", "sigma"):
+        h = headline(rows, obs, model)
+        hr = h["rate_max"] if h is not None else 0.0
+        passed = [r for r in rows if r["observable"] == obs and r["acceptable"]
+                  and r["rate_max"] is not None and r["rate_max"] < hr * (1 - 1e-9) or
+                  (h is None and r["observable"] == obs and r["acceptable"])]  # fmt: skip
+        passed = [r for r in passed if r.get("jackknife") and not r["jackknife"]["robust"]]
+        pick = "none" if h is None else f"rate_max {sci(h['rate_max'])}"
+        skip = "; ".join(f"{sci(r['rate_max'])}{jackknife_text(r).replace('; seed jackknife', '')}"
+                         for r in sorted(passed, key=lambda r: r["rate_max"]))  # fmt: skip
+        out.append(f"{obs}: {pick}" + (f" (narrower acceptable windows passed over: {skip})"
+                                       if skip else ""))  # fmt: skip
+    return (
+        f"**Headline ({model})**, the narrowest acceptable window that survives the seed "
+        "jackknife (every replica with one seed alone or left out converges, is acceptable, "
+        "keeps its selection and keeps phi_J and beta within 2 of its own errors): "
+        + "; ".join(out)
+        + "."
+    )
+
+
 def _scan_section(sc: dict) -> list[str]:
     """The window scan of the figures: what it holds, and that it gives no second verdict."""
     if "n_fits" not in sc:  # a numbers.json of before issue 27
@@ -172,7 +202,7 @@ def _leading_section(n: dict) -> list[str]:
          f"(within a factor {PAPER_MATCH_FACTOR:g} in rate_max; '-': the paper has no window "
          f"there, its rates stop at {sci(paper.RATE_MAX)}).", ""]  # fmt: skip
     L += fit_table(n["leading"], LEAD_PARAMS, "paper")
-    L += ["", floor_sentence(n)]
+    L += ["", floor_sentence(n), "", headline_note(n["leading"], "leading")]
     v = n["leading_verdict"]
     L += ["", f"The drift verdict ({v.get('errors', 'bootstrap errors')}; the systematic "
           "intervals do not enter it; max pairwise z over the acceptable windows, threshold "
@@ -238,8 +268,12 @@ def _corrections_section(n: dict) -> list[str]:
     L = ["", f"### Corrections fit, Eq. (18)/(36), against Table I (|x| <= {n['x_max']:g})",
          "", "Table I: " + ", ".join(f"{LABELS[k]} = {pv(*v)}" for k, v in
                                      paper.TABLE_I.items()) + ". Last column: |ours - "
-         "Table I| / combined error, per parameter.", ""]  # fmt: skip
+         "Table I| / combined error, per parameter, only for the acceptable fits whose omega/z "
+         "the data determine (its chi2 profile closed on both sides, resolved and needed; "
+         "'-' elsewhere: on a flat valley a parameter's distance from Table I says nothing).",
+         ""]  # fmt: skip
     L += fit_table(n["corrections"], CORR_PARAMS, "z vs Table I")
+    L += ["", headline_note(n["corrections"], "corrections")]
     v = n["corrections_verdict"]
     L += ["", corrections_summary(n["corrections"])]
     L += ["", f"Do its parameters stay put as the window shrinks (the drift verdict, "
@@ -338,7 +372,7 @@ def render_summary(n: dict) -> str:
         for obs in ("p", "sigma"):
             r = headline(rows, obs, model)
             if r is None:
-                why = "no acceptable window" + (
+                why = "no acceptable window that survives the seed jackknife" + (
                     " determines omega/z (its chi2 profile closed on both sides, resolved > 0 "
                     "and needed beside the leading form)"
                     if model == "corrections"
@@ -358,7 +392,11 @@ def render_summary(n: dict) -> str:
     L.append("| paper, Table I | " + " | ".join(pv(*paper.TABLE_I[k]) for k in names) + " | - |")
     return (f"_Generated by `bagnold-analysis report` from `{n['table']}`: value [68 % bootstrap "
             f"interval, {n['bootstrap']} replicas]; w/o real.: without the realisation term; "
-            "syst: the spread over the analysis choices (x_max, phi window, order of f1); details in "
+            "seeds: the spread of the fit with each seed alone and each left out at the state points of "
+            "two or more seeds (the realisation systematic); "
+            "syst: the spread over the analysis choices (x_max, phi window, order of f1); each "
+            "row is the narrowest acceptable window whose every seed-jackknife replica converges, "
+            "is acceptable, keeps its selection and keeps phi_J and beta within 2 of its own errors; details in "
             f"[REPORT.md]({Path(n['table']).parent.as_posix()}/REPORT.md)._\n\n"
             + "\n".join(L) + "\n")  # fmt: skip
 

@@ -35,6 +35,7 @@ from ..finite import finite as _num
 from ..laws.hardcore import I_MAX, hardcore_analysis, hardcore_points
 from ..scaling.choices import X_MAX, headline, parse_phi_window, rate_max_grid, scaling_phi_J
 from ..scaling.fit import fit_scaling
+from ..scaling.jackknife import with_jackknife
 from ..scaling.result import MIN_RATES, P_ACCEPT, realisation_status
 from ..scaling.scan import THRESHOLD_SIGMA, ScanResult, scan, verdicts
 from ..scaling.systematics import with_systematics
@@ -113,6 +114,7 @@ def _fit_record(f, names, command) -> dict:
         "command": command, "left_out": left_out(f.rows),
         "realisation_term": realisation_status(f.rows),
         "systematic": _systematic_summary(f.systematics),
+        "jackknife": _jackknife_summary(f.jackknife),
     }  # fmt: skip
     if f.model == "corrections":
         rec["correction_resolved"] = f.correction_resolved
@@ -144,9 +146,22 @@ def _param_record(f, n, multimodal) -> dict:
     sy = ((f.systematics or {}).get("params") or {}).get(n)
     d["systematic"] = None if sy is None else {"lo": _num(sy["lo"]), "hi": _num(sy["hi"]),
                                                "n": int(sy["n"])}  # fmt: skip
+    jk = ((f.jackknife or {}).get("spread") or {}).get(n)
+    d["seeds"] = None if jk is None else {"lo": _num(jk["lo"]), "hi": _num(jk["hi"]),
+                                          "n": int(jk["n"])}  # fmt: skip
     d["modes"] = None if multimodal is None else [
         {"value": _num(m["value"]), "weight": _num(m["weight"])} for m in multimodal["modes"]]  # fmt: skip
     return d
+
+
+def _jackknife_summary(jk) -> dict | None:
+    """The seed jackknife (:mod:`.scaling.jackknife`): its verdict, failures and replicas."""
+    if not jk:
+        return None
+    keep = ("replica", "failed", "n_points", "state_points", "phi_J", "beta", "z")
+    return {"robust": jk["robust"], "n_replicas": jk["n_replicas"], "n_failed": jk["n_failed"],
+            "consistent": jk["consistent"], "max_z": jk["max_z"], "collapse": jk["collapse"],
+            "replicas": [{k: r.get(k) for k in keep} for r in jk["replicas"]]}  # fmt: skip
 
 
 def _systematic_summary(sy) -> dict | None:
@@ -206,11 +221,14 @@ def _paper_leading(obs, rm) -> dict | None:
 
 
 def _z_table_i(rec) -> dict:
-    """|ours - Table I| / combined error, for an acceptable fit with a decaying correction only
-    (omega/z <= 0 is no correction to scaling: its exponents are not the paper's kind)."""
+    """|ours - Table I| / combined error, for an acceptable fit whose decaying correction the data
+    determine only (omega/z <= 0 is no correction to scaling: its exponents are not the paper's
+    kind; on a flat valley of omega/z the distance says nothing: issue 39)."""
     out = {}
     w = (rec.get("omega_z") or {}).get("value")
-    usable = rec["acceptable"] and w is not None and w > 0
+    usable = (
+        rec["acceptable"] and bool(rec.get("correction_determined")) and w is not None and w > 0
+    )
     for n, (pv, pe) in paper.TABLE_I.items():
         d = rec.get(n) or {}
         if usable and d.get("value") is not None and d.get("err"):
@@ -235,7 +253,7 @@ def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=T
         for rm in grid:
             f = fit_scaling(table, obs, "leading", rate_max=rm, bootstrap=bootstrap, seed=seed,
                             workers=workers, **kw)  # fmt: skip
-            f = with_systematics(f, table) if systematics else f
+            f = with_jackknife(with_systematics(f, table) if systematics else f, table)
             lead_fits.append(f)
             rec = _fit_record(f, LEAD_PARAMS, _fit_command(table_arg, obs, "leading", rm,
                                                            bootstrap, seed))  # fmt: skip
@@ -245,7 +263,7 @@ def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=T
                 continue
             c = fit_scaling(table, obs, "corrections", rate_max=rm, leading=f,
                             bootstrap=bootstrap, seed=seed, workers=workers, **kw)  # fmt: skip
-            c = with_systematics(c, table) if systematics else c
+            c = with_jackknife(with_systematics(c, table) if systematics else c, table)
             corr_fits.append(c)
             rec = _fit_record(c, CORR_PARAMS, _fit_command(table_arg, obs, "corrections", rm,
                                                            bootstrap, seed))  # fmt: skip

@@ -10,7 +10,11 @@ acceptable window whose phi_J error fits the window it is to place.)
   say otherwise; the window grid is :func:`rate_max_grid` (every rate_max that leaves at least
   ``MIN_RATES`` rates, the number an acceptable fit needs).
 * the headline (:func:`headline`): of a set of fits, the acceptable one of the narrowest window
-  (smallest rate_max); for the corrections form, one whose correction is determined. The
+  (smallest rate_max) that survives the seed jackknife (:func:`.scaling.jackknife.robust`: every
+  replica with a seed alone or left out converges, is acceptable, keeps its selection and keeps
+  phi_J and beta within 2 of its own errors; issue 39: the narrowest acceptable window alone
+  broke when one realisation was swapped); for the corrections form, one whose correction is
+  determined. The
   README's Results table quotes it; Fig. 5 draws the headline leading fits of p and sigma
   (:func:`figure_fits`), and every figure marks the phi_J of the headline leading fit of p.
 * the phi_J the laws use (:func:`scaling_phi_J`) and the 1/z of the finite-size study
@@ -36,6 +40,7 @@ from ..errors import AnalysisError
 from ..table.finite_size import INV_Z_REF, NU
 from ..table.load import load_table, observable_data
 from .fit import fit_scaling
+from .jackknife import robust, with_jackknife
 from .result import MIN_RATES
 from .selection import select
 
@@ -130,13 +135,14 @@ def _get(fit, name: str):
 
 def headline(fits, observable: str, model: str = "leading"):
     """The headline rule: of ``fits`` (FitResults or their numbers.json records), the acceptable
-    fit of ``observable`` and ``model`` with the smallest rate_max; for the corrections form one
-    whose correction is determined (omega/z resolved, above zero, and needed). None if none."""
+    fit of ``observable`` and ``model`` with the smallest rate_max that survives its seed
+    jackknife (module doc); for the corrections form one whose correction is determined (omega/z
+    resolved, above zero, and needed). None if none."""
 
     def ok(f) -> bool:
         if _get(f, "observable") != observable or (_get(f, "model") or "leading") != model:
             return False
-        if not _get(f, "acceptable") or _get(f, "rate_max") is None:
+        if not _get(f, "acceptable") or _get(f, "rate_max") is None or not robust(f):
             return False
         if model != "corrections":
             return True
@@ -148,7 +154,8 @@ def headline(fits, observable: str, model: str = "leading"):
 
 
 HEADLINE_SELECTION = (
-    "the narrowest acceptable window of the report (the README's Results table quotes it)"
+    "the narrowest acceptable window of the report that survives the seed jackknife (the "
+    "README's Results table quotes it)"
 )
 FALLBACK_SELECTION = "no acceptable window; the narrowest with enough points"
 
@@ -169,8 +176,9 @@ def figure_fits(table, fits=(), *, phi_window, x_max: float | None = X_MAX,
     out, how = {}, []
     for obs in ("p", "sigma"):
         mine = [f for f in fits if f.observable == obs and f.model == "leading"]
-        if not fits and collapse_window is None:
-            mine = [fit_scaling(table, obs, "leading", rate_max=rm, **kw) for rm in grid]
+        if not fits and collapse_window is None:  # the report's rule: with their jackknives
+            mine = [with_jackknife(fit_scaling(table, obs, "leading", rate_max=rm, **kw), table)
+                    for rm in grid]  # fmt: skip
         f = headline([f for f in mine if f.rate_max in grid], obs)
         if f is None or collapse_window is not None:
             broad = fit_scaling(table, obs, "leading", rate_max=rate_max, **kw)

@@ -114,6 +114,7 @@ class FitResult:
     rows: dict = field(default_factory=dict, repr=False)  # what the row rules did (.rows)
     without: object = field(default=None, repr=False)  # the same fit without the realisation term
     systematics: dict | None = field(default=None, repr=False)  # .systematics.with_systematics
+    jackknife: dict | None = field(default=None, repr=False)  # .jackknife.with_jackknife
     bootstrap_skipped: str | None = None  # why a bootstrap asked for was not run
 
     @property
