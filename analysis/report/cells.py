@@ -54,6 +54,10 @@ def status(r) -> str:
         s += "; omega/z not resolved"
     elif r.get("correction_needed") is False:
         s += "; omega/z resolved but not needed (the leading form fits as well)"
+    probe = r.get("selection_probe") or {}
+    if probe.get("multimodal"):
+        s += (f"; multimodal selection (omega/z held at {probe['omega_z']:.3g}: "
+              f"{probe['n_points']} rows, not {probe['n_points_free']})")  # fmt: skip
     return s + jackknife_text(r)
 
 

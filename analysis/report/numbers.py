@@ -38,6 +38,7 @@ from ..scaling.fit import fit_scaling
 from ..scaling.jackknife import with_jackknife
 from ..scaling.result import MIN_RATES, P_ACCEPT, realisation_status
 from ..scaling.scan import THRESHOLD_SIGMA, ScanResult, scan, verdicts
+from ..scaling.stability import with_selection_probe
 from ..scaling.systematics import with_systematics
 from ..table.load import TableFile, load_table, seed_means
 
@@ -122,6 +123,7 @@ def _fit_record(f, names, command) -> dict:
         rec["correction_determined"] = f.correction_determined
         rec["resolved_by_errors"] = f.resolved_by_errors
         rec["omega_z_verdict"] = f.omega_z_verdict  # the profile's (None: no profile walked)
+        rec["selection_probe"] = f.probe  # .scaling.stability (None: not probed)
     mm = f.multimodal() if f.converged else {}
     for n in names:  # a fit that did not converge determines nothing: no digits (issue 30)
         rec[n] = _param_record(f, n, mm.get(n))
@@ -264,6 +266,7 @@ def scaling_numbers(table, table_arg, *, bootstrap, seed, workers, corrections=T
             c = fit_scaling(table, obs, "corrections", rate_max=rm, leading=f,
                             bootstrap=bootstrap, seed=seed, workers=workers, **kw)  # fmt: skip
             c = with_jackknife(with_systematics(c, table) if systematics else c, table)
+            c = with_selection_probe(c, table)
             corr_fits.append(c)
             rec = _fit_record(c, CORR_PARAMS, _fit_command(table_arg, obs, "corrections", rm,
                                                            bootstrap, seed))  # fmt: skip

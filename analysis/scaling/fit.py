@@ -28,6 +28,7 @@ from .bootstrap import bootstrap_fit
 from .borrowed_omega import borrowed_omega_z, omega_z_samples, with_borrowed_errors
 from .models import make_model
 from .options import F2_PRIOR, FitOptions
+from .profile import lower_minimum, omega_profile
 from .result import (
     MIN_RATES,
     P_ACCEPT,
@@ -311,11 +312,37 @@ def _best_fit(ctx: dict, start, leading, lead_kw, max_iter) -> FitResult | str:
     best, trials = _best_trial(starts, mdl, fixed, free, data, ln_r, base, window["x_max"],
                                max_iter)  # fmt: skip
     res = replace(_result(best, **ctx), rivals=_rivals(mdl, best, trials))
+    if mdl.key == "corrections" and res.converged and "omega_z" not in fixed:
+        res = _at_profile_minimum(res, best, ctx, trials, base, max_iter)
     if mdl.key == "corrections" and leading.converged:
         res = replace(res, leading=leading)  # joined into bootstrap intervals where unresolved
         if res.converged and res.correction_resolved and res.correction_needed is False:
             res = replace(res, message=unneeded_message(res.correction_gain, "covariance"))
     return res
+
+
+#: a profile minimum this far (chi2) below the start search's best starts the fit again there
+PROFILE_RESTART = 0.01
+
+
+def _at_profile_minimum(res: FitResult, best, ctx: dict, trials, base, max_iter) -> FitResult:
+    """The fit started again from the minimum of its own omega/z profile where the walk found
+    chi2 lower than the start search did (issue 39: the N = 1024 corrections fit of p at 1e-3
+    quoted omega/z 4.65 while its profile, 0.7 lower in chi2, was determined in [0.004, 0.42]);
+    the fit unchanged where it is its profile's minimum or the restart does no better."""
+    theta = lower_minimum(omega_profile(res), PROFILE_RESTART)
+    if theta is None:
+        return res
+    mdl, data, free = ctx["mdl"], ctx["data"], ctx["free"]
+    t = fit_with_selection(mdl, theta, free, data, np.log(data.rate), base, ctx["window"]["x_max"],
+                           max_iter)  # fmt: skip
+    if trial_rank(t, free) >= trial_rank(best, free):
+        return res
+    note = (f"started again from its omega/z profile's minimum (omega/z {best.theta[mdl.names.index('omega_z')]:.3g} -> "
+            f"{t.theta[mdl.names.index('omega_z')]:.3g}, chi2 {best.chi2:.4g} -> {t.chi2:.4g}): the "
+            "start search had missed that part of the valley")  # fmt: skip
+    out = replace(_result(t, **ctx), rivals=_rivals(mdl, t, [*trials, best]))
+    return replace(out, warnings=out.warnings + (note,))
 
 
 def _best_trial(starts, mdl, fixed, free, data, ln_r, base, x_max, max_iter):

@@ -169,6 +169,10 @@ def robust(fit) -> bool:
     """The headline rule's test (:func:`.scaling.choices.headline`): a fit (FitResult or its
     numbers.json record) without a jackknife (no state point has two seeds) passes, said so by
     the record; one with a jackknife passes when every replica converged, is acceptable, kept its
-    selection and kept phi_J and beta within MAX_Z of its own errors."""
-    jk = fit.get("jackknife") if isinstance(fit, dict) else getattr(fit, "jackknife", None)
+    selection and kept phi_J and beta within MAX_Z of its own errors; a corrections fit whose
+    selection probe (:mod:`.scaling.stability`) found it multimodal never passes."""
+    get = fit.get if isinstance(fit, dict) else (lambda k: getattr(fit, k, None))
+    jk, probe = get("jackknife"), get("probe") or get("selection_probe")
+    if probe and probe.get("multimodal"):  # two self-consistent selections (.stability)
+        return False
     return jk is None or bool(jk["robust"])

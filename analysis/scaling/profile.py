@@ -19,6 +19,10 @@ which interpolates to the crossing of that level between two points), for every 
 fit with a profile, resolved or not (issue 39: a bootstrap interval of beta that missed half of
 a valley along which chi^2 moved by less than 1).
 
+A walk that finds chi2 below the fit's (the start search missed part of the valley) starts the
+fit again there (:mod:`.scaling.fit`); where that restart does not converge and the fit stays
+more than ``LEVEL`` above the profile's minimum, omega/z is *not determined* by this fit.
+
 The verdict on omega/z (:meth:`Profile.verdict`, issue 39) is this module's: omega/z is
 *determined* only where the profile rises by at least 1 (``LEVEL``) on both sides of its minimum
 inside the physical range [``OMEGA_Z_LINEAR``, ``OMEGA_Z_MAX``] (towards omega/z -> 0 the
@@ -64,6 +68,9 @@ class Profile:
     omega_z: np.ndarray
     delta_chi2: np.ndarray
     samples: np.ndarray  # (points, len(names))
+    #: how far the fit's own chi2 lies above the profile's minimum (0: the fit is its minimum;
+    #: more: the walk found a lower valley, and :mod:`.scaling.fit` starts the fit again there)
+    fit_excess: float = 0.0
 
     def span(self, name: str, level: float = LEVEL) -> tuple[float, float]:
         """Smallest and largest value of ``name`` over the profile where Delta chi^2 <= level:
@@ -109,6 +116,12 @@ class Profile:
         the low end of the Delta chi^2 <= level interval) where it has risen at the low end only,
         ``bounded above`` at the high end only, ``not determined`` at neither. ``text`` says it
         in words, with the bound."""
+        if self.fit_excess > level:  # the fit is not its profile's minimum (fit.py tried it)
+            w0 = float(self.omega_z[int(np.argmin(self.delta_chi2))])
+            return {"verdict": "not determined", "bound": None,
+                    "text": f"not determined: the fit lies {self.fit_excess:.2g} in chi2 above its "
+                            f"profile's minimum at omega/z = {w0:.3g}, from which a free fit does "
+                            "not converge"}  # fmt: skip
         o = np.argsort(self.omega_z)
         w, d = self.omega_z[o], self.delta_chi2[o]
         i0 = int(np.argmin(d))
@@ -215,4 +228,14 @@ def omega_profile(fit) -> Profile | None:
     chi2 = np.array([r[1] for r in rows])
     delta = chi2 - chi2.min()  # the walk may find a lower valley than the best fit's
     samples = np.array([with_derived(r[2], fit.names) for r in rows])  # as the replicas'
-    return Profile(fit.names + DERIVED, omega, delta, samples)
+    return Profile(fit.names + DERIVED, omega, delta, samples, float(best - chi2.min()))
+
+
+def lower_minimum(prof: Profile | None, tol: float) -> np.ndarray | None:
+    """The parameters at the profile's minimum where it lies more than ``tol`` below the fit's
+    chi2 (the start search missed that valley), else None."""
+    if prof is None or not prof.fit_excess > tol:
+        return None
+    k = int(np.argmin(prof.delta_chi2))
+    n = len(prof.names) - len(DERIVED)
+    return np.array(prof.samples[k, :n], float)

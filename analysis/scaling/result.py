@@ -115,6 +115,7 @@ class FitResult:
     without: object = field(default=None, repr=False)  # the same fit without the realisation term
     systematics: dict | None = field(default=None, repr=False)  # .systematics.with_systematics
     jackknife: dict | None = field(default=None, repr=False)  # .jackknife.with_jackknife
+    probe: dict | None = field(default=None, repr=False)  # .stability.with_selection_probe
     bootstrap_skipped: str | None = None  # why a bootstrap asked for was not run
 
     @property
