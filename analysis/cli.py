@@ -5,6 +5,9 @@ Exit status: 0 success; 1 the (single) fit did not converge (its JSON still says
 2 bad input (the message goes to stderr). With ``--json`` stdout holds exactly one JSON document.
 Long work (bootstrap replicas, scan windows, systematic variants) reports its progress on stderr:
 a bar redrawn in place in a terminal, whole lines in a file or a pipe; ``--quiet`` silences it.
+
+(About 520 lines: the analysis package's only argparse, one parser and one thin main per command,
+fit, scan, finite-size, xi, hardcore, figures and report.)
 """
 
 from __future__ import annotations

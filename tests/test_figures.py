@@ -19,6 +19,7 @@ from bagnold_analysis.figures.rheology import (
     fig_rate_dependence,
 )
 from bagnold_analysis.laws.hardcore import LawFit
+from bagnold_analysis.scaling.choices import headline
 from bagnold_analysis.scaling.scan import ScanResult
 
 
@@ -108,7 +109,8 @@ def test_an_undetermined_law_is_not_drawn(tmp_path):
 def test_figures_and_the_report_draw_the_same_collapse_and_mark_the_same_phi_J(tmp_path):
     """One owner of each choice (scaling.choices): ``bagnold-analysis figures`` on the shipped
     table draws Fig. 5 from the report's headline windows, marks the report's phi_J (the
-    README's headline, the leading fit of p at rate_max 1.78e-5) and gives the laws the
+    README's headline, the leading fit of p at rate_max 1e-4, the narrowest acceptable window
+    whose seed jackknife holds) and gives the laws the
     report's phi_J; both say so in figures.json, naming for each figure the fit it drew. (The
     command drew p at 3.16e-5 and marked its phi_J 0.84296, the report the corrections fit's.)"""
     from bagnold_analysis.cli import main
@@ -127,11 +129,10 @@ def test_figures_and_the_report_draw_the_same_collapse_and_mark_the_same_phi_J(t
     )
     assert fig == rep
     shipped = json.loads((Path(table).parent / "numbers.json").read_text())
-    p = min((r for r in shipped["leading"] if r["observable"] == "p" and r["acceptable"]),
-            key=lambda r: r["rate_max"])  # fmt: skip
+    p = headline(shipped["leading"], "p")  # the one rule (scaling.choices), its jackknife too
     want = {"observable": "p", "model": "leading", "rate_max": p["rate_max"], "x_max": 0.4,
             "phi_J": pytest.approx(p["phi_J"]["value"], rel=1e-9), "acceptable": True}  # fmt: skip
-    assert rep["marked"] == want and p["rate_max"] == 1.78e-5  # the README's headline
+    assert rep["marked"] == want and p["rate_max"] == 1e-4  # the README's headline
     for name in ("fig01_state_points.png", "fig02_raw_p_sigma.png", "fig03_bagnold.png",
                  "fig08_O_over_rate_q.png", "fig13_mu_vs_phi.png"):  # fmt: skip
         assert rep["figures"][name] == {"marks": want}, name

@@ -79,20 +79,34 @@ def fig_xi_rate(xi: dict, path) -> Path:
     minimum inside L/2 as a triangle at L/2 (a lower bound); the power law near phi_J with its
     1/z, and the scaling fit's 1/z through the same middle point. Right: the measured L/xi of
     the main table's rows against the law's, the rule's c on both axes."""
-    pts = xi["points"]
-    if not pts:
+    if not xi["points"]:
         raise FigureSkipped("no state point with a measured xi")
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.3))
+    _xi_rate_panel(ax, xi)
+    _rule_panel(bx, xi)
+    fig.tight_layout()
+    law = xi["power_law"]
+    note = law.get("reason") or (f"1/z = {law['inv_z']:.3f} ± {law['inv_z_err']:.3f} from "
+                                 f"{law['n']} points of N = {law['N']:g} at phi "
+                                 f"{', '.join(f'{v:g}' for v in law['phi'])}")  # fmt: skip
+    caption(
+        fig, f"xi: the first negative minimum of the velocity correlation along the flow. {note}."
+    )
+    return save(fig, path)
+
+
+def _xi_rate_panel(ax, xi: dict) -> None:
+    pts = xi["points"]
     col = _phi_colors(p["phi"] for p in pts)
     seen = set()
     for p in pts:
-        lab = f"phi {p['phi']:.4g}, N {p['N']:g}"
-        m = _MARKERS.get(p["N"], "o")
         if p["capped"]:
             ax.plot(p["rate"], p["L"] / 2, "^", mfc="none", color=col[p["phi"]], ms=6)
             continue
-        ax.errorbar(p["rate"], p["xi"], yerr=p["xi_err"], ls="none", marker=m, ms=4, capsize=2,
-                    color=col[p["phi"]], mfc=col[p["phi"]] if p["N"] >= 16384 else "none",
+        lab = f"phi {p['phi']:.4g}, N {p['N']:g}"
+        ax.errorbar(p["rate"], p["xi"], yerr=p["xi_err"], ls="none", ms=4, capsize=2,
+                    marker=_MARKERS.get(p["N"], "o"), color=col[p["phi"]],
+                    mfc=col[p["phi"]] if p["N"] >= 16384 else "none",
                     label=None if lab in seen else lab)  # fmt: skip
         seen.add(lab)
     law = xi["power_law"]
@@ -111,33 +125,26 @@ def fig_xi_rate(xi: dict, path) -> Path:
     ax.set_ylabel("xi [d_s] (first minimum of C_x)")
     ax.set_title("measured xi; filled: N >= 16384, open: smaller boxes", fontsize=9)
     ax.legend(fontsize=6, ncol=2)
+
+
+def _rule_panel(bx, xi: dict) -> None:
     rows = (xi.get("rule") or {}).get("measured") or []
-    if rows:
-        c = xi["rule"]["c"]
-        bx.plot([r["l_over_xi_law"] for r in rows], [r["l_over_xi"] for r in rows], "o", ms=4,
-                mfc="none", label=f"{len(rows)} rows of the main table")  # fmt: skip
-        lim = [1, max(60, max(r["l_over_xi_law"] for r in rows) * 1.2)]
-        bx.plot(lim, lim, "k-", lw=0.6, label="measured = law")
-        bx.axhline(c, color="tab:red", ls="--", lw=0.8, label=f"rule L/xi = {c:g}")
-        bx.axvline(c, color="tab:red", ls=":", lw=0.8)
-        bx.set_xscale("log")
-        bx.set_yscale("log")
-        bx.set_xlabel(
-            f"L/xi by the law (A = {xi['rule']['A']:.3g}, 1/z = {xi['rule']['inv_z']:.3g})"
-        )
-        bx.set_ylabel("L/xi measured (largest box at the row's phi, rate)")
-        bx.legend(fontsize=7)
-    else:
+    if not rows:
         bx.set_axis_off()
         bx.text(0.5, 0.5, "no row of the main table has a measured xi", ha="center")
-    fig.tight_layout()
-    note = law.get("reason") or (f"1/z = {law['inv_z']:.3f} ± {law['inv_z_err']:.3f} from "
-                                 f"{law['n']} points of N = {law['N']:g} at phi "
-                                 f"{', '.join(f'{v:g}' for v in law['phi'])}")  # fmt: skip
-    caption(
-        fig, f"xi: the first negative minimum of the velocity correlation along the flow. {note}."
-    )
-    return save(fig, path)
+        return
+    c = xi["rule"]["c"]
+    bx.plot([r["l_over_xi_law"] for r in rows], [r["l_over_xi"] for r in rows], "o", ms=4,
+            mfc="none", label=f"{len(rows)} rows of the main table")  # fmt: skip
+    lim = [1, max(60, max(r["l_over_xi_law"] for r in rows) * 1.2)]
+    bx.plot(lim, lim, "k-", lw=0.6, label="measured = law")
+    bx.axhline(c, color="tab:red", ls="--", lw=0.8, label=f"rule L/xi = {c:g}")
+    bx.axvline(c, color="tab:red", ls=":", lw=0.8)
+    bx.set_xscale("log")
+    bx.set_yscale("log")
+    bx.set_xlabel(f"L/xi by the law (A = {xi['rule']['A']:.3g}, 1/z = {xi['rule']['inv_z']:.3g})")
+    bx.set_ylabel("L/xi measured (largest box at the row's phi, rate)")
+    bx.legend(fontsize=7)
 
 
 def fig_xi_phi(xi: dict, path, nu: float) -> Path:

@@ -181,73 +181,87 @@ def _fact(v, unit: str) -> str:
 
 def render_xi(x: dict) -> list[str]:
     """The measured correlation length's section (:mod:`.report.xi`)."""
-    law, rule = x["power_law"], x["rule"]
     tables = ", ".join(f"`{t['table']}`" for t in x["tables"])
     L = ["", "### The measured correlation length (`--xi`)", "",
          f"xi is the first negative minimum of the velocity correlation along the flow, "
          f"C_x(x) = <u_y(x0, y) u_y(x0 + x, y)>, of the non-affine velocities, accumulated in "
-         f"every run of the `--xi` tables ({tables}); "
-         f"a state point's xi is the mean over its runs, that of its largest box where several N "
-         f"measured it (the estimator is bent by the box before the stresses are). "
-         f"{x['n_state_points']} state points, {x['n_capped']} with a curve that has no minimum "
-         f"inside L/2.", "",
-         "| N | phi | rate | xi [d_s] | runs | L/xi |", "|---|---|---|---|---|---|"]  # fmt: skip
-    for p in sorted(x["points"], key=lambda p: (p["phi"], p["N"], -p["rate"])):
-        v = (
-            "> L/2"
-            if p["capped"]
-            else (f"{p['xi']:.3g}" + (f" ± {p['xi_err']:.2g}" if p["xi_err"] is not None else ""))
-        )
-        L.append(f"| {p['N']:g} | {p['phi']:.5g} | {sci(p['rate'])} | {v} | {p['n_seeds'] + p['n_capped']} "
-                 f"| {p['L_over_xi']:.2f} |")  # fmt: skip
-    L.append("")
-    if law["determined"]:
-        fit = ""
-        if law.get("inv_z_fit") is not None:
-            fit = (f" The scaling fit's 1/z is {law['inv_z_fit']:.3f} ({law['inv_z_fit_source']}); "
-                   f"the two agree for nu = {law['nu_implied']:.3g}.")  # fmt: skip
-        L.append(f"**Power law near phi_J** ({law['n']} state points of N = {law['N']:g}, the largest box reaching a decade of rates, within "
-                 f"{law['half_width']:g} of phi_J = {law['phi_J']:.5g}, L/xi >= "
-                 f"{law['min_l_over_xi']:g}, rates {sci(min(law['rates']))} to "
-                 f"{sci(max(law['rates']))}): xi = {law['A']:.3g} rate^(-1/z) with 1/z = "
-                 f"{law['inv_z']:.3f} ± {law['inv_z_err']:.3f} (chi2 {law['chi2']:.3g} for "
-                 f"{law['dof']} dof).{fit}")  # fmt: skip
-    else:
-        L.append(f"**Power law near phi_J**: not determined: {law['reason']}.")
-    q = x["plateaus"]
-    flat = [p for p in q if p["rate_independent"]]
-    if q:
-        L += ["", f"**Below phi_J** (phi at least {x['plateau_min_dphi']:g} below): "
-              + "; ".join(f"phi {p['phi']:.4g} (N {p['N']:g}): xi {p['xi']:.3g} at {sci(p['rate'])}, "
-                          f"{p['next_xi']:.3g} at {sci(p['next_rate'])}"
-                          f" ({'rate-independent' if p['rate_independent'] else 'still growing'})"
-                          for p in q)
-              + f". {len(flat)} of {len(q)} reach rate-independence."]  # fmt: skip
-    else:
-        L += ["", "**Below phi_J**: no phi far enough below phi_J has xi at two rates."]
-    prs = [(o, p) for o, ps in x["pairs"].items() for p in ps]
-    if prs:
-        L += ["", "**N-pairs against the measured L/xi** (smaller box's L over the larger box's xi): "
-              + "; ".join(f"{o} {p['N_small']:g}/{p['N_large']:g} at {sci(p['rate'])}: "
-                          f"{100 * p['D']:+.1f} ± {100 * p['D_err']:.1f} % (L/xi {p['l_over_xi']:.2f})"
-                          for o, p in prs) + "."]  # fmt: skip
-    by = rule.get("by_basis") or {}
-    if by:
-        meas = rule.get("measured") or []
-        ratio = [r["l_over_xi"] / r["l_over_xi_law"] for r in meas if r["basis"] == "measured"]
-        L += ["", f"**The finite-size rule row by row** (L/xi >= {rule['c']:g}; the law xi = "
-              f"{rule['A']:.3g} rate^(-{rule['inv_z']:.3g})): "
-              + "; ".join(f"{b}: {v['safe']} of {v['rows']} rows safe" for b, v in by.items()
-                          if v["rows"])
-              + (f". Measured over law's L/xi at the measured rows: {min(ratio):.2f} to "
-                 f"{max(ratio):.2f}." if ratio else ".")]  # fmt: skip
-        for obs, h in x["headline_basis"].items():
-            b = h["basis"]
-            if b and all(v is not None for v in b.values()):
-                L.append(f"- headline {obs} (rate_max {sci(h['rate_max'])}): "
-                         + ", ".join(f"{k}: {v['in_window']} rows in the window, {v['left_out']} "
-                                     f"left out" for k, v in b.items() if v["in_window"]))  # fmt: skip
+         f"every run of the `--xi` tables ({tables}); a state point's xi is the mean over its "
+         f"runs, that of its largest box where several N measured it (the estimator is bent by "
+         f"the box before the stresses are). {x['n_state_points']} state points, "
+         f"{x['n_capped']} with a curve that has no minimum inside L/2.", ""]  # fmt: skip
+    L += _xi_points(x["points"]) + ["", _xi_law(x["power_law"])]
+    L += ["", _xi_below(x)] + _xi_pairs(x["pairs"]) + _xi_rule(x)
     nd = x.get("not_drawn") or {}
     L += ["", "Figures: " + ", ".join(f"`{f}`" for f in XI_FIGURES if f not in nd)
           + "".join(f"; `{k}` not drawn: {v}" for k, v in nd.items()) + "."]  # fmt: skip
+    return L
+
+
+def _xi_points(points: list[dict]) -> list[str]:
+    L = ["| N | phi | rate | xi [d_s] | runs | L/xi |", "|---|---|---|---|---|---|"]
+    for p in sorted(points, key=lambda p: (p["phi"], p["N"], -p["rate"])):
+        v = "> L/2" if p["capped"] else (f"{p['xi']:.3g}" + (f" ± {p['xi_err']:.2g}"
+                                                            if p["xi_err"] is not None else ""))  # fmt: skip
+        L.append(f"| {p['N']:g} | {p['phi']:.5g} | {sci(p['rate'])} | {v} | "
+                 f"{p['n_seeds'] + p['n_capped']} | {p['L_over_xi']:.2f} |")  # fmt: skip
+    return L
+
+
+def _xi_law(law: dict) -> str:
+    if not law["determined"]:
+        return f"**Power law near phi_J**: not determined: {law['reason']}."
+    fit = ""
+    if law.get("inv_z_fit") is not None:
+        fit = (f" The scaling fit's 1/z is {law['inv_z_fit']:.3f} ({law['inv_z_fit_source']}); "
+               f"the two agree for nu = {law['nu_implied']:.3g}.")  # fmt: skip
+    return (f"**Power law near phi_J** ({law['n']} state points of N = {law['N']:g}, the largest "
+            f"box reaching a decade of rates, within {law['half_width']:g} of phi_J = "
+            f"{law['phi_J']:.5g}, L/xi >= {law['min_l_over_xi']:g}, rates "
+            f"{sci(min(law['rates']))} to {sci(max(law['rates']))}): xi = {law['A']:.3g} "
+            f"rate^(-1/z) with 1/z = {law['inv_z']:.3f} ± {law['inv_z_err']:.3f} (chi2 "
+            f"{law['chi2']:.3g} for {law['dof']} dof).{fit}")  # fmt: skip
+
+
+def _xi_below(x: dict) -> str:
+    q = x["plateaus"]
+    if not q:
+        return "**Below phi_J**: no phi far enough below phi_J has xi at two rates."
+    flat = [p for p in q if p["rate_independent"]]
+    return (f"**Below phi_J** (phi at least {x['plateau_min_dphi']:g} below): "
+            + "; ".join(f"phi {p['phi']:.4g} (N {p['N']:g}): xi {p['xi']:.3g} at "
+                        f"{sci(p['rate'])}, {p['next_xi']:.3g} at {sci(p['next_rate'])} "
+                        f"({'rate-independent' if p['rate_independent'] else 'still growing'})"
+                        for p in q)
+            + f". {len(flat)} of {len(q)} reach rate-independence.")  # fmt: skip
+
+
+def _xi_pairs(pairs: dict) -> list[str]:
+    prs = [(o, p) for o, ps in pairs.items() for p in ps]
+    if not prs:
+        return []
+    return ["", "**N-pairs against the measured L/xi** (smaller box's L over the larger box's "
+            "xi): " + "; ".join(f"{o} {p['N_small']:g}/{p['N_large']:g} at {sci(p['rate'])}: "
+                                f"{100 * p['D']:+.1f} ± {100 * p['D_err']:.1f} % (L/xi "
+                                f"{p['l_over_xi']:.2f})" for o, p in prs) + "."]  # fmt: skip
+
+
+def _xi_rule(x: dict) -> list[str]:
+    rule = x["rule"]
+    by = rule.get("by_basis") or {}
+    if not by:
+        return []
+    meas = rule.get("measured") or []
+    ratio = [r["l_over_xi"] / r["l_over_xi_law"] for r in meas if r["basis"] == "measured"]
+    L = ["", f"**The finite-size rule row by row** (L/xi >= {rule['c']:g}; the law xi = "
+         f"{rule['A']:.3g} rate^(-{rule['inv_z']:.3g})): "
+         + "; ".join(f"{b}: {v['safe']} of {v['rows']} rows safe" for b, v in by.items()
+                     if v["rows"])
+         + (f". Measured over law's L/xi at the measured rows: {min(ratio):.2f} to "
+            f"{max(ratio):.2f}." if ratio else ".")]  # fmt: skip
+    for obs, h in x["headline_basis"].items():
+        b = h["basis"]
+        if b and all(v is not None for v in b.values()):
+            L.append(f"- headline {obs} (rate_max {sci(h['rate_max'])}): "
+                     + ", ".join(f"{k}: {v['in_window']} rows in the window, {v['left_out']} "
+                                 "left out" for k, v in b.items() if v["in_window"]))  # fmt: skip
     return L
