@@ -109,8 +109,18 @@ def _span(lo, hi, dec) -> str:
     return f"[{bottom}, {top}]"
 
 
+def quoted(d: dict) -> dict:
+    """The quoted interval of a parameter record: its statistical interval joined with the seed
+    jackknife's spread (the realisation systematic, issue 39), where it has one."""
+    sd, lo, hi = d.get("seeds"), d.get("lo"), d.get("hi")
+    if lo is None or hi is None or not sd or not sd["n"]:
+        return {"lo": lo, "hi": hi}
+    return {"lo": min(lo, sd["lo"]), "hi": max(hi, sd["hi"])}
+
+
 def fmt_bands(d: dict | None) -> str:
-    """A parameter with its three intervals: the statistical one (:func:`fmt_interval`), or,
+    """A parameter with its intervals: the quoted one (:func:`quoted`: the statistical one joined
+    with the seed jackknife's spread; with both named where the seeds widen it), or,
     where the value lies outside it, "multimodal" with the modes of its replicas; the interval
     without the realisation term where that term is active ("w/o real."); the systematic
     interval over the analysis choices ("syst"; "syst -" where no other choice is acceptable);
@@ -126,8 +136,13 @@ def fmt_bands(d: dict | None) -> str:
     else:
         out = fmt_interval(d)
     sd = d.get("seeds")
-    if sd and sd["n"]:
-        out += f"; seeds {_span(sd['lo'], sd['hi'], dec)}"
+    if sd and sd["n"] and not d.get("modes") and d.get("lo") is not None:
+        q = quoted(d)
+        if (q["lo"], q["hi"]) != (d["lo"], d["hi"]):  # the seeds widen it: say how
+            out = (f"{d['value']:.{dec}f} {_span(q['lo'], q['hi'], dec)} (stat "
+                   f"{_span(d['lo'], d['hi'], dec)}, seeds {_span(sd['lo'], sd['hi'], dec)})")  # fmt: skip
+        else:
+            out += f"; seeds {_span(sd['lo'], sd['hi'], dec)}"
     w = d.get("without")
     if w:
         out += f"; w/o real. {_span(w['lo'], w['hi'], dec)}"

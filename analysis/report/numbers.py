@@ -151,6 +151,11 @@ def _param_record(f, n, multimodal) -> dict:
     jk = ((f.jackknife or {}).get("spread") or {}).get(n)
     d["seeds"] = None if jk is None else {"lo": _num(jk["lo"]), "hi": _num(jk["hi"]),
                                           "n": int(jk["n"])}  # fmt: skip
+    # the quoted interval: the statistical one joined with the seeds' spread (issue 39)
+    q = [v for v in (d["lo"], d["hi"]) if v is not None]
+    if jk is not None and jk["n"] and len(q) == 2:
+        q = [min(q[0], jk["lo"]), max(q[1], jk["hi"])]
+    d["quoted"] = {"lo": _num(q[0]), "hi": _num(q[1])} if len(q) == 2 else None
     d["modes"] = None if multimodal is None else [
         {"value": _num(m["value"]), "weight": _num(m["weight"])} for m in multimodal["modes"]]  # fmt: skip
     return d
