@@ -190,7 +190,7 @@ def render_xi(x: dict) -> list[str]:
          f"the box before the stresses are). {x['n_state_points']} state points, "
          f"{x['n_capped']} with a curve that has no minimum inside L/2.", ""]  # fmt: skip
     L += _xi_points(x["points"]) + ["", _xi_law(x["power_law"])]
-    L += ["", _xi_below(x)] + _xi_pairs(x["pairs"]) + _xi_rule(x)
+    L += ["", _xi_below(x)] + _xi_pairs(x["pairs"], x.get("pairs_onset") or {}) + _xi_rule(x)
     nd = x.get("not_drawn") or {}
     L += ["", "Figures: " + ", ".join(f"`{f}`" for f in XI_FIGURES if f not in nd)
           + "".join(f"; `{k}` not drawn: {v}" for k, v in nd.items()) + "."]  # fmt: skip
@@ -235,14 +235,25 @@ def _xi_below(x: dict) -> str:
             + f". {len(flat)} of {len(q)} reach rate-independence.")  # fmt: skip
 
 
-def _xi_pairs(pairs: dict) -> list[str]:
+def _xi_pairs(pairs: dict, onset: dict) -> list[str]:
     prs = [(o, p) for o, ps in pairs.items() for p in ps]
     if not prs:
         return []
-    return ["", "**N-pairs against the measured L/xi** (smaller box's L over the larger box's "
-            "xi): " + "; ".join(f"{o} {p['N_small']:g}/{p['N_large']:g} at {sci(p['rate'])}: "
-                                f"{100 * p['D']:+.1f} ± {100 * p['D_err']:.1f} % (L/xi "
-                                f"{p['l_over_xi']:.2f})" for o, p in prs) + "."]  # fmt: skip
+    L = ["", "**N-pairs against the measured L/xi** (smaller box's L over the larger box's "
+         "xi): " + "; ".join(f"{o} {p['N_small']:g}/{p['N_large']:g} at {sci(p['rate'])}: "
+                             f"{100 * p['D']:+.1f} ± {100 * p['D_err']:.1f} % (L/xi "
+                             f"{p['l_over_xi']:.2f})" for o, p in prs) + "."]  # fmt: skip
+    for o, g in onset.items():
+        if not g.get("n_pairs"):
+            continue
+        if g.get("onset") is None:
+            lo = min(p["l_over_xi"] for p in pairs[o])
+            L.append(f"- {o}: no split of its {g['n_pairs']} pairs has those above agreeing and "
+                     f"those below not: no onset of N-dependence down to measured L/xi = {lo:.2f}")  # fmt: skip
+        else:
+            L.append(f"- {o}: the pairs agree (chi2 p-value >= {g['p_agree']:g}) down to measured "
+                     f"L/xi = {g['agree_down_to']:.2f} and disagree from {g['onset']:.2f} down")  # fmt: skip
+    return L
 
 
 def _xi_rule(x: dict) -> list[str]:

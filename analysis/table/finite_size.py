@@ -237,8 +237,17 @@ def agreement_threshold(pr: pd.DataFrame, A: float, inv_z: float) -> dict:
     if len(pr) == 0:
         return {"n_pairs": 0, "agree_down_to": None, "onset": None, "splits": []}
     lx = np.asarray(l_over_xi(pr["N_small"], pr["phi"], pr["rate"], A, inv_z))
+    return split_by_l_over_xi(lx, pr["z"].to_numpy(), pr["rate"].to_numpy())
+
+
+def split_by_l_over_xi(lx, z, rate) -> dict:
+    """:func:`agreement_threshold` on given L/xi (the law's, or measured ones): the pairs' z
+    and rates beside their L/xi."""
+    lx, z, rate = (np.asarray(v, float) for v in (lx, z, rate))
+    if lx.size == 0:
+        return {"n_pairs": 0, "agree_down_to": None, "onset": None, "splits": []}
     order = np.argsort(-lx)
-    lx, z2, rate = lx[order], pr["z"].to_numpy()[order] ** 2, pr["rate"].to_numpy()[order]
+    lx, z2, rate = lx[order], z[order] ** 2, rate[order]
     splits, best = [], None
     for k in range(1, len(lx)):
         if lx[k] == lx[k - 1]:
@@ -250,7 +259,7 @@ def agreement_threshold(pr: pd.DataFrame, A: float, inv_z: float) -> dict:
                        "p_above": p_hi, "p_below": p_lo})  # fmt: skip
         if p_hi >= P_AGREE and p_lo < P_AGREE:
             best = splits[-1]  # the lowest such split: agreement reaches furthest down
-    out = {"n_pairs": len(pr), "p_agree": P_AGREE, "splits": splits}
+    out = {"n_pairs": int(lx.size), "p_agree": P_AGREE, "splits": splits}
     out.update(best or {"agree_down_to": None, "onset": None})
     return out
 

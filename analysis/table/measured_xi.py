@@ -31,7 +31,15 @@ import pandas as pd
 
 from ..errors import AnalysisError
 from ..finite import finite
-from .finite_size import CAPPED_L_OVER_XI, NO_MINIMUM, NU, box_side, pairs, reasons
+from .finite_size import (
+    CAPPED_L_OVER_XI,
+    NO_MINIMUM,
+    NU,
+    box_side,
+    pairs,
+    reasons,
+    split_by_l_over_xi,
+)
 from .load import load_table
 
 XI_COLUMNS = ("xi", "xi_lo", "xi_hi", "L_over_xi", "xi_reason")
@@ -264,9 +272,12 @@ def study(tables, names=(), pair_tables=(), *, phi_J: float, inv_z_fit: float | 
         law["nu_implied"] = float(law["inv_z"] / (inv_z_fit / NU))
     prs = {o: [q for t in pair_tables for q in pair_points(load_table(t), pooled, o)]
            for o in ("p", "sigma")}  # fmt: skip
+    # where the pairs stop agreeing, on the measured L/xi (finite_size's split of the pairs)
+    onset = {o: split_by_l_over_xi([q["l_over_xi"] for q in v], [q["z"] for q in v],
+                                   [q["rate"] for q in v]) for o, v in prs.items()}  # fmt: skip
     return {"n_state_points": int(len(pooled)), "n_capped": int(pooled["capped"].sum()),
             "sources": names, "points": _records(pts), "power_law": law,
-            "plateaus": _records(pd.DataFrame(plateaus(pooled, phi_J))),
+            "plateaus": _records(pd.DataFrame(plateaus(pooled, phi_J))), "pairs_onset": onset,
             "plateau_min_dphi": PLATEAU_MIN_DPHI, "pairs": prs, "phi_J": float(phi_J)}  # fmt: skip
 
 
