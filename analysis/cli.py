@@ -280,7 +280,7 @@ def _main_hardcore(a) -> int:
 def _main_figures(a) -> int:
     from .figures.catalogue import make_all  # matplotlib-heavy: imported here for a fast start-up
 
-    table = load_table(a.table)
+    table = _with_xi(load_table(a.table), a)
     lo, hi = _phi_window(a, table)
     leading, selection = figure_fits(table, phi_window=(lo, hi), x_max=a.x_max,
                                      drop_invalid=a.drop_invalid, rate_max=a.rate_max,
@@ -431,7 +431,8 @@ def _add_figures(sub) -> None:
     _phi_args(g)
     g.add_argument("--collapse-rate-max", type=float,
                    help="rate_max of the Fig. 5 collapse (default: the report's headline, the "
-                        "narrowest acceptable window, else the narrowest with enough points)")  # fmt: skip
+                        "narrowest acceptable window that survives the seed jackknife, else the "
+                        "narrowest with enough points)")  # fmt: skip
     g.add_argument(
         "--scan-rate-max",
         type=_floats,
@@ -441,6 +442,9 @@ def _add_figures(sub) -> None:
     g.add_argument("--scan-x-max", type=_floats, default=list(DEFAULT_X_MAX),
                    help="comma list of the scan's |x| cuts")  # fmt: skip
     g.add_argument("--no-scan", action="store_true", help="skip the scan (faster)")
+    g.add_argument("--xi", metavar="TABLE", action="append",
+                   help="a table of runs that measured xi (repeatable), as report --xi: the fits "
+                        "judge the rows at its state points on the measured L/xi")  # fmt: skip
     g.set_defaults(func=_main_figures)
 
 
