@@ -177,3 +177,31 @@ def test_a_flat_valley_unresolves_a_bootstrap_fit():
         lo, hi = open_.interval(k)
         assert lo <= min(open_.leading.interval(k)[0], prof.span(k)[0]), k
         assert hi >= max(open_.leading.interval(k)[1], prof.span(k)[1]), k
+
+
+def test_a_fit_above_its_profile_s_minimum_is_started_again_or_not_determined():
+    """Issue 39: the shipped N = 1024 corrections fit of p at rate_max 1e-3 quoted omega/z 4.65
+    while its profile, 1.3 lower in chi2 near 0.27, was "determined" in [0.004, 0.42]. The fit
+    now tries again from the profile's minimum (a free fit from there runs off: singular) and,
+    still 1.3 above it, calls omega/z not determined and the correction unresolved."""
+    from pathlib import Path
+
+    from bagnold_analysis.scaling.choices import parse_phi_window
+    from bagnold_analysis.scaling.profile import Profile, lower_minimum
+    from bagnold_analysis.table.load import load_table
+
+    table = load_table(Path(__file__).resolve().parents[1] / "data" / "vot2016-n1024" / "table.csv")
+    lo, hi = parse_phi_window("auto", table)
+    f = fit_scaling(table, "p", "corrections", rate_max=1e-3, x_max=0.4, phi_min=lo, phi_max=hi,
+                    drop_invalid=True, bootstrap=4, seed=1, workers=1)  # fmt: skip
+    assert f.profile.fit_excess > LEVEL
+    v = f.omega_z_verdict
+    assert v["verdict"] == "not determined" and "above its profile's minimum" in v["text"]
+    assert f.correction_resolved is False and f.correction_determined is False
+    # lower_minimum: the minimum's parameters only beyond the tolerance
+    names = ("a", "omega_z")
+    p = Profile(names + ("beta", "y", "a2", "omega_nu", "b"), np.array([0.3, 1.0]),
+                np.array([0.0, 0.5]), np.array([[1.0, 0.3, 0, 0, 0, 0, 0], [2.0, 1.0, 0, 0, 0, 0, 0]]),
+                fit_excess=0.5)  # fmt: skip
+    assert list(lower_minimum(p, 0.01)) == [1.0, 0.3]
+    assert lower_minimum(p, 1.0) is None
