@@ -84,10 +84,11 @@ def _state_points(fit: FitResult) -> int:
                 zip(d.phi[fit.selected], d.rate[fit.selected], strict=True)})  # fmt: skip
 
 
-def _rules(fit: FitResult, rows: RowRules) -> RowRules:
-    """The row rules of the full fit, its realisation term and finite-size cut held."""
+def held_rules(fit: FitResult, rows: RowRules | None = None) -> RowRules:
+    """The row rules of ``fit`` (default RowRules()) with its realisation term and finite-size
+    cut held, no twin fit: for refits of the same fit on other rows or constraints."""
     size = (fit.rows or {}).get("finite_size") or {}
-    r = replace(rows, twin=False)
+    r = replace(RowRules() if rows is None else rows, twin=False)
     if fit.term is not None:
         r = replace(r, realisation=fit.term)
     if size.get("active") and size.get("A") is not None:
@@ -102,7 +103,7 @@ def _replica_fit(fit: FitResult, table: pd.DataFrame, rows: RowRules) -> FitResu
         phi_min=fit.phi_min, phi_max=fit.phi_max, order=getattr(spec, "order", None)
         or getattr(spec, "order1", None), order2=getattr(spec, "order2", None),
         fixed={k: fit.value(k) for k in fit.fixed}, drop_invalid=fit.n_dropped > 0,
-        rows=_rules(fit, rows), f2_prior=getattr(spec, "prior_width", None),
+        rows=held_rules(fit, rows), f2_prior=getattr(spec, "prior_width", None),
     )  # fmt: skip
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from ..finite import finite as _num
 from ..table.row_rules import RowRules
 from .fit import FitResult, fit_scaling
+from .jackknife import held_rules
 
 #: a parameter of the held fit beyond this many of the free fit's errors: another state
 MOVE_SIGMA = 1.0
@@ -38,12 +39,7 @@ def selection_probe(fit: FitResult, table, rows: RowRules | None = None) -> dict
         return None
     spec = fit.spec
     w = fit.value("omega_z")
-    size = (fit.rows or {}).get("finite_size") or {}
-    r = replace(RowRules() if rows is None else rows, twin=False)
-    if fit.term is not None:
-        r = replace(r, realisation=fit.term)
-    if size.get("active") and size.get("A") is not None:
-        r = replace(r, size=replace(r.size, A=size["A"], inv_z=size["inv_z"]))
+    r = held_rules(fit, rows)
     held = fit_scaling(
         table, fit.observable, "corrections", rate_max=fit.rate_max, x_max=fit.x_max,
         phi_min=fit.phi_min, phi_max=fit.phi_max, order=getattr(spec, "order1", None),
