@@ -153,7 +153,7 @@ def jackknife(fit: FitResult, table, rows: RowRules | None = None) -> dict | Non
     consistent = {}
     for n in ROBUST_PARAMS:
         if n in names:
-            zs = [r["z"].get(n) for r in out]
+            zs = [r["z"].get(n) for r in out if r["failed"] is None]  # a failure is counted apart
             consistent[n] = bool(all(z is not None and abs(z) <= MAX_Z for z in zs))
     n_failed = sum(r["failed"] is not None for r in out)
     return {"n_replicas": len(out), "n_failed": n_failed, "replicas": out, "spread": spread,
