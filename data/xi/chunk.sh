@@ -1,9 +1,10 @@
 #!/bin/bash
 # One chunk (at most LIMIT seconds, default 3300) of issue 42's correlation runs: the N = 16384
-# chain (xi-n16384.toml) on one core and the N = 4096 runs (xi-n4096.toml, then xi-n4096-phi.toml)
-# on the other, each a sweep with one worker (the first to finish joins the phi plan: the runs'
-# locks keep the two sweeps off each other's chains), then xi-n4096-low.toml on both cores (it
-# continues the phi plan's 1e-5 end states), then both live stores packed into data/xi/
+# chains (xi-n16384.toml, then xi-n16384-fast.toml) on one core and the N = 4096 runs
+# (xi-n4096.toml, then xi-n4096-phi.toml) on the other, each a sweep with one worker (the first to
+# finish joins the phi plan: the runs' locks keep the two sweeps off each other's chains), then
+# xi-n4096-fast.toml, then xi-n4096-low.toml on both cores (it continues the phi plan's 1e-5 end
+# states), then both live stores packed into data/xi/
 # (store-n16384, store-n4096; samples unthinned, every run's correlation curves and end state kept)
 # with their tables. The live stores are /work/campaigns/xi-n*; when one is
 # missing (a new machine, a restart) its packed store is copied there first and the chains
@@ -21,6 +22,8 @@ for n in 4096 16384; do
 done
 ( timeout -s TERM $LIMIT nice bagnoldwf sweep $D/xi-n16384.toml --workers 1 --no-progress
   left=$(( end - $(date +%s) ))
+  [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/xi-n16384-fast.toml --workers 1 --no-progress
+  left=$(( end - $(date +%s) ))
   # then help with the phi plan: a chain the other sweep holds is skipped (its lock)
   [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/xi-n4096-phi.toml --workers 1 --no-progress ) &
 big=$!
@@ -28,6 +31,8 @@ timeout -s TERM $LIMIT nice bagnoldwf sweep $D/xi-n4096.toml --workers 1 --no-pr
 left=$(( end - $(date +%s) ))
 [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/xi-n4096-phi.toml --workers 1 --no-progress
 wait $big
+left=$(( end - $(date +%s) ))
+[ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/xi-n4096-fast.toml --workers 1 --no-progress
 left=$(( end - $(date +%s) ))
 [ $left -gt 60 ] && timeout -s TERM $left nice bagnoldwf sweep $D/xi-n4096-low.toml --workers 2 --no-progress
 echo "sweeps ended $(date)"
