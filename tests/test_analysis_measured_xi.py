@@ -14,6 +14,7 @@ from bagnold_analysis.cli import main as cli_main
 from bagnold_analysis.errors import AnalysisError
 from bagnold_analysis.table import measured_xi as mx
 from bagnold_analysis.table.finite_size import (
+    BASES,
     CAPPED_L_OVER_XI,
     NO_MINIMUM,
     SizeRule,
@@ -23,7 +24,7 @@ from bagnold_analysis.table.finite_size import (
 )
 from bagnold_analysis.table.row_rules import size_record
 
-A_TRUE, INV_Z_TRUE, PHI_J = 0.5, 0.4, 0.8433
+A_TRUE, INV_Z_TRUE, PHI_J = 0.2, 0.4, 0.8433
 
 
 def _row(N, phi, rate, seed, xi, err=0.3, p=1e-3, reason=""):
@@ -35,8 +36,8 @@ def _row(N, phi, rate, seed, xi, err=0.3, p=1e-3, reason=""):
 
 
 def _xi_table(seed=0, rel=0.03) -> pd.DataFrame:
-    """phi = 0.843: N = 16384 on the truth xi = 0.5 rate^(-0.4) (3 % noise), N = 4096 bent by its
-    box (xi at most L/6); phi = 0.835: xi 8 at 1e-4 and 1e-5 (rate-independent); phi = 0.838:
+    """phi = 0.843: N = 16384 on the truth xi = 0.2 rate^(-0.4) (3 % noise; L/xi 47 down to 7.5 at
+    1e-5, where the box starts to bend it), N = 4096 bent by its box (xi at most L/6); phi = 0.835: xi 8 at 1e-4 and 1e-5 (rate-independent); phi = 0.838:
     growing (6, then 9); a curve without a minimum at N = 1024, 1e-6."""
     rng = np.random.default_rng(seed)
     rows = []
@@ -82,6 +83,7 @@ def test_attach_carries_the_measurement_to_another_table_and_says_from_where():
     assert len(row) == 2  # both seeds of the state point
     expect = float(box_side(4096, 0.843)) / float(big["xi"].iloc[0])  # own L, the big box's xi
     assert np.allclose(row["L_over_xi"], expect, rtol=1e-12)
+    assert np.allclose(row["xi_box_l_over_xi"], box_side(16384, 0.843) / big["xi"].iloc[0])
     assert row["xi_source"].str.contains("xi.csv: N = 16384").all()
     none = out[np.isclose(out["phi"], 0.845)]
     assert (none["xi_source"] == "").all() and none["L_over_xi"].isna().all()
@@ -89,18 +91,24 @@ def test_attach_carries_the_measurement_to_another_table_and_says_from_where():
 
 def test_the_rule_judges_each_row_on_its_measured_l_over_xi_and_says_which():
     df = _main_table().iloc[:3].copy()
-    df.loc[df.index[0], ["L_over_xi", "xi"]] = [1.5, 50.0]  # measured: unsafe
-    df.loc[df.index[1], "xi_reason"] = f"{NO_MINIMUM} at 1.5 <= x < L/2 = 37 d_s"  # capped
+    df = pd.concat([df, df.iloc[[2]]], ignore_index=True)
+    df.loc[3, "seed"] = 9
+    df["xi_box_l_over_xi"] = [10.0, np.nan, np.nan, 5.0]
+    df.loc[0, ["L_over_xi", "xi"]] = [1.5, 50.0]  # measured in an unbent box: unsafe
+    df.loc[1, "xi_reason"] = f"{NO_MINIMUM} at 1.5 <= x < L/2 = 37 d_s"  # capped
+    df.loc[3, ["L_over_xi", "xi"]] = [30.0, 2.5]  # a bent box's xi: a lower bound
     lx, basis = row_l_over_xi(df, A=0.3, inv_z=0.368)
-    law = l_over_xi(df["N"], df["phi"], df["rate"], 0.3, 0.368)
-    assert list(basis) == ["measured", "measured: no minimum inside L/2", "law"]
-    assert lx[0] == 1.5 and lx[1] == CAPPED_L_OVER_XI and lx[2] == pytest.approx(np.asarray(law)[2])
-    assert np.all(np.asarray(law)[:2] > 2.5)  # the law would have kept both
-    assert list(SizeRule(c=2.5).mask(df, 0.3, 0.368)) == [False, False, True]
+    law = np.asarray(l_over_xi(df["N"], df["phi"], df["rate"], 0.3, 0.368))
+    assert list(basis) == ["measured", "measured: no minimum inside L/2", "law", BASES[1]]
+    assert lx[0] == 1.5 and lx[1] == CAPPED_L_OVER_XI and lx[2] == pytest.approx(law[2])
+    assert lx[3] == pytest.approx(min(30.0, law[3]))  # the bound cannot make a row safer
+    assert np.all(law[:2] > 2.5)  # the law would have kept both
+    assert list(SizeRule(c=2.5).mask(df, 0.3, 0.368)) == [False, False, True, True]
     rec = size_record(SizeRule(c=2.5), df, SizeRule(c=2.5).mask(df, 0.3, 0.368),
-                      np.ones(3, bool), _Amp(), 0.368, "given")  # fmt: skip
+                      np.ones(4, bool), _Amp(), 0.368, "given")  # fmt: skip
     assert rec["n"] == 2 and rec["basis"]["measured"] == {"in_window": 1, "left_out": 1}
     assert rec["basis"]["law"] == {"in_window": 1, "left_out": 0}
+    assert rec["basis"][BASES[1]] == {"in_window": 1, "left_out": 0}
 
 
 class _Amp:
@@ -177,7 +185,9 @@ def test_the_report_judges_rows_on_the_measured_xi_and_draws_its_figures(tmp_pat
     x = nums["xi"]
     assert x["tables"][0]["table"] == str(paths["xi"]) and x["n_state_points"] > 0
     by = x["rule"]["by_basis"]
-    assert by["measured"]["rows"] >= 1 and by["measured"]["safe"] < by["measured"]["rows"]
+    judged = [v for b, v in by.items() if b != "law"]
+    assert sum(v["rows"] for v in judged) >= 1
+    assert sum(v["safe"] for v in judged) < sum(v["rows"] for v in judged)
     fits = [
         r
         for r in nums["leading"]
@@ -185,8 +195,8 @@ def test_the_report_judges_rows_on_the_measured_xi_and_draws_its_figures(tmp_pat
         and r["rate_max"] is None
         or (r["observable"] == "p" and r["rate_max"] and r["rate_max"] >= 3e-5)
     ]
-    assert any(r["left_out"]["finite_size"].get("basis", {}).get("measured", {}).get("left_out")
-               for r in fits)  # fmt: skip
+    assert any(v["left_out"] for r in fits
+               for b, v in (r["left_out"]["finite_size"].get("basis") or {}).items() if b != "law")  # fmt: skip
     for f in ("fig23_xi_rate.png", "fig24_xi_phi.png", "fig25_pairs_measured_xi.png"):
         assert (tmp_path / "out" / f).stat().st_size > 0, x.get("not_drawn")
     md = (tmp_path / "out" / "numbers.md").read_text()

@@ -10,7 +10,9 @@ finite-size safe, and the comparison of N-pairs that measures where the rule mus
 * Rule: a row enters a fit only if L/xi >= c (:data:`MIN_L_OVER_XI`). L/xi is the measured one
   where the row has it (``L_over_xi``, from its run's velocity correlations or attached from
   another run at its state point by :func:`.table.measured_xi.attach`; a curve with no minimum
-  inside L/2 counts as L/xi = :data:`CAPPED_L_OVER_XI`, an upper bound), else the law's: A from
+  inside L/2 counts as L/xi = :data:`CAPPED_L_OVER_XI`, an upper bound; a xi the measuring box
+  bends, :data:`XI_UNBENT`, is a lower bound, and the row takes the smaller of the measured and
+  the law's L/xi), else the law's: A from
   the table's own N-pairs where they determine it (:func:`estimate_amplitude`), else
   :data:`A_DEFAULT`. :func:`row_l_over_xi` says which, per row (``basis``).
 * N-pairs: the rows of two system sizes at equal (phi, rate), D = O_small/O_large - 1. The model
@@ -73,7 +75,19 @@ _A_GRID = np.geomspace(0.01, 10.0, 61)
 NO_MINIMUM = "C_x has no negative minimum"
 #: such a run's xi exceeds L/2: L/xi < 2, taken as 2 (an upper bound; unsafe under c = 2.5)
 CAPPED_L_OVER_XI = 2.0
-BASES = ("measured", "measured: no minimum inside L/2", "law")  #: row_l_over_xi's bases
+#: the box bends the first-minimum xi below this L/xi (of the box that measured it): measured on
+#: the shipped data/xi/ runs at phi = 0.843, xi of N = 4096 stops growing at L/xi 4.8-5.8 below
+#: 3.16e-5 and falls short of N = 16384's already at 1e-4 and 5.62e-5 (11.6 and 11.2 against 14.5
+#: and 18.4 d_s, at N = 4096's L/xi 6.5 and 6.7), and xi of N = 16384 stops growing at L/xi
+#: 5.9-6.8 in turn, while the stresses of the two boxes agree within their errors at every rate
+#: (issue 42). A measured xi with L/xi below this is a lower bound on the box-free xi
+XI_UNBENT = 8.0
+BASES = (
+    "measured",
+    "measured lower bound (the box bends xi): the smaller of it and the law's",
+    "measured: no minimum inside L/2",
+    "law",
+)  #: row_l_over_xi's bases
 
 
 def default_amplitude(inv_z: float) -> float:
@@ -307,20 +321,28 @@ def reasons(table: pd.DataFrame) -> pd.Series:
 
 def row_l_over_xi(table: pd.DataFrame, A: float, inv_z: float) -> tuple[np.ndarray, np.ndarray]:
     """L/xi of each row and its basis (:data:`BASES`): "measured" where the row has a finite
-    ``L_over_xi`` (its run's, or attached), "measured: no minimum inside L/2" where its
-    ``xi_reason`` says C_x had none (L/xi = CAPPED_L_OVER_XI), else "law" (xi = A rate^(-1/z))."""
+    ``L_over_xi`` (its run's, or attached) from a box that does not bend it (``xi_box_l_over_xi``,
+    the measuring box's own L/xi, at least XI_UNBENT; the row's own run where that column is
+    absent); a measurement of a bent box is a lower bound on xi, so the row gets the smaller of
+    its L/xi and the law's; "measured: no minimum inside L/2" where ``xi_reason`` says C_x had
+    none (L/xi = CAPPED_L_OVER_XI, scaled to the row's box by attach); else "law"
+    (xi = A rate^(-1/z))."""
     law = np.asarray(l_over_xi(table["N"], table["phi"], table["rate"], A, inv_z), float)
-    lx, basis = law.copy(), np.full(len(table), BASES[2], dtype=object)
-    if "L_over_xi" in table.columns:
-        meas = pd.to_numeric(table["L_over_xi"], errors="coerce").to_numpy(float)
-        capped = reasons(table).str.startswith(NO_MINIMUM).to_numpy()
-        xi = pd.to_numeric(table.get("xi", np.nan), errors="coerce")
-        got = np.isfinite(meas) & ~capped
-        lx[got], basis[got] = meas[got], BASES[0]
-        # a capped curve: L/xi at most CAPPED_L_OVER_XI (attach scales it to the row's box)
-        cap = np.where(np.isfinite(meas) & ~np.isfinite(np.asarray(xi, float)), meas,
-                       CAPPED_L_OVER_XI)  # fmt: skip
-        lx[capped], basis[capped] = cap[capped], BASES[1]
+    lx, basis = law.copy(), np.full(len(table), BASES[3], dtype=object)
+    if "L_over_xi" not in table.columns:
+        return lx, basis
+    meas = pd.to_numeric(table["L_over_xi"], errors="coerce").to_numpy(float)
+    box = (pd.to_numeric(table["xi_box_l_over_xi"], errors="coerce").to_numpy(float)
+           if "xi_box_l_over_xi" in table.columns else meas)  # fmt: skip
+    capped = reasons(table).str.startswith(NO_MINIMUM).to_numpy()
+    xi = pd.to_numeric(table.get("xi", np.nan), errors="coerce").to_numpy(float)
+    got = np.isfinite(meas) & ~capped
+    clean = got & (box >= XI_UNBENT)
+    bent = got & ~clean
+    lx[clean], basis[clean] = meas[clean], BASES[0]
+    lx[bent], basis[bent] = np.minimum(meas[bent], law[bent]), BASES[1]
+    cap = np.where(np.isfinite(meas) & ~np.isfinite(xi), meas, CAPPED_L_OVER_XI)
+    lx[capped], basis[capped] = cap[capped], BASES[2]
     return lx, basis
 
 
@@ -379,7 +401,7 @@ def row_verdicts(table: pd.DataFrame, A: float, inv_z: float, c: float) -> dict:
           for b in BASES}  # fmt: skip
     src = table.get("xi_source", pd.Series("this run", index=table.index)).fillna("")
     meas = []
-    for i in np.flatnonzero(basis != BASES[2]):
+    for i in np.flatnonzero(basis != BASES[3]):
         r = table.iloc[i]
         meas.append({"N": float(r["N"]), "phi": float(r["phi"]), "rate": float(r["rate"]),
                      "seed": _num(r.get("seed")), "l_over_xi": float(lx[i]), "basis": basis[i],

@@ -35,6 +35,7 @@ from .finite_size import (
     CAPPED_L_OVER_XI,
     NO_MINIMUM,
     NU,
+    XI_UNBENT,
     box_side,
     pairs,
     reasons,
@@ -46,7 +47,7 @@ XI_COLUMNS = ("xi", "xi_lo", "xi_hi", "L_over_xi", "xi_reason")
 #: a power law near phi_J uses the state points within this of phi_J (phi is 0.001 apart on the
 #: shipped grids: the nearest one or two) whose L/xi >= POWER_MIN_L_OVER_XI (xi not bent by the box)
 POWER_HALF_WIDTH = 6e-4
-POWER_MIN_L_OVER_XI = 4.0
+POWER_MIN_L_OVER_XI = XI_UNBENT
 #: xi is rate-independent at a phi when its two lowest rates' xi agree within this many
 #: combined errors
 PLATEAU_SIGMA = 2.0
@@ -139,6 +140,7 @@ def attach(table: pd.DataFrame, sources=(), names=()) -> pd.DataFrame:
         df["xi_reason"] = "not measured"
     df["xi_reason"] = reasons(df)
     df["xi_source"] = ""
+    df["xi_box_l_over_xi"] = np.nan
     if pts.empty:
         return df
     best = largest_box(pts).set_index(["_phi", "_lr"])
@@ -149,6 +151,7 @@ def attach(table: pd.DataFrame, sources=(), names=()) -> pd.DataFrame:
             continue
         m, j = best.loc[k], df.index[i]
         L = float(box_side(df.loc[j, "N"], df.loc[j, "phi"]))
+        df.loc[j, "xi_box_l_over_xi"] = m["L_over_xi"]  # the measuring box's own (bent?)
         if m["capped"]:
             vals = [np.nan, np.nan, np.nan, CAPPED_L_OVER_XI * L / m["L"]]
             why = f"{NO_MINIMUM} inside L/2 at N = {m['N']:g} (xi > {m['L'] / 2:.3g} d_s)"
@@ -208,8 +211,8 @@ def _power_fit(p: pd.DataFrame) -> dict:
 def plateaus(points: pd.DataFrame, phi_J: float, sigma: float = PLATEAU_SIGMA) -> list[dict]:
     """For each (N, phi < phi_J) with measured xi at two or more rates: xi at its lowest rate,
     and whether it is rate-independent there (the two lowest rates' xi within ``sigma`` combined
-    errors, neither capped), for phi_J - phi >= PLATEAU_MIN_DPHI: the points of xi against
-    |phi - phi_J|."""
+    errors, neither capped nor bent by its box, L/xi >= XI_UNBENT: a box's cap is no plateau), for
+    phi_J - phi >= PLATEAU_MIN_DPHI: the points of xi against |phi - phi_J|."""
     out = []
     below = points[points["phi"] <= phi_J - PLATEAU_MIN_DPHI]
     for (N, phi), g in below.groupby(["N", "phi"]):
@@ -218,13 +221,15 @@ def plateaus(points: pd.DataFrame, phi_J: float, sigma: float = PLATEAU_SIGMA) -
             continue
         a, b = g.iloc[0], g.iloc[1]
         comb = float(np.hypot(a["xi_err"], b["xi_err"]))
+        unbent = bool(a["L_over_xi"] >= XI_UNBENT and b["L_over_xi"] >= XI_UNBENT)
         flat = bool(not a["capped"] and not b["capped"] and np.isfinite(comb) and comb > 0
-                    and abs(a["xi"] - b["xi"]) <= sigma * comb)  # fmt: skip
+                    and unbent and abs(a["xi"] - b["xi"]) <= sigma * comb)  # fmt: skip
         z = float((b["xi"] - a["xi"]) / comb) if np.isfinite(comb) and comb > 0 else None
         out.append({"N": float(N), "phi": float(phi), "dphi": float(phi_J - phi),
                     "rate": float(a["rate"]), "xi": float(a["xi"]), "xi_err": float(a["xi_err"]),
                     "next_rate": float(b["rate"]), "next_xi": float(b["xi"]), "z": z,
-                    "rate_independent": flat, "capped": bool(a["capped"])})  # fmt: skip
+                    "rate_independent": flat, "capped": bool(a["capped"]),
+                    "bent": not unbent})  # fmt: skip
     return out
 
 
