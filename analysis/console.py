@@ -193,7 +193,9 @@ def xi_text(res: dict) -> str:
     else:
         lines.append(f"no power law: {law['reason']}")
     for q in res["plateaus"]:
-        state = "rate-independent" if q["rate_independent"] else "still rate-dependent"
+        state = ("rate-independent" if q["rate_independent"] else
+                 "not judged: the box bends xi (L/xi < 8)" if q.get("bent") else
+                 "still rate-dependent")  # fmt: skip
         lines.append(f"  N {q['N']:g} phi {q['phi']:.5g} (phi_J - phi = {q['dphi']:.4f}): xi "
                      f"{q['xi']:.3g} at {q['rate']:.3g}, {q['next_xi']:.3g} at {q['next_rate']:.3g}: "
                      f"{state}")  # fmt: skip

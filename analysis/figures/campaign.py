@@ -175,8 +175,9 @@ def fig_xi_phi(xi: dict, path, nu: float) -> Path:
     ax.set_title(f"xi below phi_J: {n_flat} of {len(q)} phi rate-independent (filled)", fontsize=9)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    caption(fig, "Filled: xi at the two lowest rates agrees within 2 combined errors; open: xi "
-            "still grows as the rate falls (a lower bound on the quasistatic xi).")  # fmt: skip
+    caption(fig, "Filled: xi at the two lowest rates agrees within 2 combined errors, in a box "
+            "that does not bend it (L/xi >= 8); open: xi still grows as the rate falls, or the box "
+            "bends it (a lower bound on the quasistatic xi either way).")  # fmt: skip
     return save(fig, path)
 
 

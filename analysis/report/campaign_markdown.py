@@ -230,9 +230,15 @@ def _xi_below(x: dict) -> str:
     return (f"**Below phi_J** (phi at least {x['plateau_min_dphi']:g} below): "
             + "; ".join(f"phi {p['phi']:.4g} (N {p['N']:g}): xi {p['xi']:.3g} at "
                         f"{sci(p['rate'])}, {p['next_xi']:.3g} at {sci(p['next_rate'])} "
-                        f"({'rate-independent' if p['rate_independent'] else 'still growing'})"
+                        f"({_plateau_state(p)})"
                         for p in q)
             + f". {len(flat)} of {len(q)} reach rate-independence.")  # fmt: skip
+
+
+def _plateau_state(p: dict) -> str:
+    if p["rate_independent"]:
+        return "rate-independent"
+    return "not judged: the box bends xi, L/xi < 8" if p.get("bent") else "still growing"
 
 
 def _xi_pairs(pairs: dict, onset: dict) -> list[str]:
