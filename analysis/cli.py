@@ -41,6 +41,7 @@ from .scaling.choices import (
 )
 from .scaling.exponents import exponents_from_beta_y
 from .scaling.fit import F2_PRIOR, FitOptions, fit_scaling
+from .scaling.jackknife import with_jackknife
 from .scaling.scan import DEFAULT_X_MAX, scan
 from .scaling.systematics import with_systematics
 from .table.finite_size import A_DEFAULT, INV_Z_REF, MIN_L_OVER_XI, NU, SizeRule, study
@@ -194,8 +195,9 @@ def _finite_size_inv_z(table, a) -> tuple[float, str]:
     if a.inv_z is not None:
         return a.inv_z, "given"
     lo, hi = parse_phi_window("auto", table)
-    fits = [fit_scaling(table, "p", "leading", rate_max=rm, x_max=X_MAX, phi_min=lo, phi_max=hi,
-                        drop_invalid=True, rows=_rows(a)) for rm in rate_max_grid(table)]  # fmt: skip
+    fits = [with_jackknife(fit_scaling(table, "p", "leading", rate_max=rm, x_max=X_MAX,
+                                       phi_min=lo, phi_max=hi, drop_invalid=True, rows=_rows(a)),
+                           table, _rows(a)) for rm in rate_max_grid(table)]  # fmt: skip
     return size_inv_z(headline(fits, "p"))
 
 
@@ -231,8 +233,22 @@ def _main_xi(a) -> int:
     else:  # the headline leading fit of p (the report's rule) of --fit-table, else the tables'
         ft = _with_xi(load_table(a.fit_table), a) if a.fit_table else main
         lo, hi = parse_phi_window("auto", ft)
-        fits = [fit_scaling(ft, "p", "leading", rate_max=rm, x_max=X_MAX, phi_min=lo,
-                            phi_max=hi, drop_invalid=True) for rm in rate_max_grid(ft)]  # fmt: skip
+        fits = [
+            with_jackknife(
+                fit_scaling(
+                    ft,
+                    "p",
+                    "leading",
+                    rate_max=rm,
+                    x_max=X_MAX,
+                    phi_min=lo,
+                    phi_max=hi,
+                    drop_invalid=True,
+                ),
+                ft,
+            )
+            for rm in rate_max_grid(ft)
+        ]  # the report's headline rule, its jackknife too
         h = headline(fits, "p")
         if h is None:
             raise AnalysisError(f"no acceptable leading fit of p in {a.fit_table or 'the joined tables'} "
