@@ -338,9 +338,19 @@ N4096_FSS_ARG = "data/vot2016-n4096/fss16384_table.csv"
 N4096_FACTS_ARG = (
     "data/vot2016-n4096/facts.json"  #: bagnoldwf facts data/vot2016-n4096/store --flat
 )
+#: the measured correlation lengths (issue 42): data/xi's tables, attached to the campaign's rows
+N4096_XI_ARGS = ("data/xi/table-n4096.csv", "data/xi/table-n16384.csv")
 N4096_COMMAND = (f"bagnold-analysis report {N4096_ARG} --out data/vot2016-n4096 --bootstrap 100 "
                  f"--seed 1 --fss {N4096_FSS_ARG} --compare {TABLE_ARG} --facts {N4096_FACTS_ARG} "
-                 "--readme README.md")  # fmt: skip
+                 + "".join(f"--xi {x} " for x in N4096_XI_ARGS) + "--readme README.md")  # fmt: skip
+
+
+def _with_xi(table):
+    """The campaign's table as the report fits it: the measured xi attached at its state points."""
+    from bagnold_analysis.table.load import load_table
+    from bagnold_analysis.table.measured_xi import attach
+
+    return attach(table, [load_table(ROOT / x) for x in N4096_XI_ARGS], N4096_XI_ARGS)
 
 
 @pytest.fixture(scope="module")
@@ -359,6 +369,9 @@ def test_4096_numbers_were_made_from_the_shipped_tables(numbers_4096):
     comp = n["campaign"]["compare"][0]
     assert comp["table"] == TABLE_ARG and comp["table_sha256"] == report_numbers.table_sha256(TABLE)
     assert n["bootstrap"] >= 100 and n["readme"] == "README.md"  # the README's Results
+    assert [t["table"] for t in n["xi"]["tables"]] == list(N4096_XI_ARGS)
+    for t in n["xi"]["tables"]:
+        assert t["sha256"] == report_numbers.table_sha256(ROOT / t["table"]), t["table"]
 
 
 def test_readme_results_table_is_the_rendered_4096_numbers(numbers_4096):
@@ -381,7 +394,7 @@ def test_4096_report_block_is_the_rendered_numbers(numbers_4096):
 
 
 def test_4096_central_values_are_what_the_analysis_prints(numbers_4096, variant):
-    table = shipped_table(N4096 / "table.csv", variant)
+    table = _with_xi(shipped_table(N4096 / "table.csv", variant))
     fresh, _, _ = report_numbers.scaling_numbers(table, N4096_ARG, bootstrap=0, seed=0, workers=1,
                                                  corrections=False, systematics=False)  # fmt: skip
     assert fresh["rate_max_grid"] == numbers_4096["rate_max_grid"]
@@ -397,13 +410,27 @@ def test_4096_realisations_and_finite_size_are_what_the_analysis_prints(numbers_
     from bagnold_analysis.report import campaign as rc
 
     c = numbers_4096["campaign"]
-    main = shipped_table(N4096 / "table.csv", variant)
+    main = _with_xi(shipped_table(N4096 / "table.csv", variant))
     df = rc.union([main, shipped_table(TABLE, variant), shipped_table(N4096_FSS, variant)])
     real = json.loads(json.dumps(rc.realisation_numbers(df)))
     _agree(real, c["realisations"], numbers_4096, "realisations")
     inv_z, how = size_inv_z(headline(numbers_4096["leading"], "p"))
     fs = json.loads(json.dumps(rc.size_numbers(df, inv_z, how, rc.ref_size(main))))
     _agree(fs, c["finite_size"], numbers_4096, "finite_size")
+
+
+def test_4096_measured_xi_is_what_the_analysis_prints(numbers_4096, variant):
+    """The report's measured-xi part (issue 42) is :func:`.report.xi.xi_numbers` of the shipped
+    tables: the state points, the power law near phi_J, the plateaus, the pairs, the rule row by
+    row."""
+    from bagnold_analysis.report.xi import xi_numbers
+    from bagnold_analysis.table.load import TableFile
+
+    xi = [TableFile(x, shipped_table(ROOT / x, variant), "") for x in N4096_XI_ARGS]
+    main = _with_xi(shipped_table(N4096 / "table.csv", variant))
+    fresh = json.loads(json.dumps(xi_numbers(main, xi, numbers_4096), allow_nan=False))
+    old = {k: v for k, v in numbers_4096["xi"].items() if k not in ("tables", "not_drawn")}
+    _agree({k: v for k, v in fresh.items() if k != "tables"}, old, numbers_4096, "xi")
 
 
 def test_4096_facts_are_what_the_shipped_store_says():
@@ -428,7 +455,7 @@ def test_4096_full_regeneration_reproduces_the_report(numbers_4096, tmp_path, mo
     monkeypatch.chdir(ROOT)
     report.write_report(N4096_ARG, tmp_path, bootstrap=numbers_4096["bootstrap"],
                         seed=numbers_4096["seed"], report=tmp_path / "none.md", fss=N4096_FSS_ARG,
-                        compare=(TABLE_ARG,), facts=N4096_FACTS_ARG)  # fmt: skip
+                        compare=(TABLE_ARG,), facts=N4096_FACTS_ARG, xi=N4096_XI_ARGS)  # fmt: skip
     fresh = json.loads((tmp_path / "numbers.json").read_text())
     fresh["readme"] = numbers_4096["readme"]  # the shipped run also rewrote the README's table
     assert differences(fresh, numbers_4096) == []
