@@ -13,10 +13,14 @@ property of the model, measured on the full table: a replica without multi-seed 
 measure it), and covariance errors. A replica **fails** when it does not converge, is not
 acceptable (:attr:`.scaling.result.FitResult.acceptable`), or its selection collapses (fewer
 than :data:`COLLAPSE` of the full fit's selected state points). The record gives each replica,
-the spread [min, max] of each parameter over the replicas that did not fail (with the fit's own
-value: the realisation systematic, joined to the quoted interval by the report), the failures,
-and whether every replica's phi_J and beta stay inside the fit's statistical interval (the
-headline rule's test, :func:`.scaling.choices.headline`).
+the realisation systematic of each parameter, value +- the largest move of a replica that did
+not fail (symmetric: the replicas' signs are those of a handful of draws, and another
+realisation moves the fit as far either way; on the shipped N = 4096 table every replica of p
+at 1e-4 moved phi_J up, while swapping phi 0.843's seeds for the independent data/xi chains
+moved it down by as much), joined to the quoted interval by the report, with the replicas'
+[min, max], the failures,
+and whether every replica's phi_J and beta stay within MAX_Z of its own errors of the fit's
+(the headline rule's test, :func:`.scaling.choices.headline`).
 
 Measured on the shipped N = 4096 table (issue 39): the narrowest acceptable windows of the
 README before this module broke when two phi came from another realisation; the jackknife sees
@@ -146,10 +150,12 @@ def jackknife(fit: FitResult, table, rows: RowRules | None = None) -> dict | Non
             good.append(f)
     spread = {}
     for n in names:
-        vals = [fit.value(n)] + [f.value(n) for f in good]
-        vals = [v for v in vals if np.isfinite(v)]
-        if vals:
-            spread[n] = {"lo": float(min(vals)), "hi": float(max(vals)), "n": len(vals) - 1}
+        v0 = fit.value(n)
+        vals = [f.value(n) for f in good if np.isfinite(f.value(n))]
+        if np.isfinite(v0):  # symmetric: another realisation moves the fit either way
+            m = float(max((abs(v - v0) for v in vals), default=0.0))
+            spread[n] = {"lo": float(v0 - m), "hi": float(v0 + m), "n": len(vals),
+                         "min": float(min(vals + [v0])), "max": float(max(vals + [v0]))}  # fmt: skip
     consistent = {}
     for n in ROBUST_PARAMS:
         if n in names:
