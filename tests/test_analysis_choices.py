@@ -53,9 +53,11 @@ def test_collapse_uses_the_narrowest_window_with_enough_points(table):
 
 
 def test_the_headline_is_one_rule_for_records_and_fits():
-    """The narrowest acceptable window, for the corrections form one whose correction is
-    determined: on the shipped N = 4096 records the README's rows (p at 1.78e-5, sigma at
-    3.16e-5; corrections p at 1e-3, sigma at 5.62e-4), and on FitResults the same choice."""
+    """The narrowest acceptable window that survives its seed jackknife, for the corrections
+    form one whose correction is determined: on the shipped N = 4096 records the README's rows
+    (p at 1e-4, sigma at 1.78e-4: the narrower acceptable windows 1.78e-5 and 3.16e-5 fail their
+    jackknives; corrections p at 1e-3, none for sigma: its determined window 5.62e-4 fails its
+    jackknife), and on FitResults the same choice."""
     import json
     from pathlib import Path
 
@@ -63,10 +65,13 @@ def test_the_headline_is_one_rule_for_records_and_fits():
 
     shipped = Path(__file__).resolve().parents[1] / "data" / "vot2016-n4096"
     nums = json.loads((shipped / "numbers.json").read_text())
-    got = {(m, o): headline(nums[m], o, m)["rate_max"] for m in ("leading", "corrections")
-           for o in ("p", "sigma")}  # fmt: skip
-    assert got == {("leading", "p"): 1.78e-5, ("leading", "sigma"): 3.16e-5,
-                   ("corrections", "p"): 1e-3, ("corrections", "sigma"): 5.62e-4}  # fmt: skip
+    got = {(m, o): (headline(nums[m], o, m) or {}).get("rate_max")
+           for m in ("leading", "corrections") for o in ("p", "sigma")}  # fmt: skip
+    assert got == {("leading", "p"): 1e-4, ("leading", "sigma"): 1.78e-4,
+                   ("corrections", "p"): 1e-3, ("corrections", "sigma"): None}  # fmt: skip
+    narrow = [r for r in nums["leading"] if r["acceptable"] and r["rate_max"] < 1e-4
+              and r["observable"] == "p"]  # fmt: skip
+    assert narrow and not any(r["jackknife"]["robust"] for r in narrow)
     table = synthetic_table(seed=5)
     fits = [
         fit_scaling(table, "p", "leading", rate_max=rm, x_max=0.4) for rm in rate_max_grid(table)
