@@ -48,8 +48,11 @@ def test_bootstrap_interval_is_joined_with_the_profile(weak):
         blo, bhi = b.boot.interval(k)
         plo, phi = b.profile.span(k)
         llo, lhi = b.leading.interval(k) if k != "omega_z" else (blo, OMEGA_Z_OPEN)
+        # and the spans of the profiles along a non-Gaussian phi_J, q or 1/znu, if any
+        more = [p.span(k) for p in b.param_profiles.values()]
         lo, hi = b.interval(k)
-        assert lo == min(blo, plo, llo) and hi == max(bhi, phi, lhi), k
+        assert lo == min([blo, plo, llo] + [m[0] for m in more]), k
+        assert hi == max([bhi, phi, lhi] + [m[1] for m in more]), k
         assert d[f"{k}_err"] == pytest.approx(0.5 * (hi - lo)), k
     plain = bootstrap_fit(weak, N_BOOT, seed=2, workers=1, profile=False)
     assert plain.profile is None
@@ -205,3 +208,32 @@ def test_a_fit_above_its_profile_s_minimum_is_started_again_or_not_determined():
                 fit_excess=0.5)  # fmt: skip
     assert list(lower_minimum(p, 0.01)) == [1.0, 0.3]
     assert lower_minimum(p, 1.0) is None
+
+
+def test_a_non_gaussian_bootstrap_parameter_gets_its_own_profile():
+    """Issue 39: a free parameter whose replicas are far from Gaussian (one run off along a valley,
+    a skewed tail) gets the chi2 profile along itself, and every interval joins its span: on the
+    shipped N = 4096 table the leading fit of p at 3.16e-5 (at 100 replicas phi_J's skewed ~7; at
+    the 40 here 1/znu's tail is the one beyond the limits)."""
+    from pathlib import Path
+
+    from bagnold_analysis.scaling.choices import parse_phi_window
+    from bagnold_analysis.scaling.profile import non_gaussian
+    from bagnold_analysis.table.load import load_table
+
+    rng = np.random.default_rng(0)
+    assert not non_gaussian(rng.normal(size=200))
+    assert non_gaussian(np.concatenate([rng.normal(size=199), [30.0]]))  # one replica run off
+    table = load_table(Path(__file__).resolve().parents[1] / "data" / "vot2016-n4096" / "table.csv")
+    lo, hi = parse_phi_window("auto", table)
+    f = fit_scaling(table, "p", "leading", rate_max=3.16e-5, x_max=0.4, phi_min=lo, phi_max=hi,
+                    drop_invalid=True, bootstrap=40, seed=1, workers=1)  # fmt: skip
+    assert f.param_profiles, "no parameter profiled"
+    for name, prof in f.param_profiles.items():
+        assert prof.delta_chi2.max() > LEVEL  # the walk left the 68 % region both ways or ended
+        for n in (name, "beta"):
+            plo, phi = prof.span(n)
+            lo_, hi_ = f.interval(n)
+            assert lo_ <= plo + 1e-12 and phi - 1e-12 <= hi_, (name, n)
+    for name in f.param_profiles:
+        assert f.to_dict()["parameter_profiles"][name]["points"] > 3

@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..errors import AnalysisError
-from .profile import omega_profile
+from .profile import omega_profile, parameter_profiles
 from .result import (
     DERIVED,
     FitResult,
@@ -219,7 +219,8 @@ def bootstrap_fit(
             "only the replicas that did, and are too narrow if the failures are the outliers"
         )
     prof = omega_profile(fit) if profile else None
-    out = replace(fit, boot=boot, profile=prof, warnings=tuple(warnings))
+    more = parameter_profiles(fit, boot) if profile else {}
+    out = replace(fit, boot=boot, profile=prof, param_profiles=more, warnings=tuple(warnings))
     out = replace(out, stderr=np.array([out.error(k) for k in fit.names]))
     return _with_bootstrap_message(out, fit)
 

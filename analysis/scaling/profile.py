@@ -193,14 +193,13 @@ def _sweep(rows: list, spec, free, data, ln_r, selected, iw: int) -> list:
     return rows
 
 
-def omega_profile(fit) -> Profile | None:
-    """The profile of ``fit`` (a converged corrections fit with omega/z free), or None."""
-    if (fit.model != "corrections" or not fit.converged or "omega_z" in fit.fixed
-            or fit.spec is None or fit.data is None):  # fmt: skip
-        return None
+def _walk(fit, name: str, step_of, inside) -> Profile:
+    """The profile of ``fit`` along its parameter ``name`` (the other free parameters refitted on
+    the fit's selection): from the best fit, values ``step_of(w, +-1)`` while ``inside(w)``, each
+    direction until Delta chi^2 > STOP or MAX_STEPS, then the two-way sweep (:func:`_sweep`)."""
     spec, data = fit.spec, fit.data
     ln_r = np.log(data.rate)
-    iw = spec.names.index("omega_z")
+    iw = spec.names.index(name)
     free = np.array([k not in fit.fixed for k in spec.names])
     free[iw] = False
     best = penalised_chi2(spec, fit.params, fit.chi2)
@@ -208,8 +207,8 @@ def omega_profile(fit) -> Profile | None:
     for direction in (1, -1):
         theta, w = fit.params.copy(), float(fit.params[iw])
         for _ in range(MAX_STEPS):
-            w = _next(w, direction)
-            if not 0.0 <= w <= OMEGA_Z_MAX:
+            w = step_of(w, direction)
+            if not inside(w):
                 break
             theta = theta.copy()
             theta[iw] = w
@@ -229,6 +228,52 @@ def omega_profile(fit) -> Profile | None:
     delta = chi2 - chi2.min()  # the walk may find a lower valley than the best fit's
     samples = np.array([with_derived(r[2], fit.names) for r in rows])  # as the replicas'
     return Profile(fit.names + DERIVED, omega, delta, samples, float(best - chi2.min()))
+
+
+def omega_profile(fit) -> Profile | None:
+    """The profile of ``fit`` (a converged corrections fit with omega/z free), or None."""
+    if (fit.model != "corrections" or not fit.converged or "omega_z" in fit.fixed
+            or fit.spec is None or fit.data is None):  # fmt: skip
+        return None
+    return _walk(fit, "omega_z", _next, lambda w: 0.0 <= w <= OMEGA_Z_MAX)
+
+
+#: a free parameter's bootstrap distribution is far from Gaussian beyond these (its replicas'
+#: skewness and excess kurtosis): on the shipped N = 4096 fits most narrow windows' phi_J, q or
+#: 1/znu have a skewness of 2-9 and a kurtosis of 10-80 (single replicas run off along a valley)
+NON_GAUSSIAN_SKEW, NON_GAUSSIAN_KURTOSIS = 1.0, 4.0
+PROFILED = ("phi_J", "q", "inv_znu")  #: the free parameters a non-Gaussian bootstrap profiles
+STEP_SIGMA = 0.25  #: the step of such a profile, in the parameter's covariance error
+
+
+def non_gaussian(samples: np.ndarray) -> bool:
+    """Whether replicas are far from Gaussian (module constants; at least 10 finite ones)."""
+    from scipy import stats  # only where a bootstrap asks
+
+    x = np.asarray(samples, float)
+    x = x[np.isfinite(x)]
+    if x.size < 10 or np.ptp(x) == 0:
+        return False
+    return bool(abs(stats.skew(x)) > NON_GAUSSIAN_SKEW or stats.kurtosis(x) > NON_GAUSSIAN_KURTOSIS)
+
+
+def parameter_profiles(fit, boot) -> dict:
+    """name -> the chi2 profile along each free parameter of :data:`PROFILED` whose bootstrap
+    distribution is far from Gaussian (issue 39), in steps of STEP_SIGMA of its covariance
+    error; the intervals join each one's Delta chi^2 <= 1 span as they join the omega/z one's."""
+    if not fit.converged or fit.spec is None or fit.data is None or boot is None:
+        return {}
+    out = {}
+    for name in PROFILED:
+        if name in fit.fixed or name not in fit.names or name not in boot.names:
+            continue
+        e = float(fit.stderr[fit.names.index(name)])
+        if not (np.isfinite(e) and e > 0) or not non_gaussian(
+            boot.samples[:, boot.names.index(name)]
+        ):
+            continue
+        out[name] = _walk(fit, name, lambda w, d, e=e: w + d * STEP_SIGMA * e, lambda w: True)
+    return out
 
 
 def lower_minimum(prof: Profile | None, tol: float) -> np.ndarray | None:

@@ -104,6 +104,9 @@ class FitResult:
     profile: object = field(
         default=None, repr=False
     )  # a :class:`.scaling.profile.Profile` (with boot)
+    #: name -> :class:`.scaling.profile.Profile` along phi_J, q or 1/znu where its bootstrap
+    #: distribution is far from Gaussian (issue 39); the intervals join their spans
+    param_profiles: dict = field(default_factory=dict, repr=False)
     leading: object = field(default=None, repr=False)  # the leading fit of the same window
     #: end points of the start search other than the best: distinct minima (corrections form,
     #: another omega/z) from which every bootstrap replica starts too (:mod:`.scaling.bootstrap`)
@@ -260,9 +263,10 @@ class FitResult:
         measured so, :mod:`.validation.coverage`)."""
         if self.boot is not None:
             lo, hi = self.boot.interval(name)
-            if self.profile is not None:  # the valley the replicas may not reach
-                plo, phi = self.profile.span(name)
-                lo, hi = _finite(min, lo, plo), _finite(max, hi, phi)
+            for prof in (self.profile, *self.param_profiles.values()):
+                if prof is not None:  # the valley the replicas may not reach
+                    plo, phi = prof.span(name)
+                    lo, hi = _finite(min, lo, plo), _finite(max, hi, phi)
             if self.correction_resolved is False:
                 if self.spans_leading and name in _SHARED:
                     llo, lhi = self.leading.interval(name)
@@ -344,6 +348,9 @@ class FitResult:
             selection_iterations=self.selection_iterations, n_dropped=self.n_dropped,
             bootstrap=None if b is None else b.summary(),
             profile=None if self.profile is None else self.profile.summary(),
+            parameter_profiles={k: {"points": int(p.omega_z.size), "lo": _num(p.span(k)[0]),
+                                    "hi": _num(p.span(k)[1])}
+                                for k, p in self.param_profiles.items()},  # fmt: skip
             spans_leading=self.spans_leading,
         )  # fmt: skip
 
