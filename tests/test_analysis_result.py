@@ -60,7 +60,9 @@ def test_unneeded_bootstrap_fit_warns_and_does_not_join_the_leading_fit(weak):
     assert not b.spans_leading
     for k in ("phi_J", "q", "inv_znu", "beta", "omega_z"):
         (blo, bhi), (plo, phi) = b.boot.interval(k), b.profile.span(k)
-        assert b.interval(k) == (min(blo, plo), max(bhi, phi)), k
+        more = [p.span(k) for p in b.param_profiles.values()]  # a non-Gaussian phi_J, q, 1/znu's
+        assert b.interval(k) == (min([blo, plo] + [m[0] for m in more]),
+                                 max([bhi, phi] + [m[1] for m in more])), k  # fmt: skip
 
 
 def test_strong_correction_is_needed():
