@@ -212,28 +212,38 @@ def test_a_fit_above_its_profile_s_minimum_is_started_again_or_not_determined():
 
 def test_a_non_gaussian_bootstrap_parameter_gets_its_own_profile():
     """Issue 39: a free parameter whose replicas are far from Gaussian (one run off along a valley,
-    a skewed tail) gets the chi2 profile along itself, and every interval joins its span: on the
-    shipped N = 4096 table the leading fit of p at 3.16e-5 (at 100 replicas phi_J's skewed ~7; at
-    the 40 here 1/znu's tail is the one beyond the limits)."""
-    from pathlib import Path
+    a skewed tail) gets the chi2 profile along itself, and every interval joins its span. The
+    replicas are built here (which replicas run off depends on the CPU's last bits: on the
+    shipped N = 4096 table the leading fit of p at 3.16e-5 had phi_J's skewed ~7 at 100 replicas
+    on one CPU family and nothing beyond the limits at 40 on another); a bootstrap fit profiles
+    exactly the parameters its own replicas make non-Gaussian."""
+    from dataclasses import replace
 
-    from bagnold_analysis.scaling.choices import parse_phi_window
-    from bagnold_analysis.scaling.profile import non_gaussian
-    from bagnold_analysis.table.load import load_table
+    from bagnold_analysis.scaling.bootstrap import Bootstrap
+    from bagnold_analysis.scaling.profile import PROFILED, non_gaussian, parameter_profiles
+    from bagnold_analysis.scaling.result import DERIVED, with_derived
 
     rng = np.random.default_rng(0)
     assert not non_gaussian(rng.normal(size=200))
     assert non_gaussian(np.concatenate([rng.normal(size=199), [30.0]]))  # one replica run off
-    table = load_table(Path(__file__).resolve().parents[1] / "data" / "vot2016-n4096" / "table.csv")
-    lo, hi = parse_phi_window("auto", table)
-    f = fit_scaling(table, "p", "leading", rate_max=3.16e-5, x_max=0.4, phi_min=lo, phi_max=hi,
-                    drop_invalid=True, bootstrap=40, seed=1, workers=1)  # fmt: skip
-    assert f.param_profiles, "no parameter profiled"
-    for name, prof in f.param_profiles.items():
-        assert prof.delta_chi2.max() > LEVEL  # the walk left the 68 % region both ways or ended
-        for n in (name, "beta"):
-            plo, phi = prof.span(n)
-            lo_, hi_ = f.interval(n)
-            assert lo_ <= plo + 1e-12 and phi - 1e-12 <= hi_, (name, n)
-    for name in f.param_profiles:
-        assert f.to_dict()["parameter_profiles"][name]["points"] > 3
+    fit = fit_scaling(synthetic_table(seed=3), "p", "leading", rate_max=1e-4, x_max=0.4)
+    assert fit.converged
+    theta = fit.params + rng.normal(size=(60, fit.params.size)) * fit.stderr
+    i = fit.names.index("phi_J")
+    theta[0, i] += 40 * fit.stderr[i]  # a replica off along the valley: phi_J alone non-Gaussian
+    boot = Bootstrap(
+        60, 0, fit.names + DERIVED, np.array([with_derived(t, fit.names) for t in theta]), 0
+    )
+    profs = parameter_profiles(fit, boot)
+    assert "phi_J" in profs and set(profs) <= set(PROFILED)
+    f = replace(fit, boot=boot, param_profiles=profs)
+    prof = profs["phi_J"]
+    assert prof.delta_chi2.max() > LEVEL  # the walk left the 68 % region
+    for n in ("phi_J", "q", "beta"):
+        plo, phi = prof.span(n)
+        lo, hi = f.interval(n)
+        assert lo <= plo + 1e-12 and phi - 1e-12 <= hi, n
+    assert f.to_dict()["parameter_profiles"]["phi_J"]["points"] > 3
+    b = bootstrap_fit(fit, 30, seed=1, workers=1)  # the same rule on the fit's own replicas
+    want = {n for n in PROFILED if non_gaussian(b.boot.samples[:, b.boot.names.index(n)])}
+    assert set(b.param_profiles) == want
