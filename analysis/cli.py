@@ -188,17 +188,22 @@ def _main_scan(a) -> int:
     return 0
 
 
-def _finite_size_inv_z(table, a) -> tuple[float, str]:
-    """1/z of the finite-size study: given, else :func:`.scaling.choices.size_inv_z` of the
-    headline leading fit of p (the report's rule: its windows, |x| <= 0.4, the default phi window,
-    covariance errors)."""
-    if a.inv_z is not None:
-        return a.inv_z, "given"
+def _headline_p(table, rows: RowRules | None = None):
+    """The headline leading fit of p (the report's rule, :func:`.scaling.choices.headline`: its
+    windows, |x| <= 0.4, the default phi window, covariance errors, each with its jackknife)."""
     lo, hi = parse_phi_window("auto", table)
     fits = [with_jackknife(fit_scaling(table, "p", "leading", rate_max=rm, x_max=X_MAX,
-                                       phi_min=lo, phi_max=hi, drop_invalid=True, rows=_rows(a)),
-                           table, _rows(a)) for rm in rate_max_grid(table)]  # fmt: skip
-    return size_inv_z(headline(fits, "p"))
+                                       phi_min=lo, phi_max=hi, drop_invalid=True, rows=rows),
+                           table, rows) for rm in rate_max_grid(table)]  # fmt: skip
+    return headline(fits, "p")
+
+
+def _finite_size_inv_z(table, a) -> tuple[float, str]:
+    """1/z of the finite-size study: given, else :func:`.scaling.choices.size_inv_z` of the
+    headline leading fit of p (:func:`_headline_p`)."""
+    if a.inv_z is not None:
+        return a.inv_z, "given"
+    return size_inv_z(_headline_p(table, _rows(a)))
 
 
 def _main_finite_size(a) -> int:
@@ -231,25 +236,7 @@ def _main_xi(a) -> int:
     if a.phi_J is not None:
         pj, inv_z, how = a.phi_J, None, "not compared (--phi-J given)"
     else:  # the headline leading fit of p (the report's rule) of --fit-table, else the tables'
-        ft = _with_xi(load_table(a.fit_table), a) if a.fit_table else main
-        lo, hi = parse_phi_window("auto", ft)
-        fits = [
-            with_jackknife(
-                fit_scaling(
-                    ft,
-                    "p",
-                    "leading",
-                    rate_max=rm,
-                    x_max=X_MAX,
-                    phi_min=lo,
-                    phi_max=hi,
-                    drop_invalid=True,
-                ),
-                ft,
-            )
-            for rm in rate_max_grid(ft)
-        ]  # the report's headline rule, its jackknife too
-        h = headline(fits, "p")
+        h = _headline_p(load_table(a.fit_table) if a.fit_table else main)
         if h is None:
             raise AnalysisError(f"no acceptable leading fit of p in {a.fit_table or 'the joined tables'} "
                                 "gives phi_J: give --phi-J or --fit-table")  # fmt: skip
@@ -270,7 +257,6 @@ def _add_xi(sub) -> None:
     s.add_argument("--fit-table", metavar="TABLE", help="the campaign table whose headline leading "
                    "fit of p gives phi_J and the 1/z set beside xi's (default: the joined tables)")  # fmt: skip
     s.add_argument("--phi-J", type=float, help="phi_J, instead of a fit (then no 1/z comparison)")
-    s.set_defaults(xi=None)
     s.add_argument("--json", action="store_true", help="print one JSON document on stdout")
     s.set_defaults(func=_main_xi)
 

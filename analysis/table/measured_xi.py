@@ -275,8 +275,8 @@ def study(tables, names=(), pair_tables=(), *, phi_J: float, inv_z_fit: float | 
     if law["determined"] and inv_z_fit:
         law["inv_z_fit"], law["inv_z_fit_source"] = float(inv_z_fit), inv_z_fit_source
         law["nu_implied"] = float(law["inv_z"] / (inv_z_fit / NU))
-    prs = {o: [q for t in pair_tables for q in pair_points(load_table(t), pooled, o)]
-           for o in ("p", "sigma")}  # fmt: skip
+    pair_frames = [load_table(t) for t in pair_tables]  # each validated once, for both observables
+    prs = {o: [q for t in pair_frames for q in pair_points(t, pooled, o)] for o in ("p", "sigma")}
     # where the pairs stop agreeing, on the measured L/xi (finite_size's split of the pairs)
     onset = {o: split_by_l_over_xi([q["l_over_xi"] for q in v], [q["z"] for q in v],
                                    [q["rate"] for q in v]) for o, v in prs.items()}  # fmt: skip
